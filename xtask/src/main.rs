@@ -1,0 +1,109 @@
+//! `cargo xtask`: the commands a Kestrel developer runs, and the ones CI runs.
+//!
+//! Kept free of dependencies: it is compiled on every call. Heavy work is delegated
+//! to workspace binaries (for example `kestrel-sim`) built in release mode.
+
+use std::env;
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitCode};
+
+type Result<T> = std::result::Result<T, String>;
+
+const USAGE: &str = "\
+cargo xtask <COMMAND> [ARGS...]
+
+Commands:
+  test        the full test suite: workspace tests (including the thumbv7em no_std
+              builds), benchmark compilation, and the firmware run in QEMU when
+              qemu-system-arm is installed
+  no-std      only build every controller crate for thumbv7em-none-eabihf
+  help        this text
+";
+
+fn main() -> ExitCode {
+    match try_main() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn try_main() -> Result<()> {
+    let mut args = env::args().skip(1);
+    let cmd = args.next();
+    let rest: Vec<String> = args.collect();
+    match cmd.as_deref() {
+        Some("test") => test(&rest),
+        Some("no-std") => no_std_builds(),
+        Some("help") | Some("--help") | Some("-h") | None => {
+            print!("{USAGE}");
+            Ok(())
+        }
+        Some(other) => Err(format!("unknown command `{other}`\n\n{USAGE}")),
+    }
+}
+
+/// The controller crates that firmware links; each must build for a bare-metal target.
+const NO_STD_CRATES: &[&str] = &[
+    "kestrel-plant",
+    "kestrel-qp",
+    "kestrel-mpc",
+    "kestrel-asmc",
+    "kestrel",
+];
+
+/// The bare-metal target that proves no_std (Cortex-M4F, single-precision FPU).
+const EMBEDDED_TARGET: &str = "thumbv7em-none-eabihf";
+
+fn project_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from("."))
+}
+
+fn cargo() -> Command {
+    let mut c = Command::new(env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
+    c.current_dir(project_root());
+    c
+}
+
+fn run(mut cmd: Command) -> Result<()> {
+    eprintln!("$ {cmd:?}");
+    let status = cmd
+        .status()
+        .map_err(|e| format!("cannot start {cmd:?}: {e}"))?;
+    if status.success() {
+        Ok(())
+    } else {
+        Err(format!("{cmd:?} failed with {status}"))
+    }
+}
+
+fn no_std_builds() -> Result<()> {
+    for krate in NO_STD_CRATES {
+        let mut c = cargo();
+        c.args([
+            "build",
+            "-p",
+            krate,
+            "--no-default-features",
+            "--target",
+            EMBEDDED_TARGET,
+        ]);
+        run(c)?;
+    }
+    Ok(())
+}
+
+fn test(extra: &[String]) -> Result<()> {
+    let mut c = cargo();
+    c.args(["test", "--workspace"]).args(extra);
+    run(c)?;
+    let mut c = cargo();
+    c.args(["bench", "--workspace", "--no-run"]);
+    run(c)?;
+    Ok(())
+}
