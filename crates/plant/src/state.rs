@@ -1,0 +1,92 @@
+//! Rigid-body state and its time derivative.
+
+use nalgebra::{RealField, Vector3};
+
+/// Rigid-body state `(p, v, η, ω)` of eq. (4).
+///
+/// The inertial frame has its z axis up (gravity is `-g e₃`); the body frame is
+/// x forward, y left, z up (along the thrust).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct State<T> {
+    /// Inertial position `p = [x y z]ᵀ`, m.
+    pub position: Vector3<T>,
+    /// Inertial velocity `v = ṗ`, m/s.
+    pub velocity: Vector3<T>,
+    /// Z-Y-X Euler attitude `η = [φ θ ψ]ᵀ` (roll, pitch, yaw), rad.
+    pub attitude: Vector3<T>,
+    /// Body angular velocity `ω = [p q r]ᵀ`, rad/s.
+    pub body_rate: Vector3<T>,
+}
+
+impl<T: RealField + Copy> State<T> {
+    /// At rest at `position`: zero velocity, level attitude (`η = 0`), zero body rate.
+    pub fn hover_at(position: Vector3<T>) -> Self {
+        Self {
+            position,
+            velocity: Vector3::zeros(),
+            attitude: Vector3::zeros(),
+            body_rate: Vector3::zeros(),
+        }
+    }
+
+    /// `true` when no component is NaN or infinite.
+    pub fn is_finite(&self) -> bool {
+        [
+            &self.position,
+            &self.velocity,
+            &self.attitude,
+            &self.body_rate,
+        ]
+        .iter()
+        .all(|v| v.iter().all(|x| x.is_finite()))
+    }
+
+    /// `self + h · rate`: one explicit Euler increment (used by the RK4 stages).
+    pub fn advanced(&self, rate: &StateDerivative<T>, h: T) -> Self {
+        Self {
+            position: self.position + rate.velocity * h,
+            velocity: self.velocity + rate.acceleration * h,
+            attitude: self.attitude + rate.attitude_rate * h,
+            body_rate: self.body_rate + rate.angular_acceleration * h,
+        }
+    }
+}
+
+impl<T: RealField + Copy> Default for State<T> {
+    /// At rest at the origin.
+    fn default() -> Self {
+        Self::hover_at(Vector3::zeros())
+    }
+}
+
+/// Time derivative of a [`State`], the right-hand side of eq. (4).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StateDerivative<T> {
+    /// `ṗ = v`, m/s.
+    pub velocity: Vector3<T>,
+    /// `v̇`, m/s².
+    pub acceleration: Vector3<T>,
+    /// `η̇ = T(η) ω`, rad/s (eq. 3).
+    pub attitude_rate: Vector3<T>,
+    /// `ω̇`, rad/s².
+    pub angular_acceleration: Vector3<T>,
+}
+
+impl<T: RealField + Copy> StateDerivative<T> {
+    /// Weighted sum `a·w_a + b·w_b + c·w_c + d·w_d` (the RK4 combination).
+    pub(crate) fn combine4(terms: [(&Self, T); 4]) -> Self {
+        let mut out = Self {
+            velocity: Vector3::zeros(),
+            acceleration: Vector3::zeros(),
+            attitude_rate: Vector3::zeros(),
+            angular_acceleration: Vector3::zeros(),
+        };
+        for (k, w) in terms {
+            out.velocity += k.velocity * w;
+            out.acceleration += k.acceleration * w;
+            out.attitude_rate += k.attitude_rate * w;
+            out.angular_acceleration += k.angular_acceleration * w;
+        }
+        out
+    }
+}
