@@ -2,6 +2,8 @@
 #![cfg_attr(not(feature = "std"), no_std)]
 #![deny(missing_docs)]
 
+mod actuator;
+mod disturbance;
 mod dynamics;
 mod error;
 mod input;
@@ -9,6 +11,10 @@ mod kinematics;
 mod state;
 mod vehicle;
 
+pub use actuator::{
+    ActuatorOutput, ActuatorSettings, Actuators, Mixer, ROTOR_COUNT, SaturationFlags,
+};
+pub use disturbance::{Channel, DisturbanceSchedule, HalfSinePulse, TABLE2_PULSES};
 pub use dynamics::{Disturbance, Quadrotor};
 pub use error::{Parameter, PlantError};
 pub use input::GeneralizedInput;
