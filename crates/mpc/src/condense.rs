@@ -1,0 +1,421 @@
+//! Condensing of eq. (8)–(10) into a dense QP in the `3N` accelerations.
+//!
+//! # Prediction model, eq. (8)–(9)
+//!
+//! Each axis is a double integrator `[p, v]` driven by the acceleration `u`, discretized
+//! exactly with a zero-order hold at `T_s`:
+//!
+//! ```text
+//! A_d = [1 T_s; 0 1],   B_d = [T_s²/2; T_s]
+//! ```
+//!
+//! so, for `i = 0 … N−1` (prediction `k+1+i`) and input `u_j = u_{k+j}`,
+//!
+//! ```text
+//! p_{k+1+i} = p_k + (i+1) T_s v_k + Σ_{j≤i} T_s² (i − j + ½) u_j      (Γ_p)
+//! v_{k+1+i} = v_k + Σ_{j≤i} T_s u_j                                  (Γ_v)
+//! ```
+//!
+//! # Decision-variable ordering
+//!
+//! Per-axis blocks: `u = [a_x,0 … a_x,N−1, a_y,0 … a_y,N−1, a_z,0 … a_z,N−1]`, i.e. index
+//! `axis · N + step` ([`variable_index`]). The 3N acceleration-rate rows use the same
+//! ordering. With diagonal weights and per-axis bounds the Hessian and the rate matrix are
+//! block diagonal with three `N × N` blocks, so the 60-variable QP separates into three
+//! 20-variable QPs; [`Condensing`] exposes each block ([`Condensing::axis_hessian`],
+//! [`Condensing::axis_linear_term`]).
+//!
+//! # Cost, eq. (10)
+//!
+//! Per axis, with the free-response errors `e_p,i = p_k + (i+1) T_s v_k − p^r_{k+1+i}` and
+//! `e_v,i = v_k − v^r_{k+1+i}` and the increment matrix `D` (`(Du)_0 = u_0`,
+//! `(Du)_j = u_j − u_{j−1}`):
+//!
+//! ```text
+//! J = q_p ‖Γ_p u + e_p‖² + q_v ‖Γ_v u + e_v‖² + r ‖u‖² + r_Δ ‖D u − e_0 u_prev‖²
+//!   = ½ uᵀ H u + fᵀ u + c
+//! H = 2 (q_p Γ_pᵀΓ_p + q_v Γ_vᵀΓ_v + r I + r_Δ DᵀD)                      (constant)
+//! f = 2 q_p Γ_pᵀ e_p + 2 q_v Γ_vᵀ e_v − 2 r_Δ u_prev e_0
+//! c = q_p ‖e_p‖² + q_v ‖e_v‖² + r_Δ u_prev²
+//! ```
+//!
+//! Written as `f = F_x x_k + F_r r + F_u u_prev`, `F_x = 2(q_p Γ_pᵀ Φ_p + q_v Γ_vᵀ Φ_v)`,
+//! `F_r = −2[q_p Γ_pᵀ, q_v Γ_vᵀ]` and `F_u = −2 r_Δ e_0`; the code evaluates the same thing
+//! in the factored form above: the free response (O(N)), then two transposed `N × N`
+//! matrix–vector products per axis, which also yields `c` for the reported cost.
+
+use nalgebra::{RealField, SMatrix, SVector, Vector3};
+
+use crate::error::MpcError;
+use crate::reference::{ReferencePreview, TranslationalState};
+use crate::settings::MpcSettings;
+
+/// One translational axis of the inertial frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Axis {
+    /// x, north/forward.
+    X = 0,
+    /// y.
+    Y = 1,
+    /// z, up.
+    Z = 2,
+}
+
+impl Axis {
+    /// All three axes in variable order.
+    pub const ALL: [Axis; 3] = [Axis::X, Axis::Y, Axis::Z];
+}
+
+/// Index of acceleration `u_{k+step}` of `axis` in the decision vector (per-axis blocks).
+pub const fn variable_index<const HORIZON: usize>(axis: Axis, step: usize) -> usize {
+    axis as usize * HORIZON + step
+}
+
+/// Diagonal weights of one axis in eq. (10).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AxisWeights<T> {
+    /// `Q_p` entry, 1/m².
+    pub position: T,
+    /// `Q_v` entry, s²/m².
+    pub velocity: T,
+    /// `R` entry, s⁴/m².
+    pub acceleration: T,
+    /// `R_Δ` entry, s⁴/m².
+    pub increment: T,
+}
+
+/// Simple bounds and rate-row bounds of the condensed QP, in the variable ordering of the
+/// module docs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QpBounds<T, const NV: usize> {
+    /// Lower acceleration bounds `l`, m/s².
+    pub lower: SVector<T, NV>,
+    /// Upper acceleration bounds `u`, m/s².
+    pub upper: SVector<T, NV>,
+    /// Lower bounds of the rate rows `l_A` (row `axis·N + step`), m/s².
+    pub row_lower: SVector<T, NV>,
+    /// Upper bounds of the rate rows `u_A`, m/s².
+    pub row_upper: SVector<T, NV>,
+}
+
+/// Predicted positions and velocities at `k+1 … k+N`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Prediction<T, const HORIZON: usize> {
+    /// Predicted positions, m.
+    pub position: [Vector3<T>; HORIZON],
+    /// Predicted velocities, m/s.
+    pub velocity: [Vector3<T>; HORIZON],
+}
+
+/// The constant part of the condensed problem: the response matrices `Γ_p, Γ_v` and the
+/// per-axis Hessian blocks (and their inverses, for the unconstrained solution).
+#[derive(Debug, Clone)]
+pub struct Condensing<T, const HORIZON: usize> {
+    sample_time: T,
+    position_response: SMatrix<T, HORIZON, HORIZON>,
+    velocity_response: SMatrix<T, HORIZON, HORIZON>,
+    weights: [AxisWeights<T>; 3],
+    hessian: [SMatrix<T, HORIZON, HORIZON>; 3],
+    hessian_inverse: [SMatrix<T, HORIZON, HORIZON>; 3],
+}
+
+impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
+    /// Condenses the problem for the weights and sample time of `settings` (validated).
+    pub fn new(settings: &MpcSettings<T>) -> Result<Self, MpcError> {
+        const { assert!(HORIZON > 0, "the MPC horizon must be at least one sample") };
+        settings.validate()?;
+        let ts = settings.sample_time;
+        let half: T = nalgebra::convert(0.5);
+        let position_response = SMatrix::<T, HORIZON, HORIZON>::from_fn(|i, j| {
+            if j <= i {
+                ts * ts * (nalgebra::convert::<f64, T>((i - j) as f64) + half)
+            } else {
+                T::zero()
+            }
+        });
+        let velocity_response =
+            SMatrix::<T, HORIZON, HORIZON>::from_fn(|i, j| if j <= i { ts } else { T::zero() });
+        let increment = increment_matrix::<T, HORIZON>();
+        let increment_gram = increment.tr_mul(&increment);
+        let position_gram = position_response.tr_mul(&position_response);
+        let velocity_gram = velocity_response.tr_mul(&velocity_response);
+
+        let weights = core::array::from_fn(|axis| AxisWeights {
+            position: settings.position_weight[axis],
+            velocity: settings.velocity_weight[axis],
+            acceleration: settings.acceleration_weight[axis],
+            increment: settings.acceleration_increment_weight[axis],
+        });
+        let two: T = nalgebra::convert(2.0);
+        let mut hessian = [SMatrix::<T, HORIZON, HORIZON>::zeros(); 3];
+        let mut hessian_inverse = hessian;
+        for ((h, h_inv), w) in hessian.iter_mut().zip(&mut hessian_inverse).zip(&weights) {
+            *h = (position_gram * w.position
+                + velocity_gram * w.velocity
+                + SMatrix::<T, HORIZON, HORIZON>::identity() * w.acceleration
+                + increment_gram * w.increment)
+                * two;
+            let cholesky = h.cholesky().ok_or(MpcError::HessianNotPositiveDefinite)?;
+            *h_inv = cholesky.inverse();
+            if !h_inv.iter().all(|x| x.is_finite()) {
+                return Err(MpcError::HessianNotPositiveDefinite);
+            }
+        }
+        Ok(Self {
+            sample_time: ts,
+            position_response,
+            velocity_response,
+            weights,
+            hessian,
+            hessian_inverse,
+        })
+    }
+
+    /// Sample time `T_s`, s.
+    pub fn sample_time(&self) -> T {
+        self.sample_time
+    }
+
+    /// Weights of `axis`.
+    pub fn axis_weights(&self, axis: Axis) -> &AxisWeights<T> {
+        &self.weights[axis as usize]
+    }
+
+    /// `Γ_p`: row `i` maps the inputs to `p_{k+1+i}` (without the free response).
+    pub fn position_response(&self) -> &SMatrix<T, HORIZON, HORIZON> {
+        &self.position_response
+    }
+
+    /// `Γ_v`: row `i` maps the inputs to `v_{k+1+i}` (without the free response).
+    pub fn velocity_response(&self) -> &SMatrix<T, HORIZON, HORIZON> {
+        &self.velocity_response
+    }
+
+    /// Hessian block `H_axis` (`N × N`) of `axis`.
+    pub fn axis_hessian(&self, axis: Axis) -> &SMatrix<T, HORIZON, HORIZON> {
+        &self.hessian[axis as usize]
+    }
+
+    /// Inverse of the Hessian block of `axis` (precomputed at construction).
+    pub fn axis_hessian_inverse(&self, axis: Axis) -> &SMatrix<T, HORIZON, HORIZON> {
+        &self.hessian_inverse[axis as usize]
+    }
+
+    /// The rate-row block `D` of one axis: row 0 is `u_0`, row `j ≥ 1` is `u_j − u_{j−1}`.
+    pub fn axis_rate_matrix(&self) -> SMatrix<T, HORIZON, HORIZON> {
+        increment_matrix::<T, HORIZON>()
+    }
+
+    /// The full block-diagonal Hessian `H` (`3N × 3N`).
+    pub fn hessian<const NV: usize>(&self) -> SMatrix<T, NV, NV> {
+        const { assert!(NV == 3 * HORIZON, "NV must equal 3 * HORIZON") };
+        let blocks = &self.hessian;
+        SMatrix::<T, NV, NV>::from_fn(|i, j| block_entry::<T, HORIZON>(blocks, i, j))
+    }
+
+    /// The full block-diagonal rate-row matrix `A` (`3N × 3N`).
+    pub fn rate_matrix<const NV: usize>(&self) -> SMatrix<T, NV, NV> {
+        const { assert!(NV == 3 * HORIZON, "NV must equal 3 * HORIZON") };
+        let d = increment_matrix::<T, HORIZON>();
+        SMatrix::<T, NV, NV>::from_fn(|i, j| {
+            if i / HORIZON == j / HORIZON {
+                d[(i % HORIZON, j % HORIZON)]
+            } else {
+                T::zero()
+            }
+        })
+    }
+
+    /// Linear term `f_axis` (length `N`) and constant `c_axis` of one axis.
+    pub fn axis_linear_term(
+        &self,
+        axis: Axis,
+        state: &TranslationalState<T>,
+        preview: &ReferencePreview<T, HORIZON>,
+        last_acceleration: &Vector3<T>,
+    ) -> (SVector<T, HORIZON>, T) {
+        let a = axis as usize;
+        let w = &self.weights[a];
+        let p0 = state.position[a];
+        let v0 = state.velocity[a];
+        let ts = self.sample_time;
+        let mut position_error = SVector::<T, HORIZON>::zeros();
+        let mut velocity_error = SVector::<T, HORIZON>::zeros();
+        let mut steps_ahead = T::zero();
+        for ((ep, ev), (pr, vr)) in position_error
+            .iter_mut()
+            .zip(velocity_error.iter_mut())
+            .zip(preview.position.iter().zip(&preview.velocity))
+        {
+            steps_ahead += T::one();
+            *ep = p0 + steps_ahead * ts * v0 - pr[a];
+            *ev = v0 - vr[a];
+        }
+        let two: T = nalgebra::convert(2.0);
+        let u_prev = last_acceleration[a];
+        let mut linear = self.position_response.tr_mul(&position_error) * (two * w.position)
+            + self.velocity_response.tr_mul(&velocity_error) * (two * w.velocity);
+        linear[0] -= two * w.increment * u_prev;
+        let constant = w.position * position_error.norm_squared()
+            + w.velocity * velocity_error.norm_squared()
+            + w.increment * u_prev * u_prev;
+        (linear, constant)
+    }
+
+    /// Linear term `f` of the full QP and the constant `c` such that eq. (10) equals
+    /// `½ uᵀ H u + fᵀ u + c`.
+    pub fn linear_term<const NV: usize>(
+        &self,
+        state: &TranslationalState<T>,
+        preview: &ReferencePreview<T, HORIZON>,
+        last_acceleration: &Vector3<T>,
+    ) -> (SVector<T, NV>, T) {
+        const { assert!(NV == 3 * HORIZON, "NV must equal 3 * HORIZON") };
+        let mut linear = SVector::<T, NV>::zeros();
+        let mut constant = T::zero();
+        for axis in Axis::ALL {
+            let (f_axis, c_axis) = self.axis_linear_term(axis, state, preview, last_acceleration);
+            linear
+                .fixed_rows_mut::<HORIZON>(axis as usize * HORIZON)
+                .copy_from(&f_axis);
+            constant += c_axis;
+        }
+        (linear, constant)
+    }
+
+    /// Unconstrained minimizer `u* = −H⁻¹ f`, axis by axis.
+    pub fn unconstrained_solution<const NV: usize>(
+        &self,
+        linear: &SVector<T, NV>,
+    ) -> SVector<T, NV> {
+        const { assert!(NV == 3 * HORIZON, "NV must equal 3 * HORIZON") };
+        let mut solution = SVector::<T, NV>::zeros();
+        for axis in Axis::ALL {
+            let offset = axis as usize * HORIZON;
+            let f_axis = linear.fixed_rows::<HORIZON>(offset);
+            let u_axis = -(self.hessian_inverse[axis as usize] * f_axis);
+            solution
+                .fixed_rows_mut::<HORIZON>(offset)
+                .copy_from(&u_axis);
+        }
+        solution
+    }
+
+    /// QP objective `½ uᵀ H u + fᵀ u`, axis by axis (block-diagonal `H`).
+    pub fn objective<const NV: usize>(
+        &self,
+        inputs: &SVector<T, NV>,
+        linear: &SVector<T, NV>,
+    ) -> T {
+        const { assert!(NV == 3 * HORIZON, "NV must equal 3 * HORIZON") };
+        let half: T = nalgebra::convert(0.5);
+        let mut value = linear.dot(inputs);
+        for axis in Axis::ALL {
+            let offset = axis as usize * HORIZON;
+            let u_axis = inputs.fixed_rows::<HORIZON>(offset);
+            value += half * u_axis.dot(&(self.hessian[axis as usize] * u_axis));
+        }
+        value
+    }
+
+    /// Simple bounds and rate-row bounds for one tick.
+    ///
+    /// Priority rule when `last_acceleration` lies outside the box: **the box wins**. The
+    /// last acceleration is first clamped into the box, then the first rate row is formed
+    /// around the clamped value, `u_0 ∈ [clamp(u_prev) − δ, clamp(u_prev) + δ]`. The
+    /// feasible set is therefore never empty (`u_j = clamp(u_prev)` for all `j` is
+    /// feasible); the first increment is allowed to exceed `δ` by exactly the distance of
+    /// `u_prev` from the box. The cost term `r_Δ (u_0 − u_prev)²` still uses the true
+    /// `u_prev`.
+    pub fn bounds<const NV: usize>(
+        &self,
+        acceleration_min: &Vector3<T>,
+        acceleration_max: &Vector3<T>,
+        increment_limit: &Vector3<T>,
+        last_acceleration: &Vector3<T>,
+    ) -> QpBounds<T, NV> {
+        const { assert!(NV == 3 * HORIZON, "NV must equal 3 * HORIZON") };
+        let mut bounds = QpBounds {
+            lower: SVector::<T, NV>::zeros(),
+            upper: SVector::<T, NV>::zeros(),
+            row_lower: SVector::<T, NV>::zeros(),
+            row_upper: SVector::<T, NV>::zeros(),
+        };
+        for axis in Axis::ALL {
+            let a = axis as usize;
+            let offset = a * HORIZON;
+            let (lo, hi, delta) = (acceleration_min[a], acceleration_max[a], increment_limit[a]);
+            bounds.lower.fixed_rows_mut::<HORIZON>(offset).fill(lo);
+            bounds.upper.fixed_rows_mut::<HORIZON>(offset).fill(hi);
+            bounds
+                .row_lower
+                .fixed_rows_mut::<HORIZON>(offset)
+                .fill(-delta);
+            bounds
+                .row_upper
+                .fixed_rows_mut::<HORIZON>(offset)
+                .fill(delta);
+            let anchor = last_acceleration[a].clamp(lo, hi);
+            bounds.row_lower[offset] = anchor - delta;
+            bounds.row_upper[offset] = anchor + delta;
+        }
+        bounds
+    }
+
+    /// Simulates the prediction model, eq. (9), from `state` under `inputs`.
+    pub fn predict<const NV: usize>(
+        &self,
+        state: &TranslationalState<T>,
+        inputs: &SVector<T, NV>,
+    ) -> Prediction<T, HORIZON> {
+        const { assert!(NV == 3 * HORIZON, "NV must equal 3 * HORIZON") };
+        let mut prediction = Prediction {
+            position: [Vector3::zeros(); HORIZON],
+            velocity: [Vector3::zeros(); HORIZON],
+        };
+        let ts = self.sample_time;
+        for axis in Axis::ALL {
+            let a = axis as usize;
+            let u_axis = inputs.fixed_rows::<HORIZON>(a * HORIZON);
+            let positions = self.position_response * u_axis;
+            let velocities = self.velocity_response * u_axis;
+            let mut steps_ahead = T::zero();
+            for (i, (p, v)) in prediction
+                .position
+                .iter_mut()
+                .zip(prediction.velocity.iter_mut())
+                .enumerate()
+            {
+                steps_ahead += T::one();
+                p[a] = state.position[a] + steps_ahead * ts * state.velocity[a] + positions[i];
+                v[a] = state.velocity[a] + velocities[i];
+            }
+        }
+        prediction
+    }
+}
+
+/// `D`: identity minus the first subdiagonal.
+fn increment_matrix<T: RealField + Copy, const HORIZON: usize>() -> SMatrix<T, HORIZON, HORIZON> {
+    SMatrix::<T, HORIZON, HORIZON>::from_fn(|i, j| {
+        if i == j {
+            T::one()
+        } else if i == j + 1 {
+            -T::one()
+        } else {
+            T::zero()
+        }
+    })
+}
+
+fn block_entry<T: RealField + Copy, const HORIZON: usize>(
+    blocks: &[SMatrix<T, HORIZON, HORIZON>; 3],
+    i: usize,
+    j: usize,
+) -> T {
+    let (block_row, block_col) = (i / HORIZON, j / HORIZON);
+    match blocks.get(block_row) {
+        Some(block) if block_row == block_col => block[(i % HORIZON, j % HORIZON)],
+        _ => T::zero(),
+    }
+}

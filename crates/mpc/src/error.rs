@@ -1,0 +1,127 @@
+//! Error types of the MPC and of the flatness mapping.
+
+use core::fmt;
+
+use nalgebra::Vector3;
+
+/// Why an MPC could not be built or a tick could not be computed.
+///
+/// Construction errors name the offending setting; tick errors name the offending input.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum MpcError {
+    /// `sample_time` is not finite and positive.
+    InvalidSampleTime,
+    /// A weight of eq. (10) is negative or not finite.
+    InvalidWeight,
+    /// An acceleration box has `min > max` or a non-finite bound.
+    InvalidAccelerationLimits,
+    /// An acceleration-rate limit is not finite and positive.
+    InvalidRateLimit,
+    /// The condensed Hessian of one axis is not positive definite (all weights of the axis
+    /// are zero, or they are so small that the factorization fails).
+    HessianNotPositiveDefinite,
+    /// The QP solver settings were rejected by the solver.
+    InvalidSolverSettings,
+    /// The measured position or velocity is not finite.
+    NonFiniteState,
+    /// The reference preview holds a non-finite position or velocity.
+    NonFiniteReference,
+    /// The last applied acceleration is not finite.
+    NonFiniteLastAcceleration,
+    /// The QP solver failed and its fallback gave no usable (finite) answer.
+    SolverFailure,
+}
+
+impl fmt::Display for MpcError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let text = match self {
+            Self::InvalidSampleTime => "MPC sample time must be finite and positive",
+            Self::InvalidWeight => "MPC weights must be finite and non-negative",
+            Self::InvalidAccelerationLimits => {
+                "acceleration limits must be finite with min <= max on every axis"
+            }
+            Self::InvalidRateLimit => "acceleration-rate limits must be finite and positive",
+            Self::HessianNotPositiveDefinite => {
+                "condensed MPC Hessian is not positive definite (an axis has no positive weight)"
+            }
+            Self::InvalidSolverSettings => "QP solver settings were rejected",
+            Self::NonFiniteState => "measured position or velocity is not finite",
+            Self::NonFiniteReference => "reference preview is not finite",
+            Self::NonFiniteLastAcceleration => "last applied acceleration is not finite",
+            Self::SolverFailure => "QP solver and its fallback gave no usable answer",
+        };
+        f.write_str(text)
+    }
+}
+
+impl core::error::Error for MpcError {}
+
+/// A failed MPC tick: the reason and the defined safe command to apply instead.
+///
+/// The safe command is hover (zero acceleration, i.e. thrust `m g` and level attitude after
+/// the flatness mapping), projected into the acceleration box. It deliberately ignores the
+/// rate limit: after a fault a bounded jump to hover is preferred over holding a tilt
+/// computed from data that is no longer trusted.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MpcFault<T> {
+    /// What went wrong.
+    pub error: MpcError,
+    /// The acceleration command to apply this tick, m/s².
+    pub safe_acceleration: Vector3<T>,
+}
+
+impl<T> fmt::Display for MpcFault<T> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "MPC tick failed ({}); hover command applied", self.error)
+    }
+}
+
+impl<T: fmt::Debug> core::error::Error for MpcFault<T> {}
+
+/// Why a flatness mapping could not be built or evaluated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum FlatnessError {
+    /// `mass` is not finite and positive.
+    InvalidMass,
+    /// `gravity` is not finite and positive.
+    InvalidGravity,
+    /// `max_tilt` is not in (0, π/2).
+    InvalidTiltLimit,
+    /// The thrust range is not `0 <= min_thrust < max_thrust` with finite values, or
+    /// `max_thrust` cannot lift the vehicle at the vertical floor.
+    InvalidThrustLimits,
+    /// `min_vertical_acceleration` is not finite and positive.
+    InvalidVerticalFloor,
+    /// `sample_time` is not finite and positive.
+    InvalidSampleTime,
+    /// `rate_filter_time_constant` is negative or not finite.
+    InvalidFilterTimeConstant,
+    /// The acceleration command or the yaw command is not finite.
+    NonFiniteInput,
+}
+
+impl fmt::Display for FlatnessError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let text = match self {
+            Self::InvalidMass => "vehicle mass must be finite and positive",
+            Self::InvalidGravity => "gravity must be finite and positive",
+            Self::InvalidTiltLimit => "maximum tilt must lie in (0, pi/2)",
+            Self::InvalidThrustLimits => {
+                "thrust limits must satisfy 0 <= min < max, with max above m times the vertical floor"
+            }
+            Self::InvalidVerticalFloor => {
+                "minimum vertical acceleration must be finite and positive"
+            }
+            Self::InvalidSampleTime => "flatness sample time must be finite and positive",
+            Self::InvalidFilterTimeConstant => {
+                "rate filter time constant must be finite and non-negative"
+            }
+            Self::NonFiniteInput => "acceleration or yaw command is not finite",
+        };
+        f.write_str(text)
+    }
+}
+
+impl core::error::Error for FlatnessError {}

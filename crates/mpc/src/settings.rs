@@ -1,0 +1,99 @@
+//! Settings of the translational MPC.
+
+use nalgebra::{RealField, Vector3};
+
+use crate::error::MpcError;
+
+/// Weights and limits of the MPC of eq. (8)–(10). Every per-axis quantity is `[x, y, z]`.
+///
+/// The weights multiply squared errors in eq. (10) summed over the horizon, so they are
+/// relative: only their ratios matter for the command (the cost value scales with them).
+/// Defaults are the tuning discussed in `docs/tuning.md` ("MPC and flatness").
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MpcSettings<T> {
+    /// Sample time `T_s` of the prediction model eq. (9), s. Default 0.02 (the paper).
+    pub sample_time: T,
+    /// Position weight `Q_p` (diagonal), 1/m². Default `[10, 10, 10]`.
+    pub position_weight: [T; 3],
+    /// Velocity weight `Q_v` (diagonal), s²/m². Default `[1, 1, 1]`.
+    pub velocity_weight: [T; 3],
+    /// Acceleration weight `R` (diagonal), s⁴/m². Default `[0.01, 0.01, 0.01]`.
+    pub acceleration_weight: [T; 3],
+    /// Acceleration-increment weight `R_Δ` (diagonal) on `Δu_k = u_k − u_{k−1}` per
+    /// sample, s⁴/m². Default `[0.01, 0.01, 0.01]`.
+    pub acceleration_increment_weight: [T; 3],
+    /// Lower acceleration bound per axis, m/s². Default `[-4, -4, -4]`.
+    pub acceleration_min: [T; 3],
+    /// Upper acceleration bound per axis, m/s². Default `[4, 4, 4]`.
+    pub acceleration_max: [T; 3],
+    /// Acceleration-rate (jerk) limit `Δ_max` per axis, m/s³, > 0. The increment of one
+    /// sample is bounded by `|u_k − u_{k−1}| ≤ Δ_max T_s` (m/s²). Default `[40, 40, 40]`
+    /// (0.8 m/s² per sample).
+    pub jerk_max: [T; 3],
+}
+
+impl<T: RealField + Copy> Default for MpcSettings<T> {
+    fn default() -> Self {
+        let c = |x: f64| -> T { nalgebra::convert(x) };
+        Self {
+            sample_time: c(0.02),
+            position_weight: [c(10.0); 3],
+            velocity_weight: [c(1.0); 3],
+            acceleration_weight: [c(0.01); 3],
+            acceleration_increment_weight: [c(0.01); 3],
+            acceleration_min: [c(-4.0); 3],
+            acceleration_max: [c(4.0); 3],
+            jerk_max: [c(40.0); 3],
+        }
+    }
+}
+
+impl<T: RealField + Copy> MpcSettings<T> {
+    /// Checks every field; see [`MpcError`] for the rules. Positive definiteness of the
+    /// condensed Hessian (some weight of each axis positive) is checked at construction.
+    pub fn validate(&self) -> Result<(), MpcError> {
+        if !(self.sample_time.is_finite() && self.sample_time > T::zero()) {
+            return Err(MpcError::InvalidSampleTime);
+        }
+        let weights = self
+            .position_weight
+            .iter()
+            .chain(&self.velocity_weight)
+            .chain(&self.acceleration_weight)
+            .chain(&self.acceleration_increment_weight);
+        for w in weights {
+            if !(w.is_finite() && *w >= T::zero()) {
+                return Err(MpcError::InvalidWeight);
+            }
+        }
+        validate_acceleration_limits(&self.acceleration_min, &self.acceleration_max)?;
+        validate_jerk_limits(&self.jerk_max)
+    }
+
+    /// Per-step increment bound `Δ_max T_s` of each axis, m/s².
+    pub fn increment_limit(&self) -> Vector3<T> {
+        let [x, y, z] = self.jerk_max;
+        Vector3::new(x, y, z) * self.sample_time
+    }
+}
+
+pub(crate) fn validate_acceleration_limits<T: RealField + Copy>(
+    min: &[T; 3],
+    max: &[T; 3],
+) -> Result<(), MpcError> {
+    for (lo, hi) in min.iter().zip(max) {
+        if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+            return Err(MpcError::InvalidAccelerationLimits);
+        }
+    }
+    Ok(())
+}
+
+pub(crate) fn validate_jerk_limits<T: RealField + Copy>(jerk: &[T; 3]) -> Result<(), MpcError> {
+    for j in jerk {
+        if !(j.is_finite() && *j > T::zero()) {
+            return Err(MpcError::InvalidRateLimit);
+        }
+    }
+    Ok(())
+}
