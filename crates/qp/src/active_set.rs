@@ -1,0 +1,719 @@
+//! Dual active-set method of Goldfarb and Idnani with Givens updates of the factors.
+//!
+//! # Factorization
+//! With `H = L Lᵀ` (computed once) and the normals `N_A` of the `q` active constraints, the
+//! method keeps `J = L⁻ᵀ Q` and an upper-triangular `R` (`q × q`) with
+//! `Jᵀ N_A = [R; 0]`. Then `H⁻¹ = J Jᵀ`, the primal step for a new normal `n` is
+//! `z = J₂ J₂ᵀ n`, and the dual step is `r = R⁻¹ J₁ᵀ n` (`J₁`: first `q` columns).
+//! Adding a constraint rotates `Jᵀ n` into `R` with `N − q − 1` Givens rotations of columns
+//! of `J`; dropping one restores the triangle of `R` with Givens rotations. Each costs
+//! `O(N²)`; no `N × N` temporary is ever formed.
+//!
+//! # Simple bounds
+//! A bound `x_i ≥ l_i` has normal `e_i`, so `Jᵀ n` is row `i` of `J` (`O(N)`, no product),
+//! and its violation is read off `x_i` (`O(1)`). Only general rows cost a dot product.
+//!
+//! # Warm start
+//! A given working set is loaded by adding its (independent) constraints to the factors
+//! without steps, then the equality-constrained optimum and its multipliers are computed;
+//! constraints with negative multipliers are dropped until the pair is dual feasible, after
+//! which the ordinary dual iterations continue. When the given set equals the set the
+//! factors already represent (the previous solve's answer, as in MPC), the factors are
+//! reused as they are: `H` and `A` never change, so `J` and `R` are still exact.
+
+use nalgebra::{RealField, SMatrix, SVector};
+
+use crate::QpError;
+use crate::linalg::{axpy, col, col_mut, dot, forward_solve_lower, givens, rotate, two_cols_mut};
+use crate::problem::Problem;
+use crate::types::{Activity, Bounds, QpSolver, Solution, SolverKind, Status, WorkingSet};
+
+/// Settings of the dual active-set method.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ActiveSetSettings<T> {
+    /// Cap on the iterations (step computations: adds, drops and dual steps) of one solve.
+    /// Bounds the solve time: each iteration costs `O(N² + N·M)`. Default: 300.
+    pub max_iterations: usize,
+    /// A constraint counts as violated when it is off by more than
+    /// `primal_tolerance · (1 + |bound|)` (rows measured after scaling by `1/‖A_j‖`).
+    /// Dimensionless. Default: `ε^0.7` (≈ 1.1e-11 in f64, ≈ 1.4e-5 in f32).
+    pub primal_tolerance: T,
+    /// A warm-start multiplier below `−dual_tolerance` is dropped before iterating.
+    /// Units of the multipliers. Default: `ε^0.7`.
+    pub dual_tolerance: T,
+    /// A new constraint is treated as linearly dependent on the active ones when
+    /// `‖J₂ᵀ n‖ ≤ dependence_tolerance · ‖Jᵀ n‖` (the sine of its angle to their span in the
+    /// `H⁻¹` metric). Dimensionless. Default: `ε^0.6` (≈ 4e-10 in f64, ≈ 7e-5 in f32).
+    pub dependence_tolerance: T,
+}
+
+impl<T: RealField + Copy> Default for ActiveSetSettings<T> {
+    fn default() -> Self {
+        let eps = T::default_epsilon();
+        Self {
+            max_iterations: 300,
+            primal_tolerance: eps.powf(nalgebra::convert(0.7)),
+            dual_tolerance: eps.powf(nalgebra::convert(0.7)),
+            dependence_tolerance: eps.powf(nalgebra::convert(0.6)),
+        }
+    }
+}
+
+impl<T: RealField + Copy> ActiveSetSettings<T> {
+    /// Checks the settings: `max_iterations ≥ 1`, tolerances finite and positive,
+    /// `dependence_tolerance < 1`.
+    ///
+    /// # Errors
+    /// [`QpError::InvalidSettings`] otherwise.
+    pub fn validate(&self) -> Result<(), QpError> {
+        let positive = |v: T| v.is_finite() && v > T::zero();
+        if self.max_iterations >= 1
+            && positive(self.primal_tolerance)
+            && positive(self.dual_tolerance)
+            && positive(self.dependence_tolerance)
+            && self.dependence_tolerance < T::one()
+        {
+            Ok(())
+        } else {
+            Err(QpError::InvalidSettings)
+        }
+    }
+}
+
+/// Factors, working set and iterate of the dual active-set method.
+#[derive(Debug, Clone)]
+pub(crate) struct ActiveSetCore<T, const N: usize, const M: usize> {
+    /// `L⁻ᵀ` (upper triangular): `J` of the empty working set.
+    linv_t: SMatrix<T, N, N>,
+    /// `J = L⁻ᵀ Q`.
+    j: SMatrix<T, N, N>,
+    /// Upper-triangular `R` in its leading `q × q` block.
+    r: SMatrix<T, N, N>,
+    /// Constraint id of each active slot: `< N` a bound, `N + j` row `j`.
+    active: [usize; N],
+    /// Side of each active slot (`true`: upper).
+    upper: [bool; N],
+    /// Multipliers (`≥ 0`) of the active slots.
+    mult: SVector<T, N>,
+    /// Number of active constraints.
+    q: usize,
+    /// The set the factors represent.
+    set: WorkingSet<N, M>,
+    /// `false` after a numerical failure: the next solve refactorizes from `L⁻ᵀ`.
+    valid: bool,
+    x: SVector<T, N>,
+    /// `Jᵀ n` of the constraint being added.
+    d: SVector<T, N>,
+    /// Primal step `z = J₂ J₂ᵀ n`.
+    z: SVector<T, N>,
+    /// Dual step `r = R⁻¹ J₁ᵀ n`.
+    step: SVector<T, N>,
+    /// `A x`.
+    ax: SVector<T, M>,
+}
+
+impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M> {
+    pub(crate) fn new(problem: &Problem<T, N, M>) -> Result<Self, QpError> {
+        let mut core = Self {
+            linv_t: SMatrix::zeros(),
+            j: problem.h,
+            r: SMatrix::zeros(),
+            active: [0; N],
+            upper: [false; N],
+            mult: SVector::zeros(),
+            q: 0,
+            set: WorkingSet::empty(),
+            valid: true,
+            x: SVector::zeros(),
+            d: SVector::zeros(),
+            z: SVector::zeros(),
+            step: SVector::zeros(),
+            ax: SVector::zeros(),
+        };
+        // L into `j`, then the columns of L⁻¹ (= rows of L⁻ᵀ) one at a time through `d`.
+        if !crate::linalg::cholesky_in_place(&mut core.j) {
+            return Err(QpError::HessianNotPositiveDefinite);
+        }
+        for c in 0..N {
+            core.d.fill(T::zero());
+            core.d[c] = T::one();
+            forward_solve_lower(&core.j, core.d.as_mut_slice());
+            for i in 0..N {
+                core.linv_t[(c, i)] = core.d[i];
+            }
+        }
+        if !core.linv_t.iter().all(|v| v.is_finite()) {
+            return Err(QpError::HessianNotPositiveDefinite);
+        }
+        core.reset();
+        Ok(core)
+    }
+
+    /// Empty working set, `J = L⁻ᵀ`.
+    fn reset(&mut self) {
+        self.j.copy_from(&self.linv_t);
+        self.q = 0;
+        self.set = WorkingSet::empty();
+        self.mult.fill(T::zero());
+        self.valid = true;
+    }
+
+    /// `nᵀ v` for constraint `k` on side `upper` (normal `±e_k` or `±A_j`).
+    #[inline]
+    fn normal_dot(problem: &Problem<T, N, M>, k: usize, upper: bool, v: &SVector<T, N>) -> T {
+        let s = if k < N {
+            v[k]
+        } else {
+            dot(col(&problem.at, k - N), v.as_slice())
+        };
+        if upper { -s } else { s }
+    }
+
+    /// Right-hand side `b` of `nᵀ x ≥ b`.
+    #[inline]
+    fn rhs(bounds: &Bounds<T, N, M>, k: usize, upper: bool) -> T {
+        match (k < N, upper) {
+            (true, false) => bounds.lower[k],
+            (true, true) => -bounds.upper[k],
+            (false, false) => bounds.row_lower[k - N],
+            (false, true) => -bounds.row_upper[k - N],
+        }
+    }
+
+    fn set_activity(&mut self, k: usize, activity: Activity) {
+        if k < N {
+            self.set.bounds[k] = activity;
+        } else if let Some(slot) = self.set.rows.get_mut(k - N) {
+            *slot = activity;
+        }
+    }
+
+    /// `d = Jᵀ n`: a row of `J` for a bound, `N` dot products for a row.
+    fn compute_d(&mut self, problem: &Problem<T, N, M>, k: usize, upper: bool) {
+        let j = self.j.as_slice();
+        if k < N {
+            for c in 0..N {
+                let v = j.get(k + c * N).copied().unwrap_or_else(T::zero);
+                self.d[c] = if upper { -v } else { v };
+            }
+        } else {
+            let a = col(&problem.at, k - N);
+            for c in 0..N {
+                let v = dot(col(&self.j, c), a);
+                self.d[c] = if upper { -v } else { v };
+            }
+        }
+    }
+
+    /// `(‖d‖², ‖d₂‖²)` with `d₂` the entries `q..N`.
+    fn d_norms(&self) -> (T, T) {
+        let d = self.d.as_slice();
+        let tail = d.get(self.q..).unwrap_or(&[]);
+        let head = d.get(..self.q).unwrap_or(&[]);
+        let t = dot(tail, tail);
+        (dot(head, head) + t, t)
+    }
+
+    fn is_dependent(&self, settings: &ActiveSetSettings<T>) -> bool {
+        let (all, tail) = self.d_norms();
+        let tol = settings.dependence_tolerance;
+        self.q >= N || !(tail > tol * tol * all)
+    }
+
+    /// Adds constraint `k` (whose `Jᵀ n` is in `d`) with multiplier `value`.
+    fn add(&mut self, k: usize, upper: bool, value: T) -> bool {
+        let q = self.q;
+        if q >= N {
+            return false;
+        }
+        for c in ((q + 1)..N).rev() {
+            let (cs, sn, rr) = givens(self.d[c - 1], self.d[c]);
+            if sn != T::zero() {
+                let (a, b) = two_cols_mut(&mut self.j, c - 1, c);
+                rotate(a, b, cs, sn);
+            }
+            self.d[c - 1] = rr;
+            self.d[c] = T::zero();
+        }
+        let rcol = col_mut(&mut self.r, q);
+        for (dst, src) in rcol.iter_mut().zip(self.d.iter()).take(q + 1) {
+            *dst = *src;
+        }
+        if let (Some(a), Some(u), Some(m)) = (
+            self.active.get_mut(q),
+            self.upper.get_mut(q),
+            self.mult.get_mut(q),
+        ) {
+            *a = k;
+            *u = upper;
+            *m = value;
+        }
+        self.q = q + 1;
+        self.set_activity(
+            k,
+            if upper {
+                Activity::Upper
+            } else {
+                Activity::Lower
+            },
+        );
+        true
+    }
+
+    /// Drops the active slot `pos` and restores the triangle of `R`.
+    fn drop_slot(&mut self, pos: usize) {
+        let q = self.q;
+        if pos >= q {
+            return;
+        }
+        self.set_activity(self.active[pos], Activity::Inactive);
+        for c in pos..q - 1 {
+            self.active[c] = self.active[c + 1];
+            self.upper[c] = self.upper[c + 1];
+            self.mult[c] = self.mult[c + 1];
+            let src = (c + 1) * N;
+            self.r.as_mut_slice().copy_within(src..src + c + 2, c * N);
+        }
+        for c in pos..q - 1 {
+            let (cs, sn, rr) = givens(self.r[(c, c)], self.r[(c + 1, c)]);
+            self.r[(c, c)] = rr;
+            self.r[(c + 1, c)] = T::zero();
+            if sn != T::zero() {
+                for k in (c + 1)..(q - 1) {
+                    let a = self.r[(c, k)];
+                    let b = self.r[(c + 1, k)];
+                    self.r[(c, k)] = cs * a + sn * b;
+                    self.r[(c + 1, k)] = cs * b - sn * a;
+                }
+                let (a, b) = two_cols_mut(&mut self.j, c, c + 1);
+                rotate(a, b, cs, sn);
+            }
+        }
+        self.q = q - 1;
+        self.mult[q - 1] = T::zero();
+    }
+
+    /// Loads a warm-start working set into freshly reset factors (no steps).
+    fn load(
+        &mut self,
+        problem: &Problem<T, N, M>,
+        settings: &ActiveSetSettings<T>,
+        warm: &WorkingSet<N, M>,
+    ) {
+        let bounds = warm.bounds.iter().enumerate();
+        let rows = warm.rows.iter().enumerate().map(|(j, a)| (N + j, a));
+        for (k, activity) in bounds.chain(rows) {
+            let upper = match activity {
+                Activity::Inactive => continue,
+                Activity::Lower => false,
+                Activity::Upper => true,
+            };
+            if self.q >= N {
+                break;
+            }
+            self.compute_d(problem, k, upper);
+            if !self.is_dependent(settings) {
+                self.add(k, upper, T::zero());
+            }
+        }
+    }
+
+    /// The optimum with the active constraints as equalities, and its multipliers:
+    /// `x = J₁ R⁻ᵀ b − J₂ J₂ᵀ f`, `u = R⁻¹ (R⁻ᵀ b + J₁ᵀ f)`.
+    fn primal_from_factor(&mut self, f: &SVector<T, N>, bounds: &Bounds<T, N, M>) {
+        let q = self.q;
+        for a in 0..q {
+            self.step[a] = Self::rhs(bounds, self.active[a], self.upper[a]);
+        }
+        // Rᵀ y = b (forward, column a of R holds row a of Rᵀ).
+        for a in 0..q {
+            let rc = col(&self.r, a);
+            let s = dot(
+                rc.get(..a).unwrap_or(&[]),
+                self.step.as_slice().get(..a).unwrap_or(&[]),
+            );
+            let diag = rc.get(a).copied().unwrap_or_else(T::one);
+            self.step[a] = (self.step[a] - s) / diag;
+        }
+        for c in 0..N {
+            self.z[c] = dot(col(&self.j, c), f.as_slice());
+        }
+        for a in 0..q {
+            self.mult[a] = self.step[a] + self.z[a];
+        }
+        Self::back_solve_r(&self.r, &mut self.mult, q);
+        self.x.fill(T::zero());
+        for c in 0..N {
+            let w = if c < q { self.step[c] } else { -self.z[c] };
+            axpy(self.x.as_mut_slice(), w, col(&self.j, c));
+        }
+    }
+
+    /// Solves `R v = rhs` in place in the leading `q` entries (column-oriented).
+    fn back_solve_r(r: &SMatrix<T, N, N>, v: &mut SVector<T, N>, q: usize) {
+        for c in (0..q).rev() {
+            let rc = col(r, c);
+            let diag = rc.get(c).copied().unwrap_or_else(T::one);
+            let vc = v[c] / diag;
+            v[c] = vc;
+            if let (Some(head), Some(rh)) = (v.as_mut_slice().get_mut(..c), rc.get(..c)) {
+                axpy(head, -vc, rh);
+            }
+        }
+    }
+
+    /// The most violated inactive constraint `(id, upper)` at `x`, if any.
+    fn most_violated(
+        &mut self,
+        problem: &Problem<T, N, M>,
+        settings: &ActiveSetSettings<T>,
+        bounds: &Bounds<T, N, M>,
+    ) -> Option<(usize, bool)> {
+        let tol = settings.primal_tolerance;
+        let one = T::one();
+        let mut best: Option<(usize, bool)> = None;
+        let mut best_score = T::zero();
+        for i in 0..N {
+            if self.set.bounds[i] != Activity::Inactive {
+                continue;
+            }
+            let (xi, l, u) = (self.x[i], bounds.lower[i], bounds.upper[i]);
+            let below = l - xi;
+            if below > tol * (one + l.abs()) && below > best_score {
+                best_score = below;
+                best = Some((i, false));
+            }
+            let above = xi - u;
+            if above > tol * (one + u.abs()) && above > best_score {
+                best_score = above;
+                best = Some((i, true));
+            }
+        }
+        if M > 0 {
+            problem.a_mul(&self.x, &mut self.ax);
+        }
+        for j in 0..M {
+            if self.set.rows[j] != Activity::Inactive {
+                continue;
+            }
+            let s = problem.row_inv_norm[j];
+            let (v, l, u) = (
+                self.ax[j] * s,
+                bounds.row_lower[j] * s,
+                bounds.row_upper[j] * s,
+            );
+            let below = l - v;
+            if below > tol * (one + l.abs()) && below > best_score {
+                best_score = below;
+                best = Some((N + j, false));
+            }
+            let above = v - u;
+            if above > tol * (one + u.abs()) && above > best_score {
+                best_score = above;
+                best = Some((N + j, true));
+            }
+        }
+        best
+    }
+
+    /// Runs the method; returns the outcome and the iteration count.
+    pub(crate) fn run(
+        &mut self,
+        problem: &Problem<T, N, M>,
+        settings: &ActiveSetSettings<T>,
+        f: &SVector<T, N>,
+        bounds: &Bounds<T, N, M>,
+        warm: Option<&WorkingSet<N, M>>,
+    ) -> (Status, usize) {
+        let max_iter = settings.max_iterations;
+        let mut iterations = 0usize;
+        let reuse = match warm {
+            Some(w) => self.valid && *w == self.set,
+            None => false,
+        };
+        if !reuse {
+            self.reset();
+            if let Some(w) = warm {
+                self.load(problem, settings, w);
+            }
+        }
+        if !bounds.is_consistent() {
+            self.primal_from_factor(f, bounds);
+            return (Status::PrimalInfeasible, 0);
+        }
+        // Make the starting pair dual feasible (only a warm start can violate this).
+        loop {
+            self.primal_from_factor(f, bounds);
+            let mut worst = None;
+            let mut worst_val = -settings.dual_tolerance;
+            for a in 0..self.q {
+                if self.mult[a] < worst_val {
+                    worst_val = self.mult[a];
+                    worst = Some(a);
+                }
+            }
+            let Some(pos) = worst else { break };
+            if iterations >= max_iter {
+                return (Status::MaxIterations, iterations);
+            }
+            iterations += 1;
+            self.drop_slot(pos);
+        }
+        for a in 0..self.q {
+            self.mult[a] = self.mult[a].max(T::zero());
+        }
+        let eps = T::default_epsilon();
+        let mut refined = true;
+        loop {
+            let Some((k, upper)) = self.most_violated(problem, settings, bounds) else {
+                if refined {
+                    return self.finish(Status::Optimal, iterations);
+                }
+                // Recompute x and the multipliers from the factors (removes the drift of
+                // the step updates) and check once more.
+                self.primal_from_factor(f, bounds);
+                for a in 0..self.q {
+                    self.mult[a] = self.mult[a].max(T::zero());
+                }
+                refined = true;
+                continue;
+            };
+            refined = false;
+            let b = Self::rhs(bounds, k, upper);
+            let mut added_mult = T::zero();
+            loop {
+                if iterations >= max_iter {
+                    return self.finish(Status::MaxIterations, iterations);
+                }
+                iterations += 1;
+                self.compute_d(problem, k, upper);
+                let q = self.q;
+                let dependent = self.is_dependent(settings);
+                // Dual step r = R⁻¹ d₁.
+                for a in 0..q {
+                    self.step[a] = self.d[a];
+                }
+                Self::back_solve_r(&self.r, &mut self.step, q);
+                let mut step_max = T::zero();
+                for a in 0..q {
+                    step_max = step_max.max(self.step[a].abs());
+                }
+                let threshold = eps * step_max;
+                let mut blocking: Option<(usize, T)> = None;
+                for a in 0..q {
+                    let ra = self.step[a];
+                    if ra > threshold {
+                        let ratio = self.mult[a] / ra;
+                        match blocking {
+                            Some((_, t)) if t <= ratio => {}
+                            _ => blocking = Some((a, ratio)),
+                        }
+                    }
+                }
+                if dependent {
+                    // n lies in the span of the active normals: step in the dual only.
+                    let Some((pos, t1)) = blocking else {
+                        return self.finish(Status::PrimalInfeasible, iterations);
+                    };
+                    self.dual_step(t1);
+                    added_mult += t1;
+                    self.drop_slot(pos);
+                    continue;
+                }
+                // Primal step z = J₂ d₂.
+                self.z.fill(T::zero());
+                for c in q..N {
+                    let dc = self.d[c];
+                    axpy(self.z.as_mut_slice(), dc, col(&self.j, c));
+                }
+                let (_, tail) = self.d_norms();
+                let slack = Self::normal_dot(problem, k, upper, &self.x) - b;
+                let t2 = (-slack).max(T::zero()) / tail;
+                if !t2.is_finite() {
+                    return self.fail(iterations);
+                }
+                match blocking {
+                    Some((pos, t1)) if t1 < t2 => {
+                        self.x.axpy(t1, &self.z, T::one());
+                        self.dual_step(t1);
+                        added_mult += t1;
+                        self.drop_slot(pos);
+                    }
+                    _ => {
+                        self.x.axpy(t2, &self.z, T::one());
+                        self.dual_step(t2);
+                        added_mult += t2;
+                        if !self.add(k, upper, added_mult) {
+                            return self.fail(iterations);
+                        }
+                        break;
+                    }
+                }
+            }
+        }
+    }
+
+    /// `u ← max(0, u − t r)` on the active slots.
+    fn dual_step(&mut self, t: T) {
+        for a in 0..self.q {
+            self.mult[a] = (self.mult[a] - t * self.step[a]).max(T::zero());
+        }
+    }
+
+    fn finish(&mut self, status: Status, iterations: usize) -> (Status, usize) {
+        let finite =
+            self.x.iter().all(|v| v.is_finite()) && self.mult.iter().all(|v| v.is_finite());
+        if finite {
+            (status, iterations)
+        } else {
+            self.fail(iterations)
+        }
+    }
+
+    fn fail(&mut self, iterations: usize) -> (Status, usize) {
+        self.valid = false;
+        (Status::NumericalError, iterations)
+    }
+
+    /// Writes `x`, the duals and the working set into `sol`.
+    pub(crate) fn fill(&self, sol: &mut Solution<T, N, M>) {
+        sol.x = self.x;
+        sol.bound_duals.fill(T::zero());
+        sol.row_duals.fill(T::zero());
+        for a in 0..self.q {
+            let k = self.active[a];
+            let value = if self.upper[a] {
+                self.mult[a]
+            } else {
+                -self.mult[a]
+            };
+            if k < N {
+                sol.bound_duals[k] = value;
+            } else if let Some(slot) = sol.row_duals.get_mut(k - N) {
+                *slot = value;
+            }
+        }
+        sol.certificate.working_set = if self.valid {
+            self.set
+        } else {
+            WorkingSet::empty()
+        };
+    }
+}
+
+/// Checks the per-solve data.
+pub(crate) fn validate_inputs<T: RealField + Copy, const N: usize, const M: usize>(
+    f: &SVector<T, N>,
+    bounds: &Bounds<T, N, M>,
+) -> Result<(), QpError> {
+    if !f.iter().all(|v| v.is_finite()) {
+        return Err(QpError::NonFiniteLinearCost);
+    }
+    bounds.validate()
+}
+
+/// Dual active-set QP solver (Goldfarb–Idnani) for fixed `H` and `A`.
+///
+/// See the [crate documentation](crate) for the method and its cost. Holds `H`, `Aᵀ`,
+/// `L⁻ᵀ`, `J`, `R` (five `N × N`-sized matrices for `M = N`) and a few vectors.
+#[derive(Debug, Clone)]
+pub struct ActiveSetSolver<T, const N: usize, const M: usize> {
+    problem: Problem<T, N, M>,
+    core: ActiveSetCore<T, N, M>,
+    settings: ActiveSetSettings<T>,
+    solution: Solution<T, N, M>,
+    scratch_n: SVector<T, N>,
+    scratch_m: SVector<T, M>,
+}
+
+impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetSolver<T, N, M> {
+    /// Validates `H` (finite, symmetric, positive definite) and `A` (finite), factorizes
+    /// `H = L Lᵀ` and stores `L⁻ᵀ`.
+    ///
+    /// # Errors
+    /// [`QpError::NonFiniteHessian`], [`QpError::NonFiniteConstraintMatrix`],
+    /// [`QpError::HessianNotSymmetric`], [`QpError::HessianNotPositiveDefinite`],
+    /// [`QpError::InvalidSettings`].
+    pub fn new(
+        h: &SMatrix<T, N, N>,
+        a: &SMatrix<T, M, N>,
+        settings: ActiveSetSettings<T>,
+    ) -> Result<Self, QpError> {
+        settings.validate()?;
+        let problem = Problem::new(h, a)?;
+        let core = ActiveSetCore::new(&problem)?;
+        Ok(Self {
+            problem,
+            core,
+            settings,
+            solution: Solution::zeroed(),
+            scratch_n: SVector::zeros(),
+            scratch_m: SVector::zeros(),
+        })
+    }
+
+    /// The settings in use.
+    pub fn settings(&self) -> &ActiveSetSettings<T> {
+        &self.settings
+    }
+
+    /// Replaces the settings.
+    ///
+    /// # Errors
+    /// [`QpError::InvalidSettings`] (the old settings are kept).
+    pub fn set_settings(&mut self, settings: ActiveSetSettings<T>) -> Result<(), QpError> {
+        settings.validate()?;
+        self.settings = settings;
+        Ok(())
+    }
+
+    /// The answer of the last solve.
+    pub fn solution(&self) -> &Solution<T, N, M> {
+        &self.solution
+    }
+}
+
+/// Runs the active set into `solution` (shared with the composed solver).
+pub(crate) fn solve_active_set<T: RealField + Copy, const N: usize, const M: usize>(
+    problem: &Problem<T, N, M>,
+    core: &mut ActiveSetCore<T, N, M>,
+    settings: &ActiveSetSettings<T>,
+    f: &SVector<T, N>,
+    bounds: &Bounds<T, N, M>,
+    warm_start: Option<&WorkingSet<N, M>>,
+    solution: &mut Solution<T, N, M>,
+    scratch_n: &mut SVector<T, N>,
+    scratch_m: &mut SVector<T, M>,
+) {
+    let (status, iterations) = core.run(problem, settings, f, bounds, warm_start);
+    core.fill(solution);
+    solution.certificate.status = status;
+    solution.certificate.solver = SolverKind::ActiveSet;
+    solution.certificate.iterations = iterations;
+    problem.certify(f, bounds, solution, scratch_n, scratch_m);
+}
+
+impl<T: RealField + Copy, const N: usize, const M: usize> QpSolver<T, N, M>
+    for ActiveSetSolver<T, N, M>
+{
+    fn solve(
+        &mut self,
+        f: &SVector<T, N>,
+        bounds: &Bounds<T, N, M>,
+        warm_start: Option<&WorkingSet<N, M>>,
+    ) -> Result<&Solution<T, N, M>, QpError> {
+        validate_inputs(f, bounds)?;
+        solve_active_set(
+            &self.problem,
+            &mut self.core,
+            &self.settings,
+            f,
+            bounds,
+            warm_start,
+            &mut self.solution,
+            &mut self.scratch_n,
+            &mut self.scratch_m,
+        );
+        Ok(&self.solution)
+    }
+}

@@ -1,0 +1,167 @@
+//! Small dense kernels on column-major slices: dot products, axpy, Givens rotations,
+//! in-place Cholesky and triangular solves. No allocation, no recursion, no temporaries
+//! larger than a few scalars.
+
+use nalgebra::{RealField, SMatrix};
+
+/// Column `c` of a column-major `R × C` matrix (empty if `c` is out of range).
+#[inline]
+pub(crate) fn col<T, const R: usize, const C: usize>(m: &SMatrix<T, R, C>, c: usize) -> &[T] {
+    m.as_slice().get(c * R..(c + 1) * R).unwrap_or(&[])
+}
+
+/// Mutable column `c` of a column-major `R × C` matrix (empty if `c` is out of range).
+#[inline]
+pub(crate) fn col_mut<T, const R: usize, const C: usize>(
+    m: &mut SMatrix<T, R, C>,
+    c: usize,
+) -> &mut [T] {
+    m.as_mut_slice()
+        .get_mut(c * R..(c + 1) * R)
+        .unwrap_or(&mut [])
+}
+
+/// Two distinct mutable columns `a < b`.
+#[inline]
+pub(crate) fn two_cols_mut<T, const R: usize, const C: usize>(
+    m: &mut SMatrix<T, R, C>,
+    a: usize,
+    b: usize,
+) -> (&mut [T], &mut [T]) {
+    let s = m.as_mut_slice();
+    match s.split_at_mut_checked(b * R) {
+        Some((head, tail)) => (
+            head.get_mut(a * R..(a + 1) * R).unwrap_or(&mut []),
+            tail.get_mut(..R).unwrap_or(&mut []),
+        ),
+        None => (&mut [], &mut []),
+    }
+}
+
+/// `aᵀ b` with four partial sums (shorter slice decides the length).
+#[inline]
+pub(crate) fn dot<T: RealField + Copy>(a: &[T], b: &[T]) -> T {
+    let zero = T::zero();
+    let (mut s0, mut s1, mut s2, mut s3) = (zero, zero, zero, zero);
+    let mut ca = a.chunks_exact(4);
+    let mut cb = b.chunks_exact(4);
+    for (x, y) in (&mut ca).zip(&mut cb) {
+        if let ([x0, x1, x2, x3], [y0, y1, y2, y3]) = (x, y) {
+            s0 += *x0 * *y0;
+            s1 += *x1 * *y1;
+            s2 += *x2 * *y2;
+            s3 += *x3 * *y3;
+        }
+    }
+    for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
+        s0 += *x * *y;
+    }
+    (s0 + s1) + (s2 + s3)
+}
+
+/// `y += alpha x`.
+#[inline]
+pub(crate) fn axpy<T: RealField + Copy>(y: &mut [T], alpha: T, x: &[T]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += alpha * *xi;
+    }
+}
+
+/// A Givens rotation `(c, s)` with `[c s; -s c] [a; b] = [r; 0]`, and `r = hypot(a, b)`.
+#[inline]
+pub(crate) fn givens<T: RealField + Copy>(a: T, b: T) -> (T, T, T) {
+    if b == T::zero() {
+        return (T::one(), T::zero(), a);
+    }
+    let r = a.hypot(b);
+    (a / r, b / r, r)
+}
+
+/// Applies `[c s; -s c]` to the pairs `(x_k, y_k)`.
+#[inline]
+pub(crate) fn rotate<T: RealField + Copy>(x: &mut [T], y: &mut [T], c: T, s: T) {
+    for (xi, yi) in x.iter_mut().zip(y.iter_mut()) {
+        let a = *xi;
+        let b = *yi;
+        *xi = c * a + s * b;
+        *yi = c * b - s * a;
+    }
+}
+
+/// In-place Cholesky `K = L Lᵀ` of a symmetric matrix of which the lower triangle is read;
+/// on success the lower triangle holds `L` and the strict upper triangle is zeroed.
+///
+/// Returns `false` (matrix partly overwritten) when a pivot is not positive or not finite,
+/// or falls below `ε · n ·` the largest original diagonal (numerically not definite).
+pub(crate) fn cholesky_in_place<T: RealField + Copy, const N: usize>(
+    k: &mut SMatrix<T, N, N>,
+) -> bool {
+    let mut max_diag = T::zero();
+    for i in 0..N {
+        max_diag = max_diag.max(k[(i, i)].abs());
+    }
+    let n_t: T = nalgebra::convert(N as f64);
+    let floor = T::default_epsilon() * n_t * max_diag;
+    for j in 0..N {
+        let mut d = k[(j, j)];
+        for p in 0..j {
+            let v = k[(j, p)];
+            d -= v * v;
+        }
+        if !(d.is_finite() && d > floor && d > T::zero()) {
+            return false;
+        }
+        let ljj = d.sqrt();
+        k[(j, j)] = ljj;
+        for i in (j + 1)..N {
+            let mut s = k[(i, j)];
+            for p in 0..j {
+                s -= k[(i, p)] * k[(j, p)];
+            }
+            k[(i, j)] = s / ljj;
+        }
+    }
+    for c in 1..N {
+        for r in 0..c {
+            k[(r, c)] = T::zero();
+        }
+    }
+    true
+}
+
+/// Solves `L y = b` in place (`L` lower triangular, column-oriented).
+pub(crate) fn forward_solve_lower<T: RealField + Copy, const N: usize>(
+    l: &SMatrix<T, N, N>,
+    b: &mut [T],
+) {
+    for j in 0..N {
+        let column = col(l, j);
+        let (Some(&ljj), Some(bj)) = (column.get(j), b.get(j).copied()) else {
+            return;
+        };
+        let yj = bj / ljj;
+        if let Some(slot) = b.get_mut(j) {
+            *slot = yj;
+        }
+        if let (Some(tail), Some(ltail)) = (b.get_mut(j + 1..), column.get(j + 1..)) {
+            axpy(tail, -yj, ltail);
+        }
+    }
+}
+
+/// Solves `Lᵀ x = y` in place (`L` lower triangular).
+pub(crate) fn backward_solve_lower_t<T: RealField + Copy, const N: usize>(
+    l: &SMatrix<T, N, N>,
+    b: &mut [T],
+) {
+    for j in (0..N).rev() {
+        let column = col(l, j);
+        let s = match (column.get(j + 1..), b.get(j + 1..)) {
+            (Some(lt), Some(bt)) => dot(lt, bt),
+            _ => T::zero(),
+        };
+        if let (Some(&ljj), Some(slot)) = (column.get(j), b.get_mut(j)) {
+            *slot = (*slot - s) / ljj;
+        }
+    }
+}

@@ -1,0 +1,147 @@
+//! The fixed problem data (`H`, `A`) shared by the solvers, its validation, and the KKT
+//! residuals of a returned point.
+
+use nalgebra::{RealField, SMatrix, SVector};
+
+use crate::QpError;
+use crate::linalg::{col, dot};
+use crate::types::{Bounds, KktResiduals, Solution};
+
+/// Validated `H` (symmetrized) and `Aᵀ` (stored transposed so that a row of `A` is a
+/// contiguous column), plus the row norms used to scale row violations.
+#[derive(Debug, Clone)]
+pub(crate) struct Problem<T, const N: usize, const M: usize> {
+    pub(crate) h: SMatrix<T, N, N>,
+    pub(crate) at: SMatrix<T, N, M>,
+    /// `1 / ‖A_j‖` (1 for a zero row).
+    pub(crate) row_inv_norm: SVector<T, M>,
+}
+
+impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
+    pub(crate) fn new(h: &SMatrix<T, N, N>, a: &SMatrix<T, M, N>) -> Result<Self, QpError> {
+        const { assert!(N > 0, "a QP needs at least one variable") };
+        if !h.iter().all(|v| v.is_finite()) {
+            return Err(QpError::NonFiniteHessian);
+        }
+        if !a.iter().all(|v| v.is_finite()) {
+            return Err(QpError::NonFiniteConstraintMatrix);
+        }
+        let mut max_abs = T::zero();
+        for v in h.iter() {
+            max_abs = max_abs.max(v.abs());
+        }
+        let tol = T::default_epsilon().sqrt() * max_abs;
+        let half: T = nalgebra::convert(0.5);
+        let mut sym = SMatrix::<T, N, N>::zeros();
+        for c in 0..N {
+            for r in 0..N {
+                let (x, y) = (h[(r, c)], h[(c, r)]);
+                if (x - y).abs() > tol {
+                    return Err(QpError::HessianNotSymmetric);
+                }
+                sym[(r, c)] = half * (x + y);
+            }
+        }
+        let mut at = SMatrix::<T, N, M>::zeros();
+        for j in 0..M {
+            for i in 0..N {
+                at[(i, j)] = a[(j, i)];
+            }
+        }
+        let mut row_inv_norm = SVector::<T, M>::zeros();
+        for j in 0..M {
+            let column = col(&at, j);
+            let norm = dot(column, column).sqrt();
+            row_inv_norm[j] = if norm > T::zero() {
+                T::one() / norm
+            } else {
+                T::one()
+            };
+        }
+        Ok(Self {
+            h: sym,
+            at,
+            row_inv_norm,
+        })
+    }
+
+    /// `H x` into `out`.
+    pub(crate) fn h_mul(&self, x: &SVector<T, N>, out: &mut SVector<T, N>) {
+        // H is symmetric: (H x)_i = column_i · x, contiguous.
+        for i in 0..N {
+            out[i] = dot(col(&self.h, i), x.as_slice());
+        }
+    }
+
+    /// `A x` into `out`.
+    pub(crate) fn a_mul(&self, x: &SVector<T, N>, out: &mut SVector<T, M>) {
+        for j in 0..M {
+            out[j] = dot(col(&self.at, j), x.as_slice());
+        }
+    }
+
+    /// `out += Aᵀ y`.
+    pub(crate) fn at_mul_add(&self, y: &SVector<T, M>, out: &mut SVector<T, N>) {
+        for j in 0..M {
+            let yj = y[j];
+            if yj != T::zero() {
+                crate::linalg::axpy(out.as_mut_slice(), yj, col(&self.at, j));
+            }
+        }
+    }
+
+    /// Fills the objective and KKT residuals of `sol` (its `x` and duals must be set).
+    /// Uses `scratch_n` and `scratch_m` as workspace.
+    pub(crate) fn certify(
+        &self,
+        f: &SVector<T, N>,
+        bounds: &Bounds<T, N, M>,
+        sol: &mut Solution<T, N, M>,
+        scratch_n: &mut SVector<T, N>,
+        scratch_m: &mut SVector<T, M>,
+    ) {
+        let zero = T::zero();
+        let half: T = nalgebra::convert(0.5);
+        self.h_mul(&sol.x, scratch_n);
+        let objective = half * sol.x.dot(scratch_n) + f.dot(&sol.x);
+        *scratch_n += f;
+        *scratch_n += &sol.bound_duals;
+        self.at_mul_add(&sol.row_duals, scratch_n);
+        let stationarity = scratch_n.amax();
+        self.a_mul(&sol.x, scratch_m);
+
+        let mut primal = zero;
+        let mut complementarity = zero;
+        let mut visit = |value: T, lower: T, upper: T, dual: T| {
+            primal = primal.max(lower - value).max(value - upper);
+            if dual > zero {
+                complementarity = complementarity.max(dual * (upper - value).abs());
+            } else if dual < zero {
+                complementarity = complementarity.max(-dual * (value - lower).abs());
+            }
+        };
+        for i in 0..N {
+            visit(
+                sol.x[i],
+                bounds.lower[i],
+                bounds.upper[i],
+                sol.bound_duals[i],
+            );
+        }
+        for j in 0..M {
+            visit(
+                scratch_m[j],
+                bounds.row_lower[j],
+                bounds.row_upper[j],
+                sol.row_duals[j],
+            );
+        }
+        let cert = &mut sol.certificate;
+        cert.objective = objective;
+        cert.residuals = KktResiduals {
+            stationarity,
+            primal,
+            complementarity,
+        };
+    }
+}

@@ -1,0 +1,249 @@
+//! Problem bounds, working sets, outcomes and certificates shared by all solvers.
+
+use nalgebra::{RealField, SVector};
+
+use crate::QpError;
+
+/// The bounds of one solve: `lower ≤ x ≤ upper` and `row_lower ≤ A x ≤ row_upper`.
+///
+/// All entries must be finite (use a large finite value such as `1e20` for a side that is
+/// not constrained). `lower[i] == upper[i]` is an equality. A bound with `lower > upper` is
+/// not an error: the solve reports [`Status::PrimalInfeasible`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bounds<T, const N: usize, const M: usize> {
+    /// Lower bounds `l` of the variables.
+    pub lower: SVector<T, N>,
+    /// Upper bounds `u` of the variables.
+    pub upper: SVector<T, N>,
+    /// Lower bounds `l_A` of the general rows `A x`.
+    pub row_lower: SVector<T, M>,
+    /// Upper bounds `u_A` of the general rows `A x`.
+    pub row_upper: SVector<T, M>,
+}
+
+impl<T: RealField + Copy, const N: usize, const M: usize> Bounds<T, N, M> {
+    /// Bounds from the four vectors.
+    pub fn new(
+        lower: SVector<T, N>,
+        upper: SVector<T, N>,
+        row_lower: SVector<T, M>,
+        row_upper: SVector<T, M>,
+    ) -> Self {
+        Self {
+            lower,
+            upper,
+            row_lower,
+            row_upper,
+        }
+    }
+
+    /// Checks that every bound is finite.
+    ///
+    /// # Errors
+    /// [`QpError::NonFiniteBound`] when one is NaN or infinite.
+    pub fn validate(&self) -> Result<(), QpError> {
+        let finite = self
+            .lower
+            .iter()
+            .chain(self.upper.iter())
+            .chain(self.row_lower.iter())
+            .chain(self.row_upper.iter())
+            .all(|v| v.is_finite());
+        if finite {
+            Ok(())
+        } else {
+            Err(QpError::NonFiniteBound)
+        }
+    }
+
+    /// `true` when `lower ≤ upper` and `row_lower ≤ row_upper` hold entry by entry.
+    pub fn is_consistent(&self) -> bool {
+        self.lower
+            .iter()
+            .zip(self.upper.iter())
+            .all(|(l, u)| l <= u)
+            && self
+                .row_lower
+                .iter()
+                .zip(self.row_upper.iter())
+                .all(|(l, u)| l <= u)
+    }
+}
+
+/// Which side of a two-sided constraint is held active.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Activity {
+    /// Not in the working set.
+    #[default]
+    Inactive,
+    /// The lower side (`x_i = l_i` or `A_j x = l_A,j`) is active.
+    Lower,
+    /// The upper side (`x_i = u_i` or `A_j x = u_A,j`) is active.
+    Upper,
+}
+
+/// A working set: which variable bounds and which general rows are active, and on which side.
+///
+/// Returned in every [`Certificate`]; pass the previous one back to the next solve to warm
+/// start (the MPC does this every tick). `N + M` bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct WorkingSet<const N: usize, const M: usize> {
+    /// Activity of the simple bounds `l ≤ x ≤ u`, one per variable.
+    pub bounds: [Activity; N],
+    /// Activity of the general rows `l_A ≤ A x ≤ u_A`, one per row.
+    pub rows: [Activity; M],
+}
+
+impl<const N: usize, const M: usize> Default for WorkingSet<N, M> {
+    fn default() -> Self {
+        Self::empty()
+    }
+}
+
+impl<const N: usize, const M: usize> WorkingSet<N, M> {
+    /// The empty working set (a cold start).
+    pub const fn empty() -> Self {
+        Self {
+            bounds: [Activity::Inactive; N],
+            rows: [Activity::Inactive; M],
+        }
+    }
+
+    /// Number of active constraints (bounds and rows).
+    pub fn len(&self) -> usize {
+        self.bounds
+            .iter()
+            .chain(self.rows.iter())
+            .filter(|a| **a != Activity::Inactive)
+            .count()
+    }
+
+    /// `true` when nothing is active.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// Outcome of a solve.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum Status {
+    /// The returned point satisfies the KKT conditions within the solver's tolerances.
+    Optimal,
+    /// The iteration cap was reached; the returned point is the last iterate.
+    MaxIterations,
+    /// The constraints have no common point (`l > u`, `l_A > u_A`, or inconsistent rows).
+    PrimalInfeasible,
+    /// The iteration broke down numerically (non-finite iterate or a lost factorization).
+    NumericalError,
+}
+
+/// Which algorithm produced a [`Solution`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum SolverKind {
+    /// The dual active-set method ([`ActiveSetSolver`](crate::ActiveSetSolver)).
+    ActiveSet,
+    /// The ADMM method ([`AdmmSolver`](crate::AdmmSolver)).
+    Admm,
+}
+
+/// KKT residuals of a returned point, all in the infinity norm.
+///
+/// With bound duals `z` and row duals `y` (negative on an active lower side, positive on an
+/// active upper side):
+/// - `stationarity = ‖H x + f + z + Aᵀ y‖∞`,
+/// - `primal = max violation of l ≤ x ≤ u and l_A ≤ A x ≤ u_A`,
+/// - `complementarity = max over constraints of |dual| · distance to the bound of its sign`
+///   (a negative dual pushes on the lower side, a positive one on the upper side, so a dual
+///   of the wrong sign shows up here as `|dual| · (u - l)`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KktResiduals<T> {
+    /// `‖H x + f + z + Aᵀ y‖∞`.
+    pub stationarity: T,
+    /// Largest bound or row violation.
+    pub primal: T,
+    /// Largest `|dual| · slack` product.
+    pub complementarity: T,
+}
+
+/// What a solve certifies about its answer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Certificate<T, const N: usize, const M: usize> {
+    /// The outcome.
+    pub status: Status,
+    /// Which algorithm produced the answer.
+    pub solver: SolverKind,
+    /// Iterations of the answering algorithm (for the active set: one per computed step
+    /// direction, i.e. per add, drop or dual step; for ADMM: one per ADMM update).
+    pub iterations: usize,
+    /// Objective `½ xᵀ H x + fᵀ x` at the returned point.
+    pub objective: T,
+    /// KKT residuals of the returned point.
+    pub residuals: KktResiduals<T>,
+    /// The active constraints at the returned point (for ADMM: those whose dual is
+    /// non-zero). Pass it to the next solve to warm start.
+    pub working_set: WorkingSet<N, M>,
+}
+
+/// A primal-dual answer and its certificate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Solution<T, const N: usize, const M: usize> {
+    /// The primal point `x`.
+    pub x: SVector<T, N>,
+    /// Duals `z` of the simple bounds (`≤ 0` on an active lower bound, `≥ 0` on an upper one).
+    pub bound_duals: SVector<T, N>,
+    /// Duals `y` of the general rows (`≤ 0` on an active lower side, `≥ 0` on an upper one).
+    pub row_duals: SVector<T, M>,
+    /// Status, solver, iterations, residuals and working set.
+    pub certificate: Certificate<T, N, M>,
+}
+
+impl<T: RealField + Copy, const N: usize, const M: usize> Solution<T, N, M> {
+    pub(crate) fn zeroed() -> Self {
+        let zero = T::zero();
+        Self {
+            x: SVector::zeros(),
+            bound_duals: SVector::zeros(),
+            row_duals: SVector::zeros(),
+            certificate: Certificate {
+                status: Status::NumericalError,
+                solver: SolverKind::ActiveSet,
+                iterations: 0,
+                objective: zero,
+                residuals: KktResiduals {
+                    stationarity: zero,
+                    primal: zero,
+                    complementarity: zero,
+                },
+                working_set: WorkingSet::empty(),
+            },
+        }
+    }
+
+    /// `true` when the status is [`Status::Optimal`].
+    pub fn is_optimal(&self) -> bool {
+        self.certificate.status == Status::Optimal
+    }
+}
+
+/// The common interface of the solvers, so a controller can swap them.
+///
+/// `H` and `A` are fixed when the solver is built; every solve takes the linear cost and
+/// the bounds, which may change every call.
+pub trait QpSolver<T: RealField + Copy, const N: usize, const M: usize> {
+    /// Solves `min ½ xᵀ H x + fᵀ x` s.t. `bounds`, optionally warm started from a working
+    /// set (typically the previous solve's [`Certificate::working_set`]).
+    ///
+    /// The returned solution lives in the solver and stays valid until the next solve.
+    ///
+    /// # Errors
+    /// [`QpError::NonFiniteLinearCost`] or [`QpError::NonFiniteBound`] for non-finite data.
+    /// Non-convergence and infeasibility are reported in the certificate, not as errors.
+    fn solve(
+        &mut self,
+        f: &SVector<T, N>,
+        bounds: &Bounds<T, N, M>,
+        warm_start: Option<&WorkingSet<N, M>>,
+    ) -> Result<&Solution<T, N, M>, QpError>;
+}
