@@ -64,8 +64,8 @@ pub enum PlantError {
     NonFiniteInput,
     /// A state (or a state produced by integration) holds NaN or ±∞.
     NonFiniteState,
-    /// The pitch angle is too close to ±90°, where the Euler-rate map of eq. (3) is
-    /// singular (see [`crate::EULER_SINGULARITY_COS`]).
+    /// The pitch angle is at, beyond or too close to ±90°, where the Euler-rate map of
+    /// eq. (3) is singular (see [`crate::EULER_SINGULARITY_COS`]).
     EulerSingularity,
     /// A parameter failed validation.
     InvalidParameter {
