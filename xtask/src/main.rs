@@ -7,6 +7,8 @@ use std::env;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
+mod firmware;
+
 type Result<T> = std::result::Result<T, String>;
 
 const USAGE: &str = "\
@@ -17,6 +19,8 @@ Commands:
               builds), benchmark compilation, and the firmware run in QEMU when
               qemu-system-arm is installed
   no-std      only build every controller crate for thumbv7em-none-eabihf
+  firmware    build the Cortex-M4F images, run them in QEMU, check instruction/stack/
+              flash figures against firmware/snapshot.toml (`--update` rewrites it)
   help        this text
 ";
 
@@ -37,6 +41,7 @@ fn try_main() -> Result<()> {
     match cmd.as_deref() {
         Some("test") => test(&rest),
         Some("no-std") => no_std_builds(),
+        Some("firmware") => firmware::command(&rest),
         Some("help") | Some("--help") | Some("-h") | None => {
             print!("{USAGE}");
             Ok(())
@@ -105,5 +110,6 @@ fn test(extra: &[String]) -> Result<()> {
     let mut c = cargo();
     c.args(["bench", "--workspace", "--no-run"]);
     run(c)?;
+    firmware::test_step()?;
     Ok(())
 }
