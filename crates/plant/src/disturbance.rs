@@ -201,3 +201,129 @@ impl<T: RealField + Copy, const C: usize> Default for DisturbanceSchedule<T, C> 
         Self::new()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: f64, b: f64) -> bool {
+        (a - b).abs() < 1e-12
+    }
+
+    #[test]
+    fn half_sine_shape() {
+        let p = HalfSinePulse::new(Channel::RollTorque, 30.0f64, 1.5, 1.3).unwrap();
+        assert_eq!(p.value_at(29.999), 0.0);
+        assert!(close(p.value_at(30.0), 0.0));
+        assert!(close(p.value_at(30.75), 1.3), "peak at mid-pulse");
+        assert!(close(
+            p.value_at(30.375),
+            1.3 * (core::f64::consts::FRAC_PI_4).sin()
+        ));
+        assert!(p.value_at(31.5).abs() < 1e-12);
+        assert_eq!(p.value_at(31.501), 0.0);
+        assert_eq!(p.value_at(f64::NAN), 0.0);
+        assert_eq!(p.input_at(30.75).torque.y, 0.0);
+        assert!(close(p.input_at(30.75).torque.x, 1.3));
+    }
+
+    #[test]
+    fn table2_preset() {
+        let s = DisturbanceSchedule::<f64, 3>::table2();
+        assert_eq!(s.len(), TABLE2_PULSES);
+        let expected = [
+            (Channel::Thrust, 25.0, 3.25),
+            (Channel::RollTorque, 30.0, 1.30),
+            (Channel::PitchTorque, 40.0, 1.30),
+        ];
+        for (p, (channel, onset, amplitude)) in s.pulses().iter().zip(expected) {
+            assert_eq!(
+                (p.channel, p.onset, p.duration, p.amplitude),
+                (channel, onset, 1.5, amplitude)
+            );
+        }
+        assert_eq!(s.at(20.0), GeneralizedInput::zero());
+        let thrust_peak = s.at(25.75);
+        assert!(close(thrust_peak.thrust, 3.25) && thrust_peak.torque == Vector3::zeros());
+        let roll_peak = s.at(30.75);
+        assert!(close(roll_peak.torque.x, 1.30) && roll_peak.thrust == 0.0);
+        let pitch_peak = s.at(40.75);
+        assert!(close(pitch_peak.torque.y, 1.30) && pitch_peak.torque.x == 0.0);
+        assert_eq!(s.at(45.0), GeneralizedInput::zero());
+        // A larger capacity keeps room for more pulses (f32 as on the MCU).
+        let mut bigger = DisturbanceSchedule::<f32, 5>::table2();
+        assert!(
+            bigger
+                .push(HalfSinePulse::new(Channel::YawTorque, 50.0, 1.0, 0.2).unwrap())
+                .is_ok()
+        );
+        assert!((bigger.at(50.5).torque.z - 0.2).abs() < 1e-6);
+    }
+
+    #[test]
+    fn overlapping_pulses_add() {
+        let mut s = DisturbanceSchedule::<f64, 4>::new();
+        assert!(s.is_empty());
+        s.push(HalfSinePulse::new(Channel::Thrust, 0.0, 2.0, 1.0).unwrap())
+            .unwrap();
+        s.push(HalfSinePulse::new(Channel::Thrust, 0.0, 2.0, -0.25).unwrap())
+            .unwrap();
+        s.push(HalfSinePulse::new(Channel::YawTorque, 0.5, 1.0, 0.1).unwrap())
+            .unwrap();
+        let d = s.at(1.0);
+        assert!(close(d.thrust, 0.75));
+        assert!(close(d.torque.z, 0.1));
+        s.clear();
+        assert_eq!(s.at(1.0), GeneralizedInput::zero());
+    }
+
+    #[test]
+    fn push_into_full_schedule_is_a_typed_error() {
+        let mut s = DisturbanceSchedule::<f64, 3>::table2();
+        let extra = HalfSinePulse::new(Channel::YawTorque, 1.0, 1.0, 0.1).unwrap();
+        assert_eq!(
+            s.push(extra),
+            Err(PlantError::CapacityExceeded { capacity: 3 })
+        );
+        assert_eq!(s, DisturbanceSchedule::table2(), "unchanged on error");
+        let mut none = DisturbanceSchedule::<f32, 0>::new();
+        assert_eq!(
+            none.push(HalfSinePulse::new(Channel::Thrust, 0.0, 1.0, 1.0).unwrap()),
+            Err(PlantError::CapacityExceeded { capacity: 0 })
+        );
+    }
+
+    #[test]
+    fn rejects_bad_pulses() {
+        let bad = |which| Err(PlantError::InvalidParameter { which });
+        assert_eq!(
+            HalfSinePulse::new(Channel::Thrust, f64::NAN, 1.0, 1.0),
+            bad(Parameter::PulseOnset)
+        );
+        assert_eq!(
+            HalfSinePulse::new(Channel::Thrust, 0.0, 0.0, 1.0),
+            bad(Parameter::PulseDuration)
+        );
+        assert_eq!(
+            HalfSinePulse::new(Channel::Thrust, 0.0, -1.0, 1.0),
+            bad(Parameter::PulseDuration)
+        );
+        assert_eq!(
+            HalfSinePulse::new(Channel::Thrust, 0.0, 1.0, f64::INFINITY),
+            bad(Parameter::PulseAmplitude)
+        );
+        // A hand-built invalid pulse is rejected by push, too.
+        let mut s = DisturbanceSchedule::<f64, 2>::new();
+        let hand_built = HalfSinePulse {
+            channel: Channel::Thrust,
+            onset: 0.0,
+            duration: 0.0,
+            amplitude: 1.0,
+        };
+        assert_eq!(
+            s.push(hand_built),
+            bad(Parameter::PulseDuration).map(|_: HalfSinePulse<f64>| ())
+        );
+        assert!(s.is_empty());
+    }
+}

@@ -98,3 +98,37 @@ impl<T: RealField + Copy> Neg for GeneralizedInput<T> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn array_and_vector_round_trip() {
+        let gf = GeneralizedInput::from_array([1.0f32, 2.0, 3.0, 4.0]);
+        assert_eq!(gf.thrust, 1.0);
+        assert_eq!(gf.torque, Vector3::new(2.0, 3.0, 4.0));
+        assert_eq!(gf.to_array(), [1.0, 2.0, 3.0, 4.0]);
+        assert_eq!(GeneralizedInput::from_vector(&gf.to_vector()), gf);
+        assert_eq!(GeneralizedInput::<f64>::default(), GeneralizedInput::zero());
+    }
+
+    #[test]
+    fn eq33_adds_the_disturbance_to_the_control() {
+        let control = GeneralizedInput::from_array([0.5f64, 0.125, -0.25, 0.0625]);
+        let disturbance = GeneralizedInput::from_array([3.25, 0.0, 1.5, 0.0]);
+        let plant = control + disturbance;
+        assert_eq!(plant.to_array(), [3.75, 0.125, 1.25, 0.0625]);
+        assert_eq!(plant - disturbance, control);
+        let mut acc = control;
+        acc += -control;
+        assert_eq!(acc, GeneralizedInput::zero());
+    }
+
+    #[test]
+    fn detects_non_finite_components() {
+        assert!(GeneralizedInput::<f64>::zero().is_finite());
+        assert!(!GeneralizedInput::from_array([0.0, 0.0, 0.0, f64::NAN]).is_finite());
+        assert!(!GeneralizedInput::from_array([f64::INFINITY, 0.0, 0.0, 0.0]).is_finite());
+    }
+}

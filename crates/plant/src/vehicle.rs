@@ -110,3 +110,88 @@ impl<T: RealField + Copy> Default for Vehicle<T> {
         Self::qdrone2()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn with<T: RealField + Copy>(edit: impl Fn(&mut Vehicle<T>)) -> Result<Vehicle<T>, PlantError> {
+        let mut v = Vehicle::<T>::qdrone2();
+        edit(&mut v);
+        Vehicle::new(
+            v.mass,
+            v.inertia,
+            v.roll_arm,
+            v.pitch_arm,
+            v.yaw_torque_ratio,
+            v.gravity,
+        )
+    }
+
+    fn invalid(which: Parameter) -> Result<Vehicle<f64>, PlantError> {
+        Err(PlantError::InvalidParameter { which })
+    }
+
+    #[test]
+    fn qdrone2_matches_table1() {
+        let v = Vehicle::<f64>::qdrone2();
+        assert_eq!(v.mass, 1.504);
+        assert_eq!(v.inertia, Vector3::new(0.0177209, 0.0169101, 0.029448));
+        assert_eq!((v.roll_arm, v.pitch_arm), (0.254, 0.2032));
+        assert_eq!((v.yaw_torque_ratio, v.gravity), (0.01454, 9.81));
+        assert!(v.validate().is_ok());
+        assert_eq!(with::<f64>(|_| {}), Ok(v));
+        // Section IV: m g ≈ 14.75 N.
+        assert!((v.hover_thrust() - 14.754_24).abs() < 1e-9);
+        assert!((v.total_thrust(3.25) - 18.004_24).abs() < 1e-9);
+        assert!(Vehicle::<f32>::qdrone2().validate().is_ok());
+    }
+
+    #[test]
+    fn rejects_bad_mass() {
+        assert_eq!(with(|v| v.mass = 0.0), invalid(Parameter::Mass));
+        assert_eq!(with(|v| v.mass = -1.0), invalid(Parameter::Mass));
+        assert_eq!(with(|v| v.mass = f64::NAN), invalid(Parameter::Mass));
+    }
+
+    #[test]
+    fn rejects_bad_inertia() {
+        assert_eq!(with(|v| v.inertia.y = 0.0), invalid(Parameter::Inertia));
+        assert_eq!(with(|v| v.inertia.z = -0.01), invalid(Parameter::Inertia));
+        assert_eq!(
+            with(|v| v.inertia.x = f64::INFINITY),
+            invalid(Parameter::Inertia)
+        );
+    }
+
+    #[test]
+    fn rejects_bad_arms_and_yaw_ratio() {
+        assert_eq!(with(|v| v.roll_arm = 0.0), invalid(Parameter::RollArm));
+        assert_eq!(
+            with(|v| v.pitch_arm = f64::NAN),
+            invalid(Parameter::PitchArm)
+        );
+        assert_eq!(
+            with(|v| v.yaw_torque_ratio = -0.01),
+            invalid(Parameter::YawTorqueRatio)
+        );
+    }
+
+    #[test]
+    fn rejects_bad_gravity_but_allows_zero() {
+        assert_eq!(with(|v| v.gravity = -9.81), invalid(Parameter::Gravity));
+        assert_eq!(with(|v| v.gravity = f64::NAN), invalid(Parameter::Gravity));
+        assert!(with::<f64>(|v| v.gravity = 0.0).is_ok());
+    }
+
+    #[test]
+    fn error_display_names_the_parameter() {
+        let text = format!(
+            "{}",
+            PlantError::InvalidParameter {
+                which: Parameter::Mass
+            }
+        );
+        assert!(text.contains("mass"), "{text}");
+    }
+}
