@@ -12,6 +12,7 @@
 //! - [`report`]: `FIGURE name value` lines that `cargo xtask firmware` parses, and the exit
 //!   status (semihosting `SYS_EXIT_EXTENDED`, so QEMU exits with exactly that status).
 //! - [`stats`]: per-tick instruction samples, median and worst.
+//! - [`workload`]: the two combined for one measured workload (plus peak stack per tick).
 //! - [`probe`]: two marker functions bracketing the ticks whose library calls
 //!   `cargo xtask firmware` counts from QEMU's execution trace.
 //!
@@ -26,6 +27,7 @@ pub mod probe;
 pub mod report;
 pub mod stack;
 pub mod stats;
+pub mod workload;
 
 use core::panic::PanicInfo;
 

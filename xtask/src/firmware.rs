@@ -31,10 +31,12 @@ QEMU run is skipped with a message, or fails when KESTREL_REQUIRE_QEMU=1 (as in 
 ";
 
 /// Images in `firmware/src/bin/`, run in this order.
-const IMAGES: &[&str] = &["baseline", "budget"];
-/// The image whose flash footprint is the harness alone.
-const BASELINE_IMAGE: &str = "baseline";
-/// The image holding the controller workloads (also the one traced for library calls).
+const IMAGES: &[&str] = &["empty", "footprint", "budget"];
+/// The image without controller code.
+const EMPTY_IMAGE: &str = "empty";
+/// The `empty` image plus the controller: the difference is `controller_flash_bytes`.
+const FOOTPRINT_IMAGE: &str = "footprint";
+/// The image holding the measured workloads (also the one traced for library calls).
 const BUDGET_IMAGE: &str = "budget";
 /// Snapshot of the figures, relative to the project root.
 const SNAPSHOT: &str = "firmware/snapshot.toml";
@@ -60,6 +62,21 @@ const BUDGETS: &[Budget] = &[
         figure: "inner_tick_instructions_worst",
         limit: 5_000,
         what: "worst inner (attitude) tick, instructions",
+    },
+    Budget {
+        figure: "asmc_tick_instructions_worst",
+        limit: 5_000,
+        what: "worst ASMC attitude step alone, instructions",
+    },
+    Budget {
+        figure: "smc_tick_instructions_worst",
+        limit: 5_000,
+        what: "worst SMC attitude step alone, instructions",
+    },
+    Budget {
+        figure: "asmc_tick_stack_bytes",
+        limit: 16 * 1024,
+        what: "peak stack of an ASMC step, bytes",
     },
     Budget {
         figure: "cascade_stack_bytes",
@@ -138,8 +155,8 @@ fn check(update: bool) -> Result<()> {
         }
     }
     if let (Some(all), Some(base)) = (
-        figures.get(&format!("{BUDGET_IMAGE}_flash_bytes")),
-        figures.get(&format!("{BASELINE_IMAGE}_flash_bytes")),
+        figures.get(&format!("{FOOTPRINT_IMAGE}_flash_bytes")),
+        figures.get(&format!("{EMPTY_IMAGE}_flash_bytes")),
     ) {
         figures.insert("controller_flash_bytes".into(), all.saturating_sub(*base));
     }

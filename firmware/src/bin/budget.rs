@@ -1,63 +1,122 @@
-//! Instruction and stack budgets of the controller code, ticked in f32 on the Cortex-M4F.
+//! Instruction and stack budgets of the controller code, ticked in `f32` on the Cortex-M4F.
 //!
-//! Workloads (each reported as `<name>_ticks`, `<name>_instructions_median`,
-//! `<name>_instructions_worst` and `<name>_stack_bytes`):
-//! - `plant_rk4`: one RK4 step of the QDrone2 rigid body (eq. (4)), the model that the
-//!   controller crates share; measured so the plant crate's f32 cost on the target is known.
+//! Every workload reports `<name>_ticks`, `<name>_instructions_median`,
+//! `<name>_instructions_worst` and `<name>_stack_bytes`; one tick of each is also traced by
+//! the host for its library calls (`<name>_libm_calls`, `<name>_soft_double_calls`).
+//!
+//! - `plant_rk4`: one RK4 step of the QDrone2 rigid body, eq. (4) (the model the
+//!   controller crates share; the simulator integrates it at 1 kHz).
+//! - `asmc_tick`, `smc_tick`: one inner tick of the attitude controller, eq. (14)-(21),
+//!   with adaptation (MPC-ASMC) and without (the MPC-SMC baseline), in closed loop with the
+//!   f32 plant on the target: roll/pitch references sweeping +-0.2 rad and a half-sine roll
+//!   torque pulse of 1.3 N m (Table II's amplitude) that drives the adaptation.
 #![no_std]
 #![no_main]
 
 use cortex_m_rt::entry;
+use kestrel_asmc::{AsmcSettings, AttitudeController, AttitudeReference};
 use kestrel_firmware::clock::InstructionClock;
-use kestrel_firmware::stats::TickStats;
-use kestrel_firmware::{EXIT_OK, STACK_WINDOW, fail, probe, report, stack};
+use kestrel_firmware::workload::Workload;
+use kestrel_firmware::{EXIT_OK, fail, report};
 use kestrel_plant::{GeneralizedInput, Quadrotor, State};
 use nalgebra::Vector3;
 
-/// Plant integration step (s): the 1 kHz of the simulator.
-const PLANT_DT: f32 = 1.0e-3;
-/// Number of plant steps measured.
-const PLANT_TICKS: u32 = 400;
+/// Inner-loop and plant step (s): 1 kHz.
+const DT: f32 = 1.0e-3;
+/// Plant steps measured.
+const PLANT_TICKS: usize = 400;
+/// Attitude-loop ticks per controller variant (3 s at 1 kHz).
+const ATTITUDE_TICKS: usize = 3000;
 
 fn plant_rk4(clock: &mut InstructionClock) {
     let plant = Quadrotor::<f32>::qdrone2();
     let mut state = State::hover_at(Vector3::new(0.0, 0.0, 1.0));
-    let mut stats = TickStats::<{ PLANT_TICKS as usize }>::new();
-    let painted = stack::Painted::below_sp(STACK_WINDOW);
+    let mut work = Workload::<PLANT_TICKS>::new("plant_rk4");
     for k in 0..PLANT_TICKS {
-        // A slow torque oscillation so the attitude (and the sin/cos arguments) changes.
+        // A slow torque oscillation so that the attitude (the sin/cos arguments) changes.
         let phase = k as f32 * 0.05;
         let input = GeneralizedInput {
             thrust: 0.5,
             torque: Vector3::new(0.01 * libm::sinf(phase), 0.01 * libm::cosf(phase), 0.001),
         };
-        let mut tick = |clock: &mut InstructionClock| {
-            clock.measure(|| plant.step(&mut state, &input, PLANT_DT))
-        };
-        // One step in the middle is also bracketed for the host's library-call count.
-        let measured = if k == PLANT_TICKS / 2 {
-            probe::traced("plant_rk4", || tick(clock))
-        } else {
-            tick(clock)
-        };
-        match measured {
-            Ok((Ok(()), n)) => stats.record(n),
-            Ok((Err(e), _)) => fail(format_args!("plant step {k} failed: {e}")),
-            Err(_) => fail(format_args!("plant step {k}: SysTick overflow")),
+        let step = work.tick(clock, k == PLANT_TICKS / 2, || {
+            plant.step(&mut state, &input, DT)
+        });
+        if let Err(e) = step {
+            fail(format_args!("plant step {k} failed: {e}"))
         }
     }
-    let Some(stack_bytes) = painted.high_water() else {
-        fail(format_args!(
-            "plant_rk4 overflowed the {STACK_WINDOW}-byte stack window"
-        ))
+    work.report();
+}
+
+/// Roll/pitch reference: sweeps of +-0.2 rad (0.5 Hz roll, 0.7 Hz pitch) with their rates.
+fn attitude_reference(t: f32) -> AttitudeReference<f32> {
+    let (wr, wp) = (core::f32::consts::PI, 1.4 * core::f32::consts::PI);
+    AttitudeReference::new(
+        Vector3::new(0.2 * libm::sinf(wr * t), 0.2 * libm::sinf(wp * t), 0.0),
+        Vector3::new(
+            0.2 * wr * libm::cosf(wr * t),
+            0.2 * wp * libm::cosf(wp * t),
+            0.0,
+        ),
+    )
+}
+
+/// Half-sine roll torque pulse (N m) from 0.5 s to 2.0 s.
+fn roll_pulse(t: f32) -> f32 {
+    let (onset, duration) = (0.5, 1.5);
+    if t > onset && t < onset + duration {
+        1.3 * libm::sinf(core::f32::consts::PI * (t - onset) / duration)
+    } else {
+        0.0
+    }
+}
+
+fn attitude_loop(clock: &mut InstructionClock, name: &'static str, settings: AsmcSettings<f32>) {
+    let plant = Quadrotor::<f32>::qdrone2();
+    let Ok(mut controller) = AttitudeController::new(settings, plant.vehicle().inertia) else {
+        fail(format_args!("{name}: invalid settings"))
     };
-    stats.report("plant_rk4");
-    report::figure("plant_rk4_stack_bytes", stack_bytes as u64);
+    let mut state = State::hover_at(Vector3::new(0.0, 0.0, 1.0));
+    let mut work = Workload::<ATTITUDE_TICKS>::new(name);
+    for k in 0..ATTITUDE_TICKS {
+        let t = k as f32 * DT;
+        let reference = attitude_reference(t);
+        let (attitude, body_rate) = (state.attitude, state.body_rate);
+        let out = work.tick(clock, k == ATTITUDE_TICKS / 2, || {
+            controller.step(attitude, body_rate, &reference, DT)
+        });
+        if let Some(fault) = out.fault {
+            fail(format_args!("{name} tick {k}: {fault}"))
+        }
+        // eq. (33): the disturbance enters at the plant input.
+        let input = GeneralizedInput {
+            thrust: 0.0,
+            torque: out.torque + Vector3::new(roll_pulse(t), 0.0, 0.0),
+        };
+        if let Err(e) = plant.step(&mut state, &input, DT) {
+            fail(format_args!("{name} plant step {k}: {e}"))
+        }
+    }
+    // The loop must have tracked: a controller that diverged would make the figures moot.
+    // (Integers only in messages: float formatting would add its code to the flash figure.)
+    let error = (state.attitude - attitude_reference(ATTITUDE_TICKS as f32 * DT).attitude).abs();
+    if !(error.x < 0.1 && error.y < 0.1) {
+        let mrad = |x: f32| (x * 1000.0) as i32;
+        fail(format_args!(
+            "{name}: attitude not tracked, final roll/pitch error {}/{} mrad",
+            mrad(error.x),
+            mrad(error.y)
+        ))
+    }
+    work.report();
 }
 
 #[entry]
 fn main() -> ! {
     let mut clock = kestrel_firmware::start();
     plant_rk4(&mut clock);
+    attitude_loop(&mut clock, "asmc_tick", AsmcSettings::asmc());
+    attitude_loop(&mut clock, "smc_tick", AsmcSettings::smc());
     report::exit(EXIT_OK)
 }
