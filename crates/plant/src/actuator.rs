@@ -71,7 +71,6 @@ impl<T: RealField + Copy> Mixer<T> {
 
     /// Rotor thrusts `f_0..f_3` (N) that produce `input` exactly, without limits.
     pub fn rotor_thrusts(&self, input: &GeneralizedInput<T>) -> Vector4<T> {
-        let quarter = lit::<T>(0.25);
         let total = [
             self.hover_thrust + input.thrust,
             input.torque.x,
@@ -79,17 +78,12 @@ impl<T: RealField + Copy> Mixer<T> {
             input.torque.z,
         ];
         let mut thrusts = Vector4::zeros();
-        for (rotor, thrust) in thrusts.iter_mut().enumerate() {
-            let mut sum = T::zero();
-            for ((row, value), scale) in SIGNS.iter().zip(total).zip(self.scale.iter()) {
-                let contribution = value / *scale;
-                sum += if row[rotor] > 0 {
-                    contribution
-                } else {
-                    -contribution
-                };
+        for ((row, value), scale) in SIGNS.iter().zip(total).zip(self.scale.iter()) {
+            // The sign rows are orthogonal with squared norm 4: the inverse is Sᵀ / 4.
+            let share = value / (*scale * lit(4.0));
+            for (thrust, sign) in thrusts.iter_mut().zip(row) {
+                *thrust += if *sign > 0 { share } else { -share };
             }
-            *thrust = sum * quarter;
         }
         thrusts
     }

@@ -238,8 +238,6 @@ mod tests {
         let end = simulate(&plant, start, &free, lit(1.0e-3), 500);
         let (e0, h0) = energy_and_momentum(&plant, &start.body_rate);
         let (e1, h1) = energy_and_momentum(&plant, &end.body_rate);
-        // The rate itself must have changed (the motion is not trivially constant)
-        // unless it started along a principal axis.
         ((e1 - e0).abs() / e0, (h1 - h0).abs() / h0)
     }
 
@@ -446,10 +444,8 @@ mod tests {
                 .step(&mut state, &GeneralizedInput::zero(), 1e-3)
                 .unwrap_err();
             assert_eq!(err, PlantError::NonFiniteState);
-            assert!(
-                state.position.x.is_nan() == before.position.x.is_nan()
-                    && state.velocity == before.velocity
-            );
+            // NaN != NaN, so compare the printed states.
+            assert_eq!(format!("{state:?}"), format!("{before:?}"));
         }
     }
 
