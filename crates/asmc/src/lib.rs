@@ -67,6 +67,9 @@ mod law;
 mod settings;
 mod trig;
 
+#[cfg(test)]
+mod tests;
+
 pub use controller::{AsmcDiagnostics, AttitudeController, AttitudeOutput, AttitudeReference};
 pub use error::{AsmcError, Setting};
 pub use law::{desired_body_rate, gyroscopic_torque};
