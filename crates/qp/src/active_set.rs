@@ -217,7 +217,9 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
     fn is_dependent(&self, settings: &ActiveSetSettings<T>) -> bool {
         let (all, tail) = self.d_norms();
         let tol = settings.dependence_tolerance;
-        self.q >= N || !(tail > tol * tol * all)
+        // NaN counts as dependent.
+        let independent = tail > tol * tol * all;
+        self.q >= N || !independent
     }
 
     /// Adds constraint `k` (whose `Jᵀ n` is in `d`) with multiplier `value`.
@@ -674,6 +676,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetSolver<T, N, 
 }
 
 /// Runs the active set into `solution` (shared with the composed solver).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn solve_active_set<T: RealField + Copy, const N: usize, const M: usize>(
     problem: &Problem<T, N, M>,
     core: &mut ActiveSetCore<T, N, M>,

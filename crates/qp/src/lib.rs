@@ -3,13 +3,17 @@
 #![deny(missing_docs)]
 
 mod active_set;
+mod admm;
 mod error;
+mod fallback;
 mod linalg;
 mod problem;
 mod types;
 
 pub use active_set::{ActiveSetSettings, ActiveSetSolver};
+pub use admm::{AdmmSettings, AdmmSolver};
 pub use error::QpError;
+pub use fallback::{FallbackSettings, FallbackSolver};
 pub use types::{
     Activity, Bounds, Certificate, KktResiduals, QpSolver, Solution, SolverKind, Status, WorkingSet,
 };

@@ -1,0 +1,229 @@
+//! Property tests of the three solvers against clarabel on random strictly convex QPs.
+
+mod common;
+
+use common::{Class, RandomQp, RefStatus, Reference, clarabel_reference, objective, random_qp};
+use kestrel_qp::{
+    ActiveSetSettings, ActiveSetSolver, AdmmSettings, AdmmSolver, Bounds, FallbackSettings,
+    FallbackSolver, QpSolver, SolverKind, Status,
+};
+use nalgebra::{SMatrix, SVector};
+
+/// ADMM accuracy checked here (its default tolerances are 1e-7 absolute and relative).
+const ADMM_OBJECTIVE_TOL: f64 = 1e-4;
+const ADMM_FEASIBILITY_TOL: f64 = 1e-4;
+use proptest::prelude::*;
+use proptest::test_runner::TestCaseError;
+
+const CLASSES: [Class; 4] = [
+    Class::Dense,
+    Class::Degenerate,
+    Class::RateLimited,
+    Class::Infeasible,
+];
+
+fn rel_err(value: f64, reference: f64) -> f64 {
+    (value - reference).abs() / reference.abs().max(1.0)
+}
+
+/// Largest violation of the bounds at `x` (f64).
+fn violation<const N: usize, const M: usize>(qp: &RandomQp<N, M>, x: &SVector<f64, N>) -> f64 {
+    let ax = qp.a * x;
+    let mut v = 0.0f64;
+    for i in 0..N {
+        v = v
+            .max(qp.bounds.lower[i] - x[i])
+            .max(x[i] - qp.bounds.upper[i]);
+    }
+    for j in 0..M {
+        v = v
+            .max(qp.bounds.row_lower[j] - ax[j])
+            .max(ax[j] - qp.bounds.row_upper[j]);
+    }
+    v
+}
+
+fn to_f32<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> SMatrix<f32, R, C> {
+    m.map(|v| v as f32)
+}
+
+fn check<const N: usize, const M: usize>(seed: u64, class: Class) -> Result<(), TestCaseError> {
+    let qp = random_qp::<N, M>(seed, class);
+    let reference = clarabel_reference(&qp.h, &qp.a, &qp.f, &qp.bounds);
+    prop_assume!(
+        reference.status != RefStatus::Other,
+        "clarabel: {:?}",
+        reference.raw
+    );
+    if class == Class::Infeasible {
+        prop_assert_eq!(reference.status, RefStatus::Infeasible);
+    }
+    // One solver per function: the 60 × 60 solvers are large, keep them in separate frames.
+    let x = check_active_set(&qp, &reference)?;
+    check_admm(&qp, &reference)?;
+    check_active_set_f32(&qp, &reference)?;
+    check_composed(&qp, &reference, &x)?;
+    Ok(())
+}
+
+#[inline(never)]
+fn check_active_set<const N: usize, const M: usize>(
+    qp: &RandomQp<N, M>,
+    reference: &Reference,
+) -> Result<SVector<f64, N>, TestCaseError> {
+    let mut active =
+        ActiveSetSolver::new(&qp.h, &qp.a, ActiveSetSettings::default()).expect("valid QP");
+    let sol = active.solve(&qp.f, &qp.bounds, None).expect("finite data");
+    let cert = sol.certificate;
+    match reference.status {
+        RefStatus::Solved => {
+            prop_assert_eq!(cert.status, Status::Optimal, "{:?}", cert);
+            let err = rel_err(cert.objective, reference.objective);
+            prop_assert!(
+                err <= 1e-8,
+                "objective {} vs {} ({err:e})",
+                cert.objective,
+                reference.objective
+            );
+            prop_assert!(cert.residuals.stationarity <= 1e-8, "{:?}", cert.residuals);
+            prop_assert!(cert.residuals.primal <= 1e-9, "{:?}", cert.residuals);
+            prop_assert!(violation(qp, &sol.x) <= 1e-9);
+            prop_assert!(
+                cert.residuals.complementarity <= 1e-8,
+                "{:?}",
+                cert.residuals
+            );
+            let own = objective(&qp.h, &qp.f, sol.x.as_slice());
+            prop_assert!(rel_err(own, cert.objective) <= 1e-12);
+        }
+        RefStatus::Infeasible => {
+            prop_assert_eq!(cert.status, Status::PrimalInfeasible, "{:?}", cert);
+        }
+        RefStatus::Other => unreachable!(),
+    }
+    Ok(sol.x)
+}
+
+#[inline(never)]
+fn check_admm<const N: usize, const M: usize>(
+    qp: &RandomQp<N, M>,
+    reference: &Reference,
+) -> Result<(), TestCaseError> {
+    // ADMM, within its own tolerance; its x always satisfies the simple bounds exactly.
+    let mut admm = AdmmSolver::new(&qp.h, &qp.a, AdmmSettings::default()).expect("valid QP");
+    let asol = admm.solve(&qp.f, &qp.bounds, None).expect("finite data");
+    let cert = asol.certificate;
+    for i in 0..N {
+        prop_assert!(asol.x[i] >= qp.bounds.lower[i].min(qp.bounds.upper[i]));
+        prop_assert!(asol.x[i] <= qp.bounds.upper[i].max(qp.bounds.lower[i]));
+    }
+    match reference.status {
+        RefStatus::Solved => {
+            prop_assert_eq!(cert.status, Status::Optimal, "{:?}", cert);
+            let err = rel_err(cert.objective, reference.objective);
+            prop_assert!(err <= ADMM_OBJECTIVE_TOL, "ADMM objective error {err:e}");
+            prop_assert!(violation(qp, &asol.x) <= ADMM_FEASIBILITY_TOL, "{:?}", cert);
+        }
+        RefStatus::Infeasible => {
+            prop_assert_eq!(cert.status, Status::PrimalInfeasible, "{:?}", cert);
+        }
+        RefStatus::Other => unreachable!(),
+    }
+    Ok(())
+}
+
+#[inline(never)]
+fn check_active_set_f32<const N: usize, const M: usize>(
+    qp: &RandomQp<N, M>,
+    reference: &Reference,
+) -> Result<(), TestCaseError> {
+    let bounds32 = Bounds::<f32, N, M>::new(
+        to_f32(&qp.bounds.lower),
+        to_f32(&qp.bounds.upper),
+        to_f32(&qp.bounds.row_lower),
+        to_f32(&qp.bounds.row_upper),
+    );
+    let mut active32 =
+        ActiveSetSolver::new(&to_f32(&qp.h), &to_f32(&qp.a), ActiveSetSettings::default())
+            .expect("valid QP in f32");
+    let sol32 = active32
+        .solve(&to_f32(&qp.f), &bounds32, None)
+        .expect("finite data");
+    match reference.status {
+        RefStatus::Solved => {
+            prop_assert_eq!(
+                sol32.certificate.status,
+                Status::Optimal,
+                "{:?}",
+                sol32.certificate
+            );
+            let x64: Vec<f64> = sol32.x.iter().map(|v| f64::from(*v)).collect();
+            let err = rel_err(objective(&qp.h, &qp.f, &x64), reference.objective);
+            prop_assert!(err <= 1e-4, "f32 objective error {err:e}");
+        }
+        RefStatus::Infeasible => {
+            prop_assert_eq!(sol32.certificate.status, Status::PrimalInfeasible);
+        }
+        RefStatus::Other => unreachable!(),
+    }
+    Ok(())
+}
+
+#[inline(never)]
+fn check_composed<const N: usize, const M: usize>(
+    qp: &RandomQp<N, M>,
+    reference: &Reference,
+    active_x: &SVector<f64, N>,
+) -> Result<(), TestCaseError> {
+    // The composed solver answers with the active set on all of these, bit for bit.
+    let mut composed =
+        FallbackSolver::new(&qp.h, &qp.a, FallbackSettings::default()).expect("valid QP");
+    let csol = composed
+        .solve(&qp.f, &qp.bounds, None)
+        .expect("finite data");
+    prop_assert_eq!(csol.certificate.solver, SolverKind::ActiveSet);
+    let expected = match reference.status {
+        RefStatus::Solved => Status::Optimal,
+        _ => Status::PrimalInfeasible,
+    };
+    prop_assert_eq!(csol.certificate.status, expected);
+    prop_assert_eq!(&csol.x, active_x);
+    Ok(())
+}
+
+fn class_strategy() -> impl Strategy<Value = Class> {
+    prop::sample::select(CLASSES.to_vec())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { failure_persistence: None, ..ProptestConfig::with_cases(64) })]
+
+    #[test]
+    fn n5_box_only(seed in any::<u64>(), class in prop::sample::select(vec![Class::Dense, Class::Degenerate, Class::Infeasible])) {
+        check::<5, 0>(seed, class)?;
+    }
+
+    #[test]
+    fn n5_rows(seed in any::<u64>(), class in class_strategy()) {
+        check::<5, 5>(seed, class)?;
+    }
+
+    #[test]
+    fn n20_box_only(seed in any::<u64>(), class in prop::sample::select(vec![Class::Dense, Class::Degenerate, Class::Infeasible])) {
+        check::<20, 0>(seed, class)?;
+    }
+
+    #[test]
+    fn n20_rows(seed in any::<u64>(), class in class_strategy()) {
+        check::<20, 20>(seed, class)?;
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { failure_persistence: None, ..ProptestConfig::with_cases(32) })]
+
+    #[test]
+    fn n60_rows(seed in any::<u64>(), class in class_strategy()) {
+        check::<60, 60>(seed, class)?;
+    }
+}

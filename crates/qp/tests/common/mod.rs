@@ -1,0 +1,328 @@
+//! Shared test support: a clarabel reference solver for dense fixed-size QPs and seeded
+//! random problem generators.
+//!
+//! `clarabel_reference` solves `min ½ xᵀHx + fᵀx s.t. l ≤ x ≤ u, l_A ≤ A x ≤ u_A` with
+//! tightened tolerances, turning each two-sided constraint into a zero cone (when
+//! `l == u`) or two non-negative cone rows.
+#![allow(dead_code)]
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use kestrel_qp::Bounds;
+use nalgebra::{SMatrix, SVector};
+
+/// Verdict of the reference solver.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum RefStatus {
+    /// Solved (or solved to reduced accuracy).
+    Solved,
+    /// Primal infeasible (possibly to reduced accuracy).
+    Infeasible,
+    /// Anything else (iteration cap, numerical trouble).
+    Other,
+}
+
+/// The reference answer.
+#[derive(Debug, Clone)]
+pub(crate) struct Reference {
+    pub(crate) status: RefStatus,
+    /// Clarabel's own status, for messages.
+    pub(crate) raw: SolverStatus,
+    pub(crate) x: Vec<f64>,
+    pub(crate) objective: f64,
+}
+
+/// Solves the QP with clarabel (dense data in, sparse CSC built here).
+pub(crate) fn clarabel_reference<const N: usize, const M: usize>(
+    h: &SMatrix<f64, N, N>,
+    a: &SMatrix<f64, M, N>,
+    f: &SVector<f64, N>,
+    bounds: &Bounds<f64, N, M>,
+) -> Reference {
+    // Upper triangle of H in CSC.
+    let mut colptr = vec![0usize];
+    let mut rowval = Vec::new();
+    let mut nzval = Vec::new();
+    for c in 0..N {
+        for r in 0..=c {
+            let v = h[(r, c)];
+            if v != 0.0 {
+                rowval.push(r);
+                nzval.push(v);
+            }
+        }
+        colptr.push(rowval.len());
+    }
+    let p = CscMatrix::new(N, N, colptr, rowval, nzval);
+
+    // Constraint rows: each of the N + M constraints as (row vector, lower, upper).
+    let row = |k: usize| -> (Vec<f64>, f64, f64) {
+        if k < N {
+            let mut e = vec![0.0; N];
+            e[k] = 1.0;
+            (e, bounds.lower[k], bounds.upper[k])
+        } else {
+            let j = k - N;
+            (
+                (0..N).map(|i| a[(j, i)]).collect(),
+                bounds.row_lower[j],
+                bounds.row_upper[j],
+            )
+        }
+    };
+    let mut eq_rows: Vec<(Vec<f64>, f64)> = Vec::new();
+    let mut ineq_rows: Vec<(Vec<f64>, f64)> = Vec::new();
+    for k in 0..N + M {
+        let (v, lo, hi) = row(k);
+        if lo == hi {
+            eq_rows.push((v, hi));
+        } else {
+            ineq_rows.push((v.clone(), hi));
+            ineq_rows.push((v.iter().map(|x| -x).collect(), -lo));
+        }
+    }
+    let rows: Vec<&(Vec<f64>, f64)> = eq_rows.iter().chain(ineq_rows.iter()).collect();
+    let m_total = rows.len();
+    let mut colptr = vec![0usize];
+    let mut rowval = Vec::new();
+    let mut nzval = Vec::new();
+    for c in 0..N {
+        for (r, (v, _)) in rows.iter().enumerate() {
+            if v[c] != 0.0 {
+                rowval.push(r);
+                nzval.push(v[c]);
+            }
+        }
+        colptr.push(rowval.len());
+    }
+    let a_csc = CscMatrix::new(m_total, N, colptr, rowval, nzval);
+    let b: Vec<f64> = rows.iter().map(|(_, rhs)| *rhs).collect();
+    let mut cones = Vec::new();
+    if !eq_rows.is_empty() {
+        cones.push(SupportedConeT::ZeroConeT(eq_rows.len()));
+    }
+    if !ineq_rows.is_empty() {
+        cones.push(SupportedConeT::NonnegativeConeT(ineq_rows.len()));
+    }
+    let settings = DefaultSettings {
+        verbose: false,
+        max_iter: 400,
+        tol_gap_abs: 1e-13,
+        tol_gap_rel: 1e-13,
+        tol_feas: 1e-13,
+        tol_infeas_abs: 1e-10,
+        tol_infeas_rel: 1e-10,
+        tol_ktratio: 1e-10,
+        ..DefaultSettings::default()
+    };
+    let q: Vec<f64> = f.iter().copied().collect();
+    let mut solver = DefaultSolver::new(&p, &q, &a_csc, &b, &cones, settings)
+        .expect("clarabel rejected the problem data");
+    solver.solve();
+    let raw = solver.solution.status;
+    let status = match raw {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => RefStatus::Solved,
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+            RefStatus::Infeasible
+        }
+        _ => RefStatus::Other,
+    };
+    Reference {
+        status,
+        raw,
+        x: solver.solution.x.clone(),
+        objective: solver.solution.obj_val,
+    }
+}
+
+/// Objective `½ xᵀHx + fᵀx` of a dense point (f64).
+pub(crate) fn objective<const N: usize>(
+    h: &SMatrix<f64, N, N>,
+    f: &SVector<f64, N>,
+    x: &[f64],
+) -> f64 {
+    let x = SVector::<f64, N>::from_iterator(x.iter().copied());
+    0.5 * x.dot(&(h * x)) + f.dot(&x)
+}
+
+/// A small deterministic generator (SplitMix64), so every case is reproducible from a seed.
+#[derive(Debug, Clone)]
+pub(crate) struct Rng(u64);
+
+impl Rng {
+    pub(crate) fn new(seed: u64) -> Self {
+        Self(seed ^ 0x9E37_79B9_7F4A_7C15)
+    }
+    pub(crate) fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in `[0, 1)`.
+    pub(crate) fn unit(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    /// Uniform in `[lo, hi)`.
+    pub(crate) fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.unit()
+    }
+    /// Uniform index in `0..n`.
+    pub(crate) fn index(&mut self, n: usize) -> usize {
+        (self.next_u64() % n as u64) as usize
+    }
+}
+
+/// What kind of random problem to draw.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Class {
+    /// Random dense rows, bounds around a feasible point, tight enough that many bind.
+    Dense,
+    /// Degenerate: repeated rows, rows parallel to bounds, equalities `l = u`, rows that are
+    /// redundant with the box.
+    Degenerate,
+    /// MPC-like: banded H and difference rows `x_i − x_{i−1}` (first row absolute), tight.
+    RateLimited,
+    /// Infeasible: a row that cannot be met inside the box (or crossed bounds).
+    Infeasible,
+}
+
+/// A random strictly convex QP.
+#[derive(Debug, Clone)]
+pub(crate) struct RandomQp<const N: usize, const M: usize> {
+    pub(crate) h: SMatrix<f64, N, N>,
+    pub(crate) a: SMatrix<f64, M, N>,
+    pub(crate) f: SVector<f64, N>,
+    pub(crate) bounds: Bounds<f64, N, M>,
+}
+
+/// Draws a random QP of the given class from `seed`.
+pub(crate) fn random_qp<const N: usize, const M: usize>(seed: u64, class: Class) -> RandomQp<N, M> {
+    let mut rng = Rng::new(seed);
+    let mut h = SMatrix::<f64, N, N>::zeros();
+    let mut a = SMatrix::<f64, M, N>::zeros();
+    if class == Class::RateLimited {
+        // Condensed-MPC-like Hessian: a sum of positive semidefinite "prediction" terms
+        // (lower-triangular Toeplitz rows) plus a ridge.
+        let ridge = rng.range(0.01, 0.5);
+        for k in 0..N {
+            let mut g = SVector::<f64, N>::zeros();
+            for i in 0..=k {
+                g[i] = ((k - i) as f64 + 1.0) * 0.02;
+            }
+            h += g * g.transpose();
+        }
+        for i in 0..N {
+            h[(i, i)] += ridge;
+        }
+        for j in 0..M {
+            let i = j % N;
+            a[(j, i)] = 1.0;
+            if i > 0 {
+                a[(j, i - 1)] = -1.0;
+            }
+        }
+    } else {
+        let mut g = SMatrix::<f64, N, N>::zeros();
+        for v in g.iter_mut() {
+            *v = rng.range(-1.0, 1.0);
+        }
+        h = g.transpose() * g / (N as f64);
+        let ridge = rng.range(0.05, 1.0);
+        for i in 0..N {
+            h[(i, i)] += ridge;
+        }
+        for v in a.iter_mut() {
+            *v = rng.range(-1.0, 1.0);
+        }
+    }
+    // Force exact symmetry.
+    h = (h + h.transpose()) * 0.5;
+
+    let mut f = SVector::<f64, N>::zeros();
+    let f_scale = rng.range(1.0, 20.0);
+    for v in f.iter_mut() {
+        *v = f_scale * rng.range(-1.0, 1.0);
+    }
+    let mut lower = SVector::<f64, N>::zeros();
+    let mut upper = SVector::<f64, N>::zeros();
+    let mut x0 = SVector::<f64, N>::zeros();
+    for i in 0..N {
+        let c = rng.range(-0.5, 0.5);
+        let w = rng.range(0.2, 2.0);
+        lower[i] = c - w;
+        upper[i] = c + w;
+        x0[i] = rng.range(lower[i], upper[i]);
+    }
+    if class == Class::Degenerate {
+        for _ in 0..(N / 4).max(1) {
+            let i = rng.index(N);
+            lower[i] = x0[i];
+            upper[i] = x0[i];
+        }
+        if M > 0 {
+            for j in 0..M {
+                match rng.index(4) {
+                    0 if j > 0 => {
+                        let k = rng.index(j);
+                        let row = a.row(k).into_owned();
+                        a.set_row(j, &row);
+                    }
+                    1 => {
+                        let mut row = a.row(j).into_owned() * 0.0;
+                        let i = rng.index(N);
+                        row[i] = rng.range(0.5, 2.0);
+                        a.set_row(j, &row);
+                    }
+                    _ => {}
+                }
+            }
+        }
+    }
+    let ax0 = a * x0;
+    let mut row_lower = SVector::<f64, M>::zeros();
+    let mut row_upper = SVector::<f64, M>::zeros();
+    for j in 0..M {
+        let (w_lo, w_hi) = match class {
+            Class::RateLimited => (rng.range(0.05, 0.3), rng.range(0.05, 0.3)),
+            _ => (rng.range(0.0, 0.5), rng.range(0.0, 0.5)),
+        };
+        row_lower[j] = ax0[j] - w_lo;
+        row_upper[j] = ax0[j] + w_hi;
+        if class == Class::Degenerate && rng.index(5) == 0 {
+            row_lower[j] = ax0[j];
+            row_upper[j] = ax0[j];
+        }
+        if class == Class::Degenerate && rng.index(5) == 0 {
+            // Redundant with the box: never binds alone but may bind weakly.
+            let row = a.row(j);
+            let reach: f64 = (0..N)
+                .map(|i| row[i].abs() * lower[i].abs().max(upper[i].abs()))
+                .sum();
+            row_upper[j] = reach;
+            row_lower[j] = -reach;
+        }
+    }
+    if class == Class::Infeasible {
+        if M > 0 && rng.index(3) > 0 {
+            // Row j demands more than the box allows.
+            let j = rng.index(M);
+            let row = a.row(j);
+            let reach: f64 = (0..N)
+                .map(|i| row[i].max(0.0) * upper[i] + row[i].min(0.0) * lower[i])
+                .sum();
+            row_lower[j] = reach + rng.range(0.05, 1.0);
+            row_upper[j] = row_lower[j] + 1.0;
+        } else {
+            let i = rng.index(N);
+            upper[i] = lower[i] - rng.range(0.01, 1.0);
+        }
+    }
+    RandomQp {
+        h,
+        a,
+        f,
+        bounds: Bounds::new(lower, upper, row_lower, row_upper),
+    }
+}
