@@ -250,8 +250,8 @@ mod tests {
                 .prop_filter("not at rest", |w| w.iter().map(|x| x * x).sum::<f64>() > 1e-2)
         ) {
             let (de, dh) = torque_free_drift::<f64>(w);
-            prop_assert!(de < 1e-9, "relative energy drift {de}");
-            prop_assert!(dh < 1e-9, "relative momentum drift {dh}");
+            prop_assert!(de < 1e-12, "relative energy drift {de}");
+            prop_assert!(dh < 1e-12, "relative momentum drift {dh}");
         }
 
         #[test]
