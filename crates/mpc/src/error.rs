@@ -2,6 +2,7 @@
 
 use core::fmt;
 
+use kestrel_qp::QpError;
 use nalgebra::Vector3;
 
 /// Why an MPC could not be built or a tick could not be computed.
@@ -21,8 +22,8 @@ pub enum MpcError {
     /// The condensed Hessian of one axis is not positive definite (all weights of the axis
     /// are zero, or they are so small that the factorization fails).
     HessianNotPositiveDefinite,
-    /// The QP solver settings were rejected by the solver.
-    InvalidSolverSettings,
+    /// The QP solver could not be built (its settings or the condensed data were rejected).
+    Solver(QpError),
     /// The measured position or velocity is not finite.
     NonFiniteState,
     /// The reference preview holds a non-finite position or velocity.
@@ -45,7 +46,7 @@ impl fmt::Display for MpcError {
             Self::HessianNotPositiveDefinite => {
                 "condensed MPC Hessian is not positive definite (an axis has no positive weight)"
             }
-            Self::InvalidSolverSettings => "QP solver settings were rejected",
+            Self::Solver(e) => return write!(f, "QP solver could not be built: {e}"),
             Self::NonFiniteState => "measured position or velocity is not finite",
             Self::NonFiniteReference => "reference preview is not finite",
             Self::NonFiniteLastAcceleration => "last applied acceleration is not finite",

@@ -35,6 +35,7 @@
 
 use core::fmt;
 
+use kestrel_plant::Vehicle;
 use nalgebra::{RealField, Vector3};
 
 use crate::error::FlatnessError;
@@ -81,9 +82,10 @@ impl<T: RealField + Copy> Default for FlatnessSettings<T> {
 }
 
 impl<T: RealField + Copy> FlatnessSettings<T> {
-    /// Default limits for a vehicle of the given mass (kg) and gravity (m/s²); the thrust
-    /// range scales with `m g` as in [`Default`].
-    pub fn for_vehicle(mass: T, gravity: T) -> Self {
+    /// Default limits for `vehicle` (its mass and gravity); the thrust range and the
+    /// vertical floor scale with `m g` and `g` as in [`Default`].
+    pub fn from_vehicle(vehicle: &Vehicle<T>) -> Self {
+        let (mass, gravity) = (vehicle.mass, vehicle.gravity);
         Self {
             mass,
             gravity,
@@ -389,22 +391,9 @@ mod tests {
     use nalgebra::Matrix3;
     use proptest::prelude::*;
 
-    /// Body-to-inertial rotation of eq. (2), Z–Y–X Euler angles.
+    /// Body-to-inertial rotation of eq. (2), from the plant crate.
     fn rotation(roll: f64, pitch: f64, yaw: f64) -> Matrix3<f64> {
-        let (sf, cf) = roll.sin_cos();
-        let (st, ct) = pitch.sin_cos();
-        let (sp, cp) = yaw.sin_cos();
-        Matrix3::new(
-            cp * ct,
-            cp * st * sf - sp * cf,
-            cp * st * cf + sp * sf,
-            sp * ct,
-            sp * st * sf + cp * cf,
-            sp * st * cf - cp * sf,
-            -st,
-            ct * sf,
-            ct * cf,
-        )
+        kestrel_plant::rotation(&Vector3::new(roll, pitch, yaw))
     }
 
     fn reconstructed_acceleration(
@@ -598,6 +587,15 @@ mod tests {
             .unwrap();
         assert!(r.total_thrust <= s.max_thrust * (1.0 + 1e-6));
         assert!((r.roll.cos() * r.pitch.cos()).acos() <= s.max_tilt + 1e-5);
+    }
+
+    #[test]
+    fn settings_from_vehicle_use_its_mass_and_gravity() {
+        let vehicle = Vehicle::<f64>::qdrone2();
+        let s = FlatnessSettings::from_vehicle(&vehicle);
+        assert_eq!((s.mass, s.gravity), (vehicle.mass, vehicle.gravity));
+        assert!((s.max_thrust - 2.0 * vehicle.mass * vehicle.gravity).abs() < 1e-12);
+        assert!(s.validate().is_ok());
     }
 
     #[test]

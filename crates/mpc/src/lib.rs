@@ -7,12 +7,16 @@
 #![deny(missing_docs)]
 
 pub mod condense;
+pub mod controller;
 pub mod error;
 pub mod flatness;
 pub mod reference;
 pub mod settings;
 
 pub use condense::{Axis, AxisWeights, Condensing, Prediction, QpBounds, variable_index};
+pub use controller::{
+    CondensedQp, Mpc, MpcDiagnostics, MpcOutput, PAPER_HORIZON, PaperMpc, shifted_working_set,
+};
 pub use error::{FlatnessError, MpcError, MpcFault};
 pub use flatness::{
     AttitudeReference, Flatness, FlatnessFault, FlatnessSettings, Saturation,
@@ -20,3 +24,6 @@ pub use flatness::{
 };
 pub use reference::{ReferencePreview, TranslationalState};
 pub use settings::MpcSettings;
+
+/// Solver types that appear in the diagnostics and settings, re-exported.
+pub use kestrel_qp::{FallbackSettings, KktResiduals, SolverKind, Status, WorkingSet};

@@ -1,0 +1,333 @@
+//! The receding-horizon controller: condensed QP of eq. (10) solved each tick by
+//! `kestrel-qp`'s dual active set with the ADMM fallback, warm started from the shifted
+//! previous working set.
+
+use kestrel_qp::{
+    Activity, Bounds, FallbackSettings, FallbackSolver, KktResiduals, QpError, QpSolver,
+    SolverKind, Status, WorkingSet,
+};
+use nalgebra::{RealField, SMatrix, SVector, Vector3};
+
+use crate::condense::{Axis, Condensing, QpBounds};
+use crate::error::{MpcError, MpcFault};
+use crate::reference::{ReferencePreview, TranslationalState};
+use crate::settings::{MpcSettings, validate_acceleration_limits, validate_jerk_limits};
+
+/// Horizon of the paper, `N = 20` (Section III-A).
+pub const PAPER_HORIZON: usize = 20;
+
+/// The MPC of the paper: `N = 20`, `3N = 60` accelerations and 60 rate rows.
+pub type PaperMpc<T> = Mpc<T, PAPER_HORIZON, { 3 * PAPER_HORIZON }>;
+
+/// The condensed QP of one tick: `min ½ uᵀ H u + fᵀ u` subject to `bounds`, with eq. (10)
+/// equal to the objective plus `constant`. `H` and `A` are [`Mpc::hessian`] and
+/// [`Mpc::rate_matrix`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CondensedQp<T, const NV: usize> {
+    /// Linear term `f`.
+    pub linear: SVector<T, NV>,
+    /// Constant `c` of eq. (10) not seen by the QP.
+    pub constant: T,
+    /// Acceleration box and rate-row bounds.
+    pub bounds: QpBounds<T, NV>,
+}
+
+/// What one tick reports besides the command.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MpcDiagnostics<T> {
+    /// Status of the answer that was applied (of the fallback when it answered).
+    pub status: Status,
+    /// Which method produced the applied answer.
+    pub solver: SolverKind,
+    /// Iterations of the answering method.
+    pub iterations: usize,
+    /// Status and iterations of the active set itself (differs from the above when the
+    /// fallback answered).
+    pub active_set_outcome: (Status, usize),
+    /// Cost of eq. (10) of the returned input sequence (QP objective plus constant).
+    pub cost: T,
+    /// KKT residuals of the returned QP point.
+    pub residuals: KktResiduals<T>,
+    /// Number of active constraints (bounds and rate rows) in the returned working set.
+    pub active_constraints: usize,
+    /// Whether the solve was warm started from the previous tick.
+    pub warm_started: bool,
+}
+
+/// The result of a successful tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MpcOutput<T> {
+    /// Acceleration command `a_c = u_{m,k}`, m/s², inertial, z up.
+    pub acceleration: Vector3<T>,
+    /// Solver diagnostics.
+    pub diagnostics: MpcDiagnostics<T>,
+}
+
+/// Translational MPC of eq. (8)–(10) with `HORIZON` samples and `NV = 3·HORIZON`
+/// decision variables (and as many rate rows); see [`PaperMpc`].
+///
+/// `NV` is a separate parameter only because stable Rust cannot write `3 * HORIZON` in a
+/// type; a mismatch fails to compile.
+#[derive(Debug, Clone)]
+pub struct Mpc<T, const HORIZON: usize, const NV: usize> {
+    settings: MpcSettings<T>,
+    condensing: Condensing<T, HORIZON>,
+    solver: FallbackSolver<T, NV, NV>,
+    acceleration_min: Vector3<T>,
+    acceleration_max: Vector3<T>,
+    increment_limit: Vector3<T>,
+    warm_start: Option<WorkingSet<NV, NV>>,
+    planned: SVector<T, NV>,
+}
+
+impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> Mpc<T, HORIZON, NV> {
+    /// Builds the MPC with the default QP solver settings.
+    pub fn new(settings: MpcSettings<T>) -> Result<Self, MpcError> {
+        Self::with_solver_settings(settings, FallbackSettings::default())
+    }
+
+    /// Builds the MPC: validates `settings`, condenses eq. (10), and factorizes the QP
+    /// once (active set and ADMM).
+    pub fn with_solver_settings(
+        settings: MpcSettings<T>,
+        solver_settings: FallbackSettings<T>,
+    ) -> Result<Self, MpcError> {
+        const { assert!(NV == 3 * HORIZON, "NV must equal 3 * HORIZON") };
+        let condensing = Condensing::<T, HORIZON>::new(&settings)?;
+        let hessian = condensing.hessian::<NV>();
+        let rate_matrix = condensing.rate_matrix::<NV>();
+        let solver = FallbackSolver::new(&hessian, &rate_matrix, solver_settings)
+            .map_err(MpcError::Solver)?;
+        let [min_x, min_y, min_z] = settings.acceleration_min;
+        let [max_x, max_y, max_z] = settings.acceleration_max;
+        Ok(Self {
+            settings,
+            increment_limit: settings.increment_limit(),
+            acceleration_min: Vector3::new(min_x, min_y, min_z),
+            acceleration_max: Vector3::new(max_x, max_y, max_z),
+            condensing,
+            solver,
+            warm_start: None,
+            planned: SVector::zeros(),
+        })
+    }
+
+    /// The settings in use (with the current limits).
+    pub fn settings(&self) -> &MpcSettings<T> {
+        &self.settings
+    }
+
+    /// The constant part of the condensed problem (per-axis blocks).
+    pub fn condensing(&self) -> &Condensing<T, HORIZON> {
+        &self.condensing
+    }
+
+    /// The constant Hessian `H` of the condensed QP (`NV × NV`, block diagonal).
+    pub fn hessian(&self) -> SMatrix<T, NV, NV> {
+        self.condensing.hessian::<NV>()
+    }
+
+    /// The constant rate-row matrix `A` (`NV × NV`, block diagonal).
+    pub fn rate_matrix(&self) -> SMatrix<T, NV, NV> {
+        self.condensing.rate_matrix::<NV>()
+    }
+
+    /// Changes the acceleration box (m/s²) without rebuilding; takes effect next tick.
+    /// See [`Condensing::bounds`] for what happens when the last command lies outside it.
+    pub fn set_acceleration_limits(&mut self, min: [T; 3], max: [T; 3]) -> Result<(), MpcError> {
+        validate_acceleration_limits(&min, &max)?;
+        self.settings.acceleration_min = min;
+        self.settings.acceleration_max = max;
+        self.acceleration_min = Vector3::new(min[0], min[1], min[2]);
+        self.acceleration_max = Vector3::new(max[0], max[1], max[2]);
+        Ok(())
+    }
+
+    /// Changes the acceleration-rate limit (m/s³) without rebuilding.
+    pub fn set_jerk_limits(&mut self, jerk_max: [T; 3]) -> Result<(), MpcError> {
+        validate_jerk_limits(&jerk_max)?;
+        self.settings.jerk_max = jerk_max;
+        self.increment_limit = self.settings.increment_limit();
+        Ok(())
+    }
+
+    /// Drops the warm start; the next tick solves cold.
+    pub fn reset(&mut self) {
+        self.warm_start = None;
+        self.planned = SVector::zeros();
+    }
+
+    /// The input sequence of the last successful tick (per-axis blocks, m/s²).
+    pub fn planned_inputs(&self) -> &SVector<T, NV> {
+        &self.planned
+    }
+
+    /// The safe command of a failed tick: hover (zero acceleration) projected into the box.
+    pub fn safe_acceleration(&self) -> Vector3<T> {
+        Vector3::zeros()
+            .sup(&self.acceleration_min)
+            .inf(&self.acceleration_max)
+    }
+
+    /// Forms the condensed QP of one tick (`f`, constant, bounds), after checking that the
+    /// inputs are finite.
+    pub fn condensed_qp(
+        &self,
+        state: &TranslationalState<T>,
+        last_acceleration: &Vector3<T>,
+        preview: &ReferencePreview<T, HORIZON>,
+    ) -> Result<CondensedQp<T, NV>, MpcError> {
+        if !state.is_finite() {
+            return Err(MpcError::NonFiniteState);
+        }
+        if !last_acceleration.iter().all(|a| a.is_finite()) {
+            return Err(MpcError::NonFiniteLastAcceleration);
+        }
+        if !preview.is_finite() {
+            return Err(MpcError::NonFiniteReference);
+        }
+        let (linear, constant) =
+            self.condensing
+                .linear_term::<NV>(state, preview, last_acceleration);
+        let bounds = self.condensing.bounds::<NV>(
+            &self.acceleration_min,
+            &self.acceleration_max,
+            &self.increment_limit,
+            last_acceleration,
+        );
+        Ok(CondensedQp {
+            linear,
+            constant,
+            bounds,
+        })
+    }
+
+    /// One MPC tick: forms the QP from the measured state, the last applied acceleration
+    /// and the reference preview, solves it (warm started), and returns the first
+    /// acceleration of the optimal sequence.
+    ///
+    /// The command is projected onto the feasible set of `u_0` (box ∩ first rate row),
+    /// which changes an optimal answer only within the solver tolerance and guarantees the
+    /// bounds when the fallback stopped early.
+    ///
+    /// # Errors
+    /// A non-finite input, or a solver answer that is not finite, returns an [`MpcFault`]
+    /// with [`Mpc::safe_acceleration`]; the warm start is dropped.
+    pub fn step(
+        &mut self,
+        state: &TranslationalState<T>,
+        last_acceleration: &Vector3<T>,
+        preview: &ReferencePreview<T, HORIZON>,
+    ) -> Result<MpcOutput<T>, MpcFault<T>> {
+        let qp = match self.condensed_qp(state, last_acceleration, preview) {
+            Ok(qp) => qp,
+            Err(error) => return Err(self.fault(error)),
+        };
+        let bounds = Bounds::new(
+            qp.bounds.lower,
+            qp.bounds.upper,
+            qp.bounds.row_lower,
+            qp.bounds.row_upper,
+        );
+        let warm_started = self.warm_start.is_some();
+        let solution = match self
+            .solver
+            .solve(&qp.linear, &bounds, self.warm_start.as_ref())
+        {
+            Ok(solution) => *solution,
+            Err(error) => return Err(self.fault(qp_runtime_error(error))),
+        };
+        let certificate = solution.certificate;
+        let usable = solution.x.iter().all(|x| x.is_finite())
+            && certificate.objective.is_finite()
+            && !matches!(
+                certificate.status,
+                Status::NumericalError | Status::PrimalInfeasible
+            );
+        if !usable {
+            return Err(self.fault(MpcError::SolverFailure));
+        }
+
+        let mut acceleration = Vector3::zeros();
+        for axis in Axis::ALL {
+            let i = axis as usize * HORIZON;
+            let (lo, hi) = (
+                bounds.lower[i].max(bounds.row_lower[i]),
+                bounds.upper[i].min(bounds.row_upper[i]),
+            );
+            acceleration[axis as usize] = solution.x[i].clamp(lo, hi);
+        }
+        self.planned = solution.x;
+        self.warm_start = Some(shifted_working_set::<HORIZON, NV>(&certificate.working_set));
+        Ok(MpcOutput {
+            acceleration,
+            diagnostics: MpcDiagnostics {
+                status: certificate.status,
+                solver: certificate.solver,
+                iterations: certificate.iterations,
+                active_set_outcome: self.solver.primary_outcome(),
+                cost: certificate.objective + qp.constant,
+                residuals: certificate.residuals,
+                active_constraints: certificate.working_set.len(),
+                warm_started,
+            },
+        })
+    }
+
+    fn fault(&mut self, error: MpcError) -> MpcFault<T> {
+        self.reset();
+        MpcFault {
+            error,
+            safe_acceleration: self.safe_acceleration(),
+        }
+    }
+}
+
+/// A per-solve QP error. The MPC checks its inputs first, so this only happens when finite
+/// inputs overflow to a non-finite `f` (absurd magnitudes).
+fn qp_runtime_error(error: QpError) -> MpcError {
+    match error {
+        QpError::NonFiniteLinearCost => MpcError::NonFiniteState,
+        QpError::NonFiniteBound => MpcError::NonFiniteLastAcceleration,
+        _ => MpcError::SolverFailure,
+    }
+}
+
+/// The working set of the previous solve moved one step forward in time, per axis: the
+/// activity of `u_{j+1}` (and of the increment row `j+1`) becomes that of `u_j`. The last
+/// bound keeps its activity (the shifted sequence repeats its last input) and the last
+/// increment row starts inactive (the repeated input has zero increment).
+pub fn shifted_working_set<const HORIZON: usize, const NV: usize>(
+    previous: &WorkingSet<NV, NV>,
+) -> WorkingSet<NV, NV> {
+    const { assert!(NV == 3 * HORIZON, "NV must equal 3 * HORIZON") };
+    let mut shifted = WorkingSet::empty();
+    for (new_block, old_block) in shifted
+        .bounds
+        .chunks_exact_mut(HORIZON)
+        .zip(previous.bounds.chunks_exact(HORIZON))
+    {
+        shift_block(new_block, old_block, true);
+    }
+    for (new_block, old_block) in shifted
+        .rows
+        .chunks_exact_mut(HORIZON)
+        .zip(previous.rows.chunks_exact(HORIZON))
+    {
+        shift_block(new_block, old_block, false);
+    }
+    shifted
+}
+
+fn shift_block(new_block: &mut [Activity], old_block: &[Activity], keep_last: bool) {
+    for (new, old) in new_block.iter_mut().zip(old_block.iter().skip(1)) {
+        *new = *old;
+    }
+    if let (Some(new_last), Some(old_last)) = (new_block.last_mut(), old_block.last()) {
+        *new_last = if keep_last {
+            *old_last
+        } else {
+            Activity::Inactive
+        };
+    }
+}

@@ -1,0 +1,539 @@
+//! Receding-horizon MPC against independent references: the unconstrained closed form,
+//! clarabel on the same condensed QP, and eq. (10) evaluated by simulation.
+// Test helpers outside #[test] functions may unwrap too.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus};
+use common::{eq10_cost, input_at, simulate, unconstrained_optimum, with_large_stack};
+use kestrel_mpc::{
+    CondensedQp, Mpc, MpcError, MpcSettings, PaperMpc, ReferencePreview, SolverKind, Status,
+    TranslationalState,
+};
+use nalgebra::{SMatrix, SVector, Vector3};
+use proptest::prelude::*;
+
+const N: usize = 20;
+const NV: usize = 60;
+
+/// 24 cases per property (each builds a 60-variable MPC and, for the clarabel check, runs
+/// an interior-point solve); no failure file for integration tests.
+fn config() -> ProptestConfig {
+    ProptestConfig {
+        cases: 24,
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    }
+}
+
+fn vec3(v: [f64; 3]) -> Vector3<f64> {
+    Vector3::new(v[0], v[1], v[2])
+}
+
+/// A reference moving at constant velocity from `start`.
+fn ramp(start: Vector3<f64>, velocity: Vector3<f64>, ts: f64) -> ReferencePreview<f64, N> {
+    ReferencePreview::from_fn(|i| (start + velocity * (ts * (i + 1) as f64), velocity))
+}
+
+/// Solves the same condensed QP with clarabel: `[I; −I; A; −A] u + s = [u; −l; u_A; −l_A]`,
+/// `s ≥ 0`.
+fn clarabel_solve(
+    h: &SMatrix<f64, NV, NV>,
+    a: &SMatrix<f64, NV, NV>,
+    qp: &CondensedQp<f64, NV>,
+) -> (SVector<f64, NV>, f64) {
+    let mut pi = Vec::new();
+    let mut pj = Vec::new();
+    let mut pv = Vec::new();
+    for j in 0..NV {
+        for i in 0..=j {
+            if h[(i, j)] != 0.0 {
+                pi.push(i);
+                pj.push(j);
+                pv.push(h[(i, j)]);
+            }
+        }
+    }
+    let p = CscMatrix::new_from_triplets(NV, NV, pi, pj, pv);
+    let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
+    let mut b = Vec::new();
+    for i in 0..NV {
+        ai.push(i);
+        aj.push(i);
+        av.push(1.0);
+        b.push(qp.bounds.upper[i]);
+    }
+    for i in 0..NV {
+        ai.push(NV + i);
+        aj.push(i);
+        av.push(-1.0);
+        b.push(-qp.bounds.lower[i]);
+    }
+    for (block, sign) in [(2, 1.0), (3, -1.0)] {
+        for i in 0..NV {
+            for j in 0..NV {
+                if a[(i, j)] != 0.0 {
+                    ai.push(block * NV + i);
+                    aj.push(j);
+                    av.push(sign * a[(i, j)]);
+                }
+            }
+            b.push(if sign > 0.0 {
+                qp.bounds.row_upper[i]
+            } else {
+                -qp.bounds.row_lower[i]
+            });
+        }
+    }
+    let a_csc = CscMatrix::new_from_triplets(4 * NV, NV, ai, aj, av);
+    let settings = DefaultSettings {
+        verbose: false,
+        tol_gap_abs: 1e-12,
+        tol_gap_rel: 1e-12,
+        tol_feas: 1e-12,
+        tol_ktratio: 1e-10,
+        max_iter: 200,
+        ..DefaultSettings::default()
+    };
+    let q: Vec<f64> = qp.linear.iter().copied().collect();
+    let cones = [NonnegativeConeT(4 * NV)];
+    let mut solver = DefaultSolver::new(&p, &q, &a_csc, &b, &cones, settings).unwrap();
+    solver.solve();
+    assert!(
+        matches!(
+            solver.solution.status,
+            SolverStatus::Solved | SolverStatus::AlmostSolved
+        ),
+        "clarabel: {:?}",
+        solver.solution.status
+    );
+    (
+        SVector::from_column_slice(&solver.solution.x),
+        solver.solution.obj_val,
+    )
+}
+
+/// Every input of `u` respects the box and every increment (including the first one,
+/// against the clamped last acceleration) respects the rate limit.
+fn assert_respects_bounds(
+    s: &MpcSettings<f64>,
+    last: &Vector3<f64>,
+    u: &SVector<f64, NV>,
+    tol: f64,
+) {
+    let delta = s.increment_limit();
+    for k in 0..N {
+        let uk = input_at::<N, NV>(u, k);
+        let previous = if k == 0 {
+            last.sup(&vec3(s.acceleration_min))
+                .inf(&vec3(s.acceleration_max))
+        } else {
+            input_at::<N, NV>(u, k - 1)
+        };
+        for axis in 0..3 {
+            assert!(
+                uk[axis] >= s.acceleration_min[axis] - tol,
+                "k {k} axis {axis}: {}",
+                uk[axis]
+            );
+            assert!(
+                uk[axis] <= s.acceleration_max[axis] + tol,
+                "k {k} axis {axis}: {}",
+                uk[axis]
+            );
+            assert!(
+                (uk[axis] - previous[axis]).abs() <= delta[axis] + tol,
+                "rate k {k} axis {axis}"
+            );
+        }
+    }
+}
+
+/// Small errors: no constraint is active, and the MPC command is the closed-form
+/// unconstrained finite-horizon optimum.
+#[test]
+fn inactive_constraints_give_the_closed_form() {
+    with_large_stack(|| {
+        proptest!(config(), |(p in prop::array::uniform3(-0.01..0.01_f64),
+            v in prop::array::uniform3(-0.02..0.02_f64),
+            last in prop::array::uniform3(-0.05..0.05_f64),
+            ref_v in prop::array::uniform3(-0.02..0.02_f64))| {
+            let settings = MpcSettings::<f64>::default();
+            let mut mpc = PaperMpc::<f64>::new(settings).unwrap();
+            let state = TranslationalState::new(vec3(p), vec3(v));
+            let last = vec3(last);
+            let preview = ramp(Vector3::zeros(), vec3(ref_v), settings.sample_time);
+            let expected = unconstrained_optimum::<N, NV>(&settings, &state, &preview, &last);
+
+            // Precondition: the closed form is strictly inside every bound.
+            let margin = -1e-3;
+            assert_respects_bounds(&settings, &last, &expected, margin);
+
+            let out = mpc.step(&state, &last, &preview).unwrap();
+            prop_assert_eq!(out.diagnostics.status, Status::Optimal);
+            prop_assert_eq!(out.diagnostics.solver, SolverKind::ActiveSet);
+            prop_assert_eq!(out.diagnostics.active_constraints, 0);
+            let first = input_at::<N, NV>(&expected, 0);
+            prop_assert!((out.acceleration - first).amax() < 1e-9, "{} vs {}", out.acceleration, first);
+            prop_assert!((mpc.planned_inputs() - expected).amax() < 1e-9);
+            // The crate's own closed form agrees too.
+            let qp = mpc.condensed_qp(&state, &last, &preview).unwrap();
+            let own = mpc.condensing().unconstrained_solution(&qp.linear);
+            prop_assert!((own - expected).amax() < 1e-9);
+        });
+    });
+}
+
+/// Large errors: many constraints active. The condensed QP solution matches clarabel,
+/// respects every bound, and its objective plus the constant is eq. (10) simulated.
+#[test]
+fn active_constraints_match_clarabel_and_respect_bounds() {
+    with_large_stack(|| {
+        proptest!(config(), |(p in prop::array::uniform3(-4.0..4.0_f64),
+            v in prop::array::uniform3(-3.0..3.0_f64),
+            last in prop::array::uniform3(-6.0..6.0_f64),
+            ref_p in prop::array::uniform3(-1.0..1.0_f64),
+            ref_v in prop::array::uniform3(-2.0..2.0_f64),
+            stiff in any::<bool>())| {
+            let mut settings = MpcSettings::<f64>::default();
+            if stiff {
+                settings.position_weight = [100.0; 3];
+            }
+            let mut mpc = PaperMpc::<f64>::new(settings).unwrap();
+            let state = TranslationalState::new(vec3(p), vec3(v));
+            let last = vec3(last);
+            let preview = ramp(vec3(ref_p), vec3(ref_v), settings.sample_time);
+
+            let out = mpc.step(&state, &last, &preview).unwrap();
+            prop_assert_eq!(out.diagnostics.status, Status::Optimal);
+            prop_assert!(out.diagnostics.active_constraints >= 3, "{}", out.diagnostics.active_constraints);
+            let u = *mpc.planned_inputs();
+            assert_respects_bounds(&settings, &last, &u, 1e-9);
+
+            let qp = mpc.condensed_qp(&state, &last, &preview).unwrap();
+            let (u_ref, obj_ref) = clarabel_solve(&mpc.hessian(), &mpc.rate_matrix(), &qp);
+            let objective = out.diagnostics.cost - qp.constant;
+            prop_assert!((objective - obj_ref).abs() <= 1e-8 * (1.0 + obj_ref.abs()), "{objective} vs {obj_ref}");
+            prop_assert!((u - u_ref).amax() < 1e-5, "max |u - u_clarabel| = {}", (u - u_ref).amax());
+            // The applied command is the first input and lies in the u_0 feasible set.
+            prop_assert!((out.acceleration - input_at::<N, NV>(&u, 0)).amax() < 1e-9);
+
+            // Condensing: objective + constant equals eq. (10) by simulation.
+            let simulated = eq10_cost::<N, NV>(&settings, &state, &preview, &last, &u);
+            prop_assert!((out.diagnostics.cost - simulated).abs() <= 1e-9 * (1.0 + simulated.abs()),
+                "{} vs {}", out.diagnostics.cost, simulated);
+        });
+    });
+}
+
+#[test]
+fn condensed_cost_equals_simulated_eq10_at_the_solution_on_a_hard_step() {
+    with_large_stack(|| {
+        let settings = MpcSettings::<f64> {
+            position_weight: [100.0; 3],
+            ..Default::default()
+        };
+        let mut mpc = PaperMpc::<f64>::new(settings).unwrap();
+        let state =
+            TranslationalState::new(Vector3::new(-3.0, 2.0, -1.0), Vector3::new(1.0, 0.0, -0.5));
+        let last = Vector3::new(0.5, -0.2, 0.0);
+        let preview = ReferencePreview::hold(Vector3::zeros());
+        let out = mpc.step(&state, &last, &preview).unwrap();
+        assert!(
+            out.diagnostics.active_constraints >= 30,
+            "{}",
+            out.diagnostics.active_constraints
+        );
+        let simulated =
+            eq10_cost::<N, NV>(&settings, &state, &preview, &last, mpc.planned_inputs());
+        assert!((out.diagnostics.cost - simulated).abs() <= 1e-9 * simulated.abs());
+        // And the prediction of the crate equals the step-by-step simulation.
+        let prediction = mpc.condensing().predict(&state, mpc.planned_inputs());
+        let (p, v) = simulate::<N, NV>(settings.sample_time, &state, mpc.planned_inputs());
+        for k in 0..N {
+            assert!((prediction.position[k] - p[k]).amax() < 1e-12);
+            assert!((prediction.velocity[k] - v[k]).amax() < 1e-12);
+        }
+    });
+}
+
+#[test]
+fn last_acceleration_outside_the_box_stays_solvable_and_the_box_wins() {
+    with_large_stack(|| {
+        let settings = MpcSettings::<f64>::default();
+        let delta = settings.increment_limit();
+        let mut mpc = PaperMpc::<f64>::new(settings).unwrap();
+        let state = TranslationalState::new(Vector3::new(1.0, -1.0, 0.0), Vector3::zeros());
+        let preview = ReferencePreview::hold(Vector3::zeros());
+        // Far outside the ±4 m/s² box on x and y; inside on z.
+        let last = Vector3::new(9.0, -7.5, 1.0);
+        let out = mpc.step(&state, &last, &preview).unwrap();
+        assert_eq!(out.diagnostics.status, Status::Optimal);
+        let a = out.acceleration;
+        // Box wins: within the box, and within δ of the clamped last command.
+        assert!(a.x <= 4.0 + 1e-12 && a.x >= 4.0 - delta.x - 1e-12, "{a}");
+        assert!(a.y >= -4.0 - 1e-12 && a.y <= -4.0 + delta.y + 1e-12, "{a}");
+        assert!((a.z - 1.0).abs() <= delta.z + 1e-12);
+        assert_respects_bounds(&settings, &last, mpc.planned_inputs(), 1e-9);
+        let qp = mpc.condensed_qp(&state, &last, &preview).unwrap();
+        assert_eq!(qp.bounds.row_upper[0], 4.0 + delta.x);
+        assert_eq!(qp.bounds.row_lower[N], -4.0 - delta.y);
+
+        // The box shrinks below the current command at run time (e.g. a degraded mode).
+        mpc.set_acceleration_limits([-1.0, -1.0, -2.0], [1.0, 1.0, 2.0])
+            .unwrap();
+        let last = out.acceleration;
+        let out = mpc.step(&state, &last, &preview).unwrap();
+        assert_eq!(out.diagnostics.status, Status::Optimal);
+        assert!(out.acceleration.x <= 1.0 + 1e-12 && out.acceleration.y >= -1.0 - 1e-12);
+        assert_respects_bounds(mpc.settings(), &last, mpc.planned_inputs(), 1e-9);
+
+        assert_eq!(
+            mpc.set_acceleration_limits([1.0, 0.0, 0.0], [0.0, 0.0, 0.0]),
+            Err(MpcError::InvalidAccelerationLimits)
+        );
+    });
+}
+
+#[test]
+fn non_finite_inputs_give_a_typed_fault_and_hover() {
+    with_large_stack(|| {
+        let mut mpc = PaperMpc::<f64>::new(MpcSettings::default()).unwrap();
+        let good = TranslationalState::new(Vector3::new(1.0, 0.0, 0.0), Vector3::zeros());
+        let preview = ReferencePreview::hold(Vector3::zeros());
+        let zero = Vector3::zeros();
+        mpc.step(&good, &zero, &preview).unwrap();
+
+        let bad_state = TranslationalState::new(Vector3::new(f64::NAN, 0.0, 0.0), Vector3::zeros());
+        let fault = mpc.step(&bad_state, &zero, &preview).unwrap_err();
+        assert_eq!(fault.error, MpcError::NonFiniteState);
+        assert_eq!(fault.safe_acceleration, Vector3::zeros());
+
+        let fault = mpc
+            .step(&good, &Vector3::new(0.0, f64::INFINITY, 0.0), &preview)
+            .unwrap_err();
+        assert_eq!(fault.error, MpcError::NonFiniteLastAcceleration);
+
+        let mut bad_preview = preview;
+        bad_preview.velocity[N - 1].z = f64::NAN;
+        let fault = mpc.step(&good, &zero, &bad_preview).unwrap_err();
+        assert_eq!(fault.error, MpcError::NonFiniteReference);
+
+        // After a fault the next tick is a cold start and works.
+        let out = mpc.step(&good, &zero, &preview).unwrap();
+        assert!(!out.diagnostics.warm_started);
+
+        // Hover projected into a box that excludes zero.
+        mpc.set_acceleration_limits([0.5, -4.0, -4.0], [4.0, -1.0, 4.0])
+            .unwrap();
+        let fault = mpc.step(&bad_state, &zero, &preview).unwrap_err();
+        assert_eq!(fault.safe_acceleration, Vector3::new(0.5, -1.0, 0.0));
+    });
+}
+
+/// Closed loop on the prediction model: a 2 m step with velocity error converges, every
+/// command respects the limits, and warm starts (shifted working set) save iterations.
+#[test]
+fn closed_loop_on_the_model_converges_and_warm_starts_help() {
+    with_large_stack(|| {
+        let settings = MpcSettings::<f64>::default();
+        let mut warm = PaperMpc::<f64>::new(settings).unwrap();
+        let mut cold = PaperMpc::<f64>::new(settings).unwrap();
+        let (a, b) = common::discrete_model(settings.sample_time);
+        let mut x = common::stack(&TranslationalState::new(
+            Vector3::new(-2.0, 1.0, -0.5),
+            Vector3::new(0.0, 1.0, 0.0),
+        ));
+        let preview = ReferencePreview::hold(Vector3::zeros());
+        let mut last = Vector3::zeros();
+        let (mut warm_iterations, mut cold_iterations) = (0, 0);
+        let delta = settings.increment_limit();
+        for _ in 0..200 {
+            let state = TranslationalState::new(
+                Vector3::new(x[0], x[2], x[4]),
+                Vector3::new(x[1], x[3], x[5]),
+            );
+            let out = warm.step(&state, &last, &preview).unwrap();
+            cold.reset();
+            let reference = cold.step(&state, &last, &preview).unwrap();
+            assert!((out.acceleration - reference.acceleration).amax() < 1e-8);
+            assert_eq!(out.diagnostics.status, Status::Optimal);
+            warm_iterations += out.diagnostics.iterations;
+            cold_iterations += reference.diagnostics.iterations;
+            for axis in 0..3 {
+                assert!(out.acceleration[axis].abs() <= 4.0 + 1e-12);
+                assert!((out.acceleration[axis] - last[axis]).abs() <= delta[axis] + 1e-9);
+            }
+            last = out.acceleration;
+            x = a * x + b * last;
+        }
+        assert!(x.amax() < 1e-2, "final state {x}");
+        assert!(
+            warm_iterations < cold_iterations,
+            "warm {warm_iterations} vs cold {cold_iterations}"
+        );
+    });
+}
+
+#[test]
+fn f32_matches_f64() {
+    with_large_stack(|| {
+        let s64 = MpcSettings::<f64>::default();
+        let s32 = MpcSettings::<f32>::default();
+        let mut m64 = PaperMpc::<f64>::new(s64).unwrap();
+        let mut m32 = PaperMpc::<f32>::new(s32).unwrap();
+        for (p, v, last) in [
+            ([0.02, -0.01, 0.03], [0.05, 0.0, -0.02], [0.1, 0.0, -0.1]),
+            ([-2.0, 1.5, -1.0], [0.5, -1.0, 0.0], [1.0, -2.0, 0.5]),
+            ([3.0, 3.0, 3.0], [2.0, 2.0, -2.0], [6.0, -6.0, 0.0]),
+        ] {
+            let st64 = TranslationalState::new(vec3(p), vec3(v));
+            let st32 = TranslationalState::new(vec3(p).cast::<f32>(), vec3(v).cast::<f32>());
+            let o64 = m64
+                .step(
+                    &st64,
+                    &vec3(last),
+                    &ReferencePreview::hold(Vector3::zeros()),
+                )
+                .unwrap();
+            let o32 = m32
+                .step(
+                    &st32,
+                    &vec3(last).cast::<f32>(),
+                    &ReferencePreview::hold(Vector3::zeros()),
+                )
+                .unwrap();
+            assert_eq!(o32.diagnostics.status, Status::Optimal);
+            assert!(
+                (o64.acceleration - o32.acceleration.cast::<f64>()).amax() < 1e-3,
+                "{} vs {}",
+                o64.acceleration,
+                o32.acceleration
+            );
+            for axis in 0..3 {
+                assert!(o32.acceleration[axis].abs() <= 4.0 + 1e-5);
+            }
+        }
+    });
+}
+
+#[test]
+fn a_short_horizon_instance_works_too() {
+    with_large_stack(|| {
+        let settings = MpcSettings::<f64>::default();
+        let mut mpc = Mpc::<f64, 5, 15>::new(settings).unwrap();
+        let state = TranslationalState::new(Vector3::new(0.01, 0.0, -0.01), Vector3::zeros());
+        let last = Vector3::zeros();
+        let preview = ReferencePreview::<f64, 5>::hold(Vector3::zeros());
+        let out = mpc.step(&state, &last, &preview).unwrap();
+        let expected = unconstrained_optimum::<5, 15>(&settings, &state, &preview, &last);
+        assert!((out.acceleration - input_at::<5, 15>(&expected, 0)).amax() < 1e-9);
+    });
+}
+
+#[test]
+fn rejects_each_invalid_setting() {
+    with_large_stack(|| {
+        let ok = MpcSettings::<f64>::default();
+        let cases = [
+            (
+                MpcSettings {
+                    sample_time: 0.0,
+                    ..ok
+                },
+                MpcError::InvalidSampleTime,
+            ),
+            (
+                MpcSettings {
+                    sample_time: f64::NAN,
+                    ..ok
+                },
+                MpcError::InvalidSampleTime,
+            ),
+            (
+                MpcSettings {
+                    position_weight: [-1.0, 1.0, 1.0],
+                    ..ok
+                },
+                MpcError::InvalidWeight,
+            ),
+            (
+                MpcSettings {
+                    velocity_weight: [1.0, f64::INFINITY, 1.0],
+                    ..ok
+                },
+                MpcError::InvalidWeight,
+            ),
+            (
+                MpcSettings {
+                    acceleration_weight: [0.0, 0.0, -0.1],
+                    ..ok
+                },
+                MpcError::InvalidWeight,
+            ),
+            (
+                MpcSettings {
+                    acceleration_increment_weight: [f64::NAN, 0.0, 0.0],
+                    ..ok
+                },
+                MpcError::InvalidWeight,
+            ),
+            (
+                MpcSettings {
+                    acceleration_min: [5.0, -4.0, -4.0],
+                    ..ok
+                },
+                MpcError::InvalidAccelerationLimits,
+            ),
+            (
+                MpcSettings {
+                    acceleration_max: [4.0, f64::NAN, 4.0],
+                    ..ok
+                },
+                MpcError::InvalidAccelerationLimits,
+            ),
+            (
+                MpcSettings {
+                    jerk_max: [40.0, 0.0, 40.0],
+                    ..ok
+                },
+                MpcError::InvalidRateLimit,
+            ),
+            (
+                MpcSettings {
+                    position_weight: [10.0, 0.0, 10.0],
+                    velocity_weight: [1.0, 0.0, 1.0],
+                    acceleration_weight: [0.01, 0.0, 0.01],
+                    acceleration_increment_weight: [0.01, 0.0, 0.01],
+                    ..ok
+                },
+                MpcError::HessianNotPositiveDefinite,
+            ),
+        ];
+        for (settings, error) in cases {
+            assert_eq!(PaperMpc::<f64>::new(settings).unwrap_err(), error);
+        }
+        let mut mpc = PaperMpc::<f64>::new(ok).unwrap();
+        assert_eq!(
+            mpc.set_jerk_limits([1.0, -1.0, 1.0]),
+            Err(MpcError::InvalidRateLimit)
+        );
+    });
+}
+
+/// The controller is a plain value of fixed size; keep it within a budget (printed with
+/// `cargo test -p kestrel-mpc --test mpc memory -- --nocapture`).
+#[test]
+fn memory_footprint_stays_within_budget() {
+    let (f64_size, f32_size) = (
+        core::mem::size_of::<PaperMpc<f64>>(),
+        core::mem::size_of::<PaperMpc<f32>>(),
+    );
+    eprintln!(
+        "size_of PaperMpc<f64> = {f64_size} B, PaperMpc<f32> = {f32_size} B, of which Condensing<f64, 20> = {} B",
+        core::mem::size_of::<kestrel_mpc::Condensing<f64, 20>>()
+    );
+    assert!(f64_size < 256 * 1024 && f32_size < 128 * 1024);
+}
