@@ -189,13 +189,13 @@ pub struct AsmcSettings<T: RealField + Copy> {
     /// Λ = diag(λ_φ, λ_θ, λ_ψ) of eq. (16) (1/s), > 0: the rate at which the attitude error
     /// decays on the sliding surface, eq. (30). Default: (8, 8, 4).
     pub lambda: Vector3<T>,
-    /// K₁ of eq. (18) (1/s), > 0: linear reaching gain. Default: (10, 10, 5).
+    /// K₁ of eq. (18) (1/s), > 0: linear reaching gain. Default: (20, 20, 10).
     pub k1: Vector3<T>,
     /// K₂ of eq. (19) (rad/s²), ≥ 0: nominal switching gain; with adaptation disabled it is
-    /// the fixed switching gain of the SMC baseline. Default: (2, 2, 1).
+    /// the fixed switching gain of the SMC baseline. Default: (5, 5, 3).
     pub k2: Vector3<T>,
     /// Boundary-layer width φ of sat_φ in eq. (18) (rad/s), > 0: sat_φ(s) = clamp(s/φ, −1, 1).
-    /// Ultimate bound |e_η,i| ≤ φ_i/λ_i, eq. (31). Default: (0.2, 0.2, 0.3).
+    /// Ultimate bound |e_η,i| ≤ φ_i/λ_i, eq. (31). Default: (0.25, 0.25, 0.3).
     pub boundary_layer: Vector3<T>,
     /// Adaptation of eq. (20)–(21) and its safeguards. Default: [`Adaptation::paper`].
     pub adaptation: Adaptation<T>,
@@ -302,9 +302,9 @@ impl<T: RealField + Copy> Default for AsmcSettings<T> {
     fn default() -> Self {
         Self {
             lambda: v3(8.0, 8.0, 4.0),
-            k1: v3(10.0, 10.0, 5.0),
-            k2: v3(2.0, 2.0, 1.0),
-            boundary_layer: v3(0.2, 0.2, 0.3),
+            k1: v3(20.0, 20.0, 10.0),
+            k2: v3(5.0, 5.0, 3.0),
+            boundary_layer: v3(0.25, 0.25, 0.3),
             adaptation: Adaptation::paper(),
             torque_limit: None,
             singularity_margin: nalgebra::convert(0.174_532_925_199_432_95),

@@ -158,8 +158,8 @@ fn final_error_and_bound<T: RealField + Copy>(
 /// A disturbance within the fixed authority (|d_i/J_i| < K₁,i φ_i + K₂,i): both SMC and ASMC
 /// end inside φ_i/λ_i.
 fn bound_holds_within_nominal_authority<T: RealField + Copy>() {
-    // |d/J| = 2.8, 3.0, 1.0 rad/s² against K₁φ + K₂ = 4, 4, 2.5.
-    let d = [0.05, -0.05, 0.03];
+    // |d/J| = 6.8, 7.1, 3.4 rad/s² against K₁φ + K₂ = 10, 10, 6 (defaults).
+    let d = [0.12, -0.12, 0.1];
     for settings in [AsmcSettings::<T>::asmc(), AsmcSettings::<T>::smc()] {
         let (worst, bound, _) = final_error_and_bound(settings, d, 4.0);
         for i in 0..3 {
@@ -188,8 +188,8 @@ fn ultimate_bound_eq31_nominal_authority_f32() {
 /// A disturbance beyond the fixed authority: the SMC baseline ends outside φ_i/λ_i, the
 /// adaptive law raises K_eff until the boundary layer holds and ends inside it.
 fn adaptation_restores_the_bound<T: RealField + Copy>() {
-    // |d/J| = 8.5, 8.3 rad/s² on roll and pitch against K₁φ + K₂ = 4.
-    let d = [0.15, -0.14, 0.0];
+    // |d/J| = 16.9, 16.6 rad/s² on roll and pitch against K₁φ + K₂ = 10 (defaults).
+    let d = [0.3, -0.28, 0.0];
     let fast = Adaptation {
         rho0: v3([20.0, 20.0, 20.0]),
         ..Adaptation::paper()
