@@ -23,7 +23,8 @@
 //! ordering. With diagonal weights and per-axis bounds the Hessian and the rate matrix are
 //! block diagonal with three `N × N` blocks, so the 60-variable QP separates into three
 //! 20-variable QPs; [`Condensing`] exposes each block ([`Condensing::axis_hessian`],
-//! [`Condensing::axis_linear_term`]).
+//! [`Condensing::axis_rate_matrix`], [`Condensing::axis_linear_term`],
+//! [`Condensing::axis_bounds`]).
 //!
 //! # Cost, eq. (10)
 //!
@@ -96,6 +97,19 @@ pub struct QpBounds<T, const NV: usize> {
     pub row_lower: SVector<T, NV>,
     /// Upper bounds of the rate rows `u_A`, m/s².
     pub row_upper: SVector<T, NV>,
+}
+
+/// Simple bounds and rate-row bounds of one axis (the `N`-variable sub-QP).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AxisBounds<T, const HORIZON: usize> {
+    /// Lower acceleration bounds, m/s².
+    pub lower: SVector<T, HORIZON>,
+    /// Upper acceleration bounds, m/s².
+    pub upper: SVector<T, HORIZON>,
+    /// Lower bounds of the rate rows, m/s².
+    pub row_lower: SVector<T, HORIZON>,
+    /// Upper bounds of the rate rows, m/s².
+    pub row_upper: SVector<T, HORIZON>,
 }
 
 /// Predicted positions and velocities at `k+1 … k+N`.
@@ -318,15 +332,37 @@ impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
         value
     }
 
-    /// Simple bounds and rate-row bounds for one tick.
+    /// Simple bounds and rate-row bounds of one axis for one tick:
+    /// `(lower, upper, row_lower, row_upper)`, each of length `N`.
     ///
-    /// Priority rule when `last_acceleration` lies outside the box: **the box wins**. The
-    /// last acceleration is first clamped into the box, then the first rate row is formed
-    /// around the clamped value, `u_0 ∈ [clamp(u_prev) − δ, clamp(u_prev) + δ]`. The
+    /// Priority rule when `last_acceleration` lies outside `[min, max]`: **the box wins**.
+    /// The last acceleration is first clamped into the box, then the first rate row is
+    /// formed around the clamped value, `u_0 ∈ [clamp(u_prev) − δ, clamp(u_prev) + δ]`. The
     /// feasible set is therefore never empty (`u_j = clamp(u_prev)` for all `j` is
-    /// feasible); the first increment is allowed to exceed `δ` by exactly the distance of
-    /// `u_prev` from the box. The cost term `r_Δ (u_0 − u_prev)²` still uses the true
-    /// `u_prev`.
+    /// feasible); the first increment may exceed `δ` by exactly the distance of `u_prev`
+    /// from the box. The cost term `r_Δ (u_0 − u_prev)²` still uses the true `u_prev`.
+    pub fn axis_bounds(
+        &self,
+        min: T,
+        max: T,
+        increment_limit: T,
+        last_acceleration: T,
+    ) -> AxisBounds<T, HORIZON> {
+        let mut bounds = AxisBounds {
+            lower: SVector::<T, HORIZON>::repeat(min),
+            upper: SVector::<T, HORIZON>::repeat(max),
+            row_lower: SVector::<T, HORIZON>::repeat(-increment_limit),
+            row_upper: SVector::<T, HORIZON>::repeat(increment_limit),
+        };
+        let anchor = last_acceleration.clamp(min, max);
+        bounds.row_lower[0] = anchor - increment_limit;
+        bounds.row_upper[0] = anchor + increment_limit;
+        bounds
+    }
+
+    /// Simple bounds and rate-row bounds of the full QP for one tick, per axis as in
+    /// [`Condensing::axis_bounds`] (which states the priority rule for a last acceleration
+    /// outside the box).
     pub fn bounds<const NV: usize>(
         &self,
         acceleration_min: &Vector3<T>,
@@ -344,20 +380,28 @@ impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
         for axis in Axis::ALL {
             let a = axis as usize;
             let offset = a * HORIZON;
-            let (lo, hi, delta) = (acceleration_min[a], acceleration_max[a], increment_limit[a]);
-            bounds.lower.fixed_rows_mut::<HORIZON>(offset).fill(lo);
-            bounds.upper.fixed_rows_mut::<HORIZON>(offset).fill(hi);
+            let axis_bounds = self.axis_bounds(
+                acceleration_min[a],
+                acceleration_max[a],
+                increment_limit[a],
+                last_acceleration[a],
+            );
+            bounds
+                .lower
+                .fixed_rows_mut::<HORIZON>(offset)
+                .copy_from(&axis_bounds.lower);
+            bounds
+                .upper
+                .fixed_rows_mut::<HORIZON>(offset)
+                .copy_from(&axis_bounds.upper);
             bounds
                 .row_lower
                 .fixed_rows_mut::<HORIZON>(offset)
-                .fill(-delta);
+                .copy_from(&axis_bounds.row_lower);
             bounds
                 .row_upper
                 .fixed_rows_mut::<HORIZON>(offset)
-                .fill(delta);
-            let anchor = last_acceleration[a].clamp(lo, hi);
-            bounds.row_lower[offset] = anchor - delta;
-            bounds.row_upper[offset] = anchor + delta;
+                .copy_from(&axis_bounds.row_upper);
         }
         bounds
     }
@@ -417,5 +461,185 @@ fn block_entry<T: RealField + Copy, const HORIZON: usize>(
     match blocks.get(block_row) {
         Some(block) if block_row == block_col => block[(i % HORIZON, j % HORIZON)],
         _ => T::zero(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    const N: usize = 20;
+    const NV: usize = 60;
+
+    /// Steps eq. (9) for one axis: returns (p_{k+1..k+N}, v_{k+1..k+N}).
+    fn simulate_axis(ts: f64, p0: f64, v0: f64, u: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let (mut p, mut v) = (p0, v0);
+        let mut out = (Vec::new(), Vec::new());
+        for &a in u {
+            // x_{k+1} = A_d x_k + B_d u_k, A_d = [1 Ts; 0 1], B_d = [Ts²/2; Ts].
+            p += ts * v + ts * ts / 2.0 * a;
+            v += ts * a;
+            out.0.push(p);
+            out.1.push(v);
+        }
+        out
+    }
+
+    fn arbitrary_problem() -> impl Strategy<
+        Value = (
+            [f64; 3],
+            [f64; 3],
+            [f64; 3],
+            Vec<f64>,
+            Vec<f64>,
+            Vec<f64>,
+            [f64; 4],
+        ),
+    > {
+        (
+            prop::array::uniform3(-5.0..5.0_f64),
+            prop::array::uniform3(-3.0..3.0_f64),
+            prop::array::uniform3(-4.0..4.0_f64),
+            prop::collection::vec(-5.0..5.0_f64, NV),
+            prop::collection::vec(-3.0..3.0_f64, NV),
+            prop::collection::vec(-6.0..6.0_f64, NV),
+            prop::array::uniform4(0.0..50.0_f64),
+        )
+    }
+
+    fn preview_from(positions: &[f64], velocities: &[f64]) -> ReferencePreview<f64, N> {
+        ReferencePreview::from_fn(|i| {
+            (
+                Vector3::new(positions[3 * i], positions[3 * i + 1], positions[3 * i + 2]),
+                Vector3::new(
+                    velocities[3 * i],
+                    velocities[3 * i + 1],
+                    velocities[3 * i + 2],
+                ),
+            )
+        })
+    }
+
+    #[test]
+    fn response_matrices_match_step_by_step_simulation() {
+        let settings = MpcSettings::<f64>::default();
+        let c = Condensing::<f64, N>::new(&settings).unwrap();
+        for j in 0..N {
+            let mut u = [0.0; N];
+            u[j] = 1.0;
+            let (p, v) = simulate_axis(settings.sample_time, 0.0, 0.0, &u);
+            for i in 0..N {
+                assert!((c.position_response()[(i, j)] - p[i]).abs() < 1e-15);
+                assert!((c.velocity_response()[(i, j)] - v[i]).abs() < 1e-15);
+            }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        /// For any input sequence, ½uᵀHu + fᵀu + c equals eq. (10) evaluated by stepping the
+        /// prediction model (per axis, Δu₀ against the last acceleration).
+        #[test]
+        fn objective_plus_constant_is_eq10_by_simulation(
+            (p0, v0, last, ref_p, ref_v, u, w) in arbitrary_problem()
+        ) {
+            let settings = MpcSettings::<f64> {
+                position_weight: [w[0], 10.0, 0.5],
+                velocity_weight: [w[1], 1.0, 0.0],
+                acceleration_weight: [w[2] + 1e-3, 0.0, 0.01],
+                acceleration_increment_weight: [w[3], 0.02, 0.0],
+                ..Default::default()
+            };
+            let c = Condensing::<f64, N>::new(&settings).unwrap();
+            let state = TranslationalState::new(Vector3::from(p0), Vector3::from(v0));
+            let preview = preview_from(&ref_p, &ref_v);
+            let last = Vector3::from(last);
+            let inputs = SVector::<f64, NV>::from_column_slice(&u);
+            let (f, constant) = c.linear_term::<NV>(&state, &preview, &last);
+            let condensed = c.objective(&inputs, &f) + constant;
+
+            let mut simulated = 0.0;
+            for a in 0..3 {
+                let ua: Vec<f64> = (0..N).map(|k| inputs[variable_index::<N>(Axis::ALL[a], k)]).collect();
+                let (p, v) = simulate_axis(settings.sample_time, p0[a], v0[a], &ua);
+                for k in 0..N {
+                    let previous = if k == 0 { last[a] } else { ua[k - 1] };
+                    simulated += settings.position_weight[a] * (p[k] - preview.position[k][a]).powi(2)
+                        + settings.velocity_weight[a] * (v[k] - preview.velocity[k][a]).powi(2)
+                        + settings.acceleration_weight[a] * ua[k].powi(2)
+                        + settings.acceleration_increment_weight[a] * (ua[k] - previous).powi(2);
+                }
+            }
+            prop_assert!((condensed - simulated).abs() <= 1e-9 * (1.0 + simulated.abs()),
+                "{condensed} vs {simulated}");
+
+            // The dense block-diagonal H gives the same objective.
+            let h = c.hessian::<NV>();
+            let dense = 0.5 * inputs.dot(&(h * inputs)) + f.dot(&inputs) + constant;
+            prop_assert!((dense - simulated).abs() <= 1e-9 * (1.0 + simulated.abs()));
+
+            // The unconstrained solution zeroes the gradient H u + f.
+            let u_star = c.unconstrained_solution(&f);
+            prop_assert!((h * u_star + f).amax() <= 1e-9 * (1.0 + f.amax()));
+        }
+    }
+
+    #[test]
+    fn f32_condensing_agrees_with_f64() {
+        let c64 = Condensing::<f64, N>::new(&MpcSettings::default()).unwrap();
+        let c32 = Condensing::<f32, N>::new(&MpcSettings::default()).unwrap();
+        let state =
+            TranslationalState::new(Vector3::new(1.0, -2.0, 0.5), Vector3::new(0.3, 0.0, -1.0));
+        let preview = ReferencePreview::hold(Vector3::new(0.0, 0.5, 1.0));
+        let last = Vector3::new(0.5, -0.5, 1.0);
+        let (f64_f, f64_c) = c64.linear_term::<NV>(&state, &preview, &last);
+        let (f32_f, f32_c) = c32.linear_term::<NV>(
+            &TranslationalState::new(state.position.cast(), state.velocity.cast()),
+            &ReferencePreview::hold(Vector3::new(0.0, 0.5, 1.0)),
+            &last.cast(),
+        );
+        assert!((f64_f - f32_f.cast::<f64>()).amax() < 1e-4 * f64_f.amax());
+        assert!((f64_c - f32_c as f64).abs() < 1e-4 * f64_c);
+        let u64 = c64.unconstrained_solution(&f64_f);
+        let u32 = c32.unconstrained_solution(&f32_f);
+        assert!((u64 - u32.cast::<f64>()).amax() < 1e-3 * (1.0 + u64.amax()));
+    }
+
+    fn assert_close(actual: f64, expected: f64) {
+        assert!((actual - expected).abs() < 1e-14, "{actual} vs {expected}");
+    }
+
+    #[test]
+    fn first_rate_row_is_anchored_at_the_clamped_last_acceleration() {
+        let c = Condensing::<f64, N>::new(&MpcSettings::default()).unwrap();
+        // Inside the box: plain shift by u_prev.
+        let b = c.axis_bounds(-4.0, 4.0, 0.8, 1.0);
+        assert_close(b.row_lower[0], 0.2);
+        assert_close(b.row_upper[0], 1.8);
+        assert!(b.row_lower.iter().skip(1).all(|&l| l == -0.8));
+        assert!(b.row_upper.iter().skip(1).all(|&u| u == 0.8));
+        assert!(b.lower.iter().all(|&l| l == -4.0) && b.upper.iter().all(|&u| u == 4.0));
+        // Above the box: the box wins, the row is formed around 4, and box ∩ row ≠ ∅.
+        let b = c.axis_bounds(-4.0, 4.0, 0.8, 9.0);
+        assert_close(b.row_lower[0], 3.2);
+        assert_close(b.row_upper[0], 4.8);
+        assert!(b.lower[0].max(b.row_lower[0]) <= b.upper[0].min(b.row_upper[0]));
+        // Below the box.
+        let b = c.axis_bounds(-1.0, 2.0, 0.5, -3.0);
+        assert_close(b.row_lower[0], -1.5);
+        assert_close(b.row_upper[0], -0.5);
+        // Full bounds use the per-axis ones at variable_index.
+        let full = c.bounds::<NV>(
+            &Vector3::new(-1.0, -2.0, -3.0),
+            &Vector3::new(1.0, 2.0, 3.0),
+            &Vector3::new(0.1, 0.2, 0.3),
+            &Vector3::new(5.0, 0.0, -5.0),
+        );
+        assert_close(full.row_upper[variable_index::<N>(Axis::X, 0)], 1.1);
+        assert_close(full.row_lower[variable_index::<N>(Axis::Z, 0)], -3.3);
+        assert_close(full.upper[variable_index::<N>(Axis::Y, 7)], 2.0);
+        assert_close(full.row_lower[variable_index::<N>(Axis::Y, 3)], -0.2);
     }
 }

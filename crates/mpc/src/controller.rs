@@ -331,3 +331,30 @@ fn shift_block(new_block: &mut [Activity], old_block: &[Activity], keep_last: bo
         };
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn working_set_shifts_one_step_per_axis() {
+        const N: usize = 4;
+        let mut previous = WorkingSet::<12, 12>::empty();
+        // Axis x: u_1 at its upper bound, u_3 (last) at its lower bound; row 2 upper.
+        previous.bounds[1] = Activity::Upper;
+        previous.bounds[3] = Activity::Lower;
+        previous.rows[2] = Activity::Upper;
+        // Axis z: u_0 lower (already applied: drops out); last row lower (moves to row 2,
+        // and the new last row starts inactive).
+        previous.bounds[8] = Activity::Lower;
+        previous.rows[11] = Activity::Lower;
+        let shifted = shifted_working_set::<N, 12>(&previous);
+        let mut expected = WorkingSet::<12, 12>::empty();
+        expected.bounds[0] = Activity::Upper;
+        expected.bounds[2] = Activity::Lower;
+        expected.bounds[3] = Activity::Lower;
+        expected.rows[1] = Activity::Upper;
+        expected.rows[10] = Activity::Lower;
+        assert_eq!(shifted, expected);
+    }
+}

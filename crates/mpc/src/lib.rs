@@ -1,8 +1,80 @@
-//! Translational model predictive control of eq. (8)–(10) and the flatness mapping of
-//! eq. (11)–(13), for the outer loop of the cascaded MPC–ASMC quadrotor controller.
+//! Translational model predictive control, eq. (8)–(10), and the flatness mapping,
+//! eq. (11)–(13): the outer loop of the cascaded MPC–ASMC quadrotor controller.
 //!
-//! Work in progress: the condensed problem and the flatness mapping are in place; the
-//! receding-horizon controller on top of `kestrel-qp` follows.
+//! # What it implements
+//!
+//! - **Prediction model**, eq. (8)–(9): per axis a double integrator `[p, v]` driven by the
+//!   acceleration, discretized exactly (zero-order hold) at `T_s` (0.02 s by default):
+//!   `A_d = [1 T_s; 0 1]`, `B_d = [T_s²/2; T_s]`.
+//! - **Cost**, eq. (10), with diagonal `Q_p, Q_v, R, R_Δ` and `Δu_0` taken against the last
+//!   applied acceleration, **condensed** into a dense QP in the `3N` accelerations
+//!   ([`condense`]): `H` is built once; each tick forms `f` with two `N × N` transposed
+//!   matrix–vector products per axis.
+//! - **Constraints**: an acceleration box per axis (simple bounds) and an acceleration-rate
+//!   limit `|u_k − u_{k−1}| ≤ Δ_max T_s` (`Δ_max` in m/s³) as `3N` general rows, the first
+//!   one against the last applied acceleration. If that acceleration lies outside the box
+//!   the box wins ([`Condensing::axis_bounds`]), so the QP is always feasible.
+//! - **Receding horizon** ([`Mpc`], [`PaperMpc`] for `N = 20`, 60 variables): the QP is
+//!   solved by `kestrel-qp`'s dual active set with the ADMM fallback, warm started from the
+//!   previous working set shifted by one step; each tick returns `a_c` and
+//!   [`MpcDiagnostics`] (status, iterations, which solver answered, cost).
+//! - **Flatness mapping** ([`Flatness`]), eq. (11)–(13): `U_z`, `φ_d`, `θ_d` from `a_c` and
+//!   `ψ_d`, with ordered vertical-floor / tilt / thrust-range saturation that keeps the thrust
+//!   direction where possible, and a dirty-derivative filter for `φ̇_d, θ̇_d`.
+//!
+//! The decision vector is ordered in per-axis blocks, `[a_x,0 … a_x,N−1, a_y,0 …, a_z,0 …]`
+//! ([`variable_index`]); `H` and the rate rows are block diagonal, and [`Condensing`]
+//! exposes each axis' `N`-variable sub-problem.
+//!
+//! # Why it is real-time safe
+//!
+//! - No heap and no `alloc`: every buffer is a fixed-size `nalgebra` matrix; the horizon is
+//!   a const generic and `NV == 3 · HORIZON` is checked at compile time.
+//! - Bounded time: forming the QP is a fixed number of operations (`O(N²)` per axis); the QP
+//!   solvers have iteration caps (`FallbackSettings`); the flatness map is straight-line
+//!   code.
+//! - No panics on the control path: non-finite inputs return a typed [`MpcFault`] /
+//!   [`FlatnessFault`] carrying a defined safe output (hover), and the applied command is
+//!   always projected onto the feasible set of the first input.
+//!
+//! # Example
+//!
+//! ```
+//! use kestrel_mpc::{
+//!     Flatness, FlatnessSettings, MpcSettings, PaperMpc, ReferencePreview, SolverKind,
+//!     TranslationalState,
+//! };
+//! use nalgebra::Vector3;
+//!
+//! let mut mpc = PaperMpc::<f64>::new(MpcSettings::default())?;
+//! let mut flatness = Flatness::new(FlatnessSettings::default())?;
+//!
+//! // Hovering 1 m below and 0.5 m west of a fixed set point.
+//! let state = TranslationalState::new(Vector3::new(0.0, -0.5, -1.0), Vector3::zeros());
+//! let preview = ReferencePreview::hold(Vector3::zeros());
+//! let last_acceleration = Vector3::zeros();
+//!
+//! let out = mpc.step(&state, &last_acceleration, &preview).map_err(|f| f.error)?;
+//! assert_eq!(out.diagnostics.solver, SolverKind::ActiveSet);
+//! assert!(out.acceleration.z > 0.0 && out.acceleration.y > 0.0);
+//!
+//! let reference = flatness
+//!     .map(&out.acceleration, 0.0, 0.0)
+//!     .map_err(|f| f.error)?;
+//! assert!(reference.hover_relative_thrust > 0.0); // climb: more than hover thrust
+//! assert!(reference.roll < 0.0); // +y with ψ = 0 needs a negative roll, eq. (13)
+//! // Feed back what the saturated thrust really produces as the next last acceleration.
+//! let _next_last = reference.achieved_acceleration;
+//! # Ok::<(), Box<dyn core::error::Error>>(())
+//! ```
+//!
+//! # Features
+//!
+//! - `std` (default): forwards `std` to `kestrel-plant` and `kestrel-qp`. This crate's own
+//!   code is the same with or without it; build with `--no-default-features` for
+//!   `thumbv7em-none-eabihf`.
+//!
+//! MSRV: Rust 1.95 (workspace `rust-version`).
 #![cfg_attr(not(feature = "std"), no_std)]
 #![deny(missing_docs)]
 
@@ -13,7 +85,9 @@ pub mod flatness;
 pub mod reference;
 pub mod settings;
 
-pub use condense::{Axis, AxisWeights, Condensing, Prediction, QpBounds, variable_index};
+pub use condense::{
+    Axis, AxisBounds, AxisWeights, Condensing, Prediction, QpBounds, variable_index,
+};
 pub use controller::{
     CondensedQp, Mpc, MpcDiagnostics, MpcOutput, PAPER_HORIZON, PaperMpc, shifted_working_set,
 };

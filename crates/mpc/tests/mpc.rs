@@ -537,3 +537,60 @@ fn memory_footprint_stays_within_budget() {
     );
     assert!(f64_size < 256 * 1024 && f32_size < 128 * 1024);
 }
+
+/// Step responses of the MPC on its own prediction model (perfect attitude loop), x axis
+/// from rest. Prints the table quoted in `docs/tuning.md`:
+/// `cargo test -p kestrel-mpc --test mpc step_responses -- --nocapture`.
+#[test]
+fn step_responses_on_the_model() {
+    with_large_stack(|| {
+        eprintln!(
+            "| q_p | step [m] | overshoot [m] | 2 % settling [s] | max QP iterations | max active |"
+        );
+        eprintln!("|---|---|---|---|---|---|");
+        for q_p in [10.0, 100.0] {
+            for step in [0.5, 1.0, 3.0] {
+                let settings = MpcSettings::<f64> {
+                    position_weight: [q_p; 3],
+                    ..Default::default()
+                };
+                let mut mpc = PaperMpc::<f64>::new(settings).unwrap();
+                let (a, b) = common::discrete_model(settings.sample_time);
+                let start =
+                    TranslationalState::new(Vector3::new(-step, 0.0, 0.0), Vector3::zeros());
+                let mut x = common::stack(&start);
+                let preview = ReferencePreview::hold(Vector3::zeros());
+                let mut last = Vector3::zeros();
+                let (mut overshoot, mut settling) = (0.0_f64, 0.0);
+                let (mut max_iterations, mut max_active) = (0, 0);
+                for k in 0..400 {
+                    let state = TranslationalState::new(
+                        Vector3::new(x[0], x[2], x[4]),
+                        Vector3::new(x[1], x[3], x[5]),
+                    );
+                    let out = mpc.step(&state, &last, &preview).unwrap();
+                    assert_eq!(out.diagnostics.status, Status::Optimal);
+                    max_iterations = max_iterations.max(out.diagnostics.iterations);
+                    max_active = max_active.max(out.diagnostics.active_constraints);
+                    last = out.acceleration;
+                    x = a * x + b * last;
+                    overshoot = overshoot.max(x[0]);
+                    if x[0].abs() > 0.02 * step {
+                        settling = (k + 1) as f64 * settings.sample_time;
+                    }
+                }
+                eprintln!(
+                    "| {q_p} | {step} | {overshoot:.3} | {settling:.2} | {max_iterations} | {max_active} |"
+                );
+                assert!(x.amax() < 1e-3, "q_p {q_p}, step {step}: final state {x}");
+                if q_p == 10.0 {
+                    // The default tuning does not overshoot and settles within 2.5 s.
+                    assert!(
+                        overshoot < 0.01 * step && settling < 2.5,
+                        "{overshoot} {settling}"
+                    );
+                }
+            }
+        }
+    });
+}
