@@ -486,17 +486,19 @@ mod tests {
         out
     }
 
-    fn arbitrary_problem() -> impl Strategy<
-        Value = (
-            [f64; 3],
-            [f64; 3],
-            [f64; 3],
-            Vec<f64>,
-            Vec<f64>,
-            Vec<f64>,
-            [f64; 4],
-        ),
-    > {
+    /// (p, v, last acceleration, reference positions, reference velocities, inputs,
+    /// weights of the x axis).
+    type RandomProblem = (
+        [f64; 3],
+        [f64; 3],
+        [f64; 3],
+        Vec<f64>,
+        Vec<f64>,
+        Vec<f64>,
+        [f64; 4],
+    );
+
+    fn arbitrary_problem() -> impl Strategy<Value = RandomProblem> {
         (
             prop::array::uniform3(-5.0..5.0_f64),
             prop::array::uniform3(-3.0..3.0_f64),
