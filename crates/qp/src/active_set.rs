@@ -295,13 +295,15 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         self.mult[q - 1] = T::zero();
     }
 
-    /// Loads a warm-start working set into freshly reset factors (no steps).
+    /// Loads a warm-start working set into freshly reset factors (no steps); returns the
+    /// number of factor updates made (at most `max_iterations`).
     fn load(
         &mut self,
         problem: &Problem<T, N, M>,
         settings: &ActiveSetSettings<T>,
         warm: &WorkingSet<N, M>,
-    ) {
+    ) -> usize {
+        let mut updates = 0usize;
         let bounds = warm.bounds.iter().enumerate();
         let rows = warm.rows.iter().enumerate().map(|(j, a)| (N + j, a));
         for (k, activity) in bounds.chain(rows) {
@@ -310,14 +312,15 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                 Activity::Lower => false,
                 Activity::Upper => true,
             };
-            if self.q >= N {
+            if self.q >= N || updates >= settings.max_iterations {
                 break;
             }
             self.compute_d(problem, k, upper);
-            if !self.is_dependent(settings) {
-                self.add(k, upper, T::zero());
+            if !self.is_dependent(settings) && self.add(k, upper, T::zero()) {
+                updates += 1;
             }
         }
+        updates
     }
 
     /// The optimum with the active constraints as equalities, and its multipliers:
@@ -436,12 +439,12 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         if !reuse {
             self.reset();
             if let Some(w) = warm {
-                self.load(problem, settings, w);
+                iterations = self.load(problem, settings, w);
             }
         }
         if !bounds.is_consistent() {
             self.primal_from_factor(f, bounds);
-            return (Status::PrimalInfeasible, 0);
+            return (Status::PrimalInfeasible, iterations);
         }
         // Make the starting pair dual feasible (only a warm start can violate this).
         loop {

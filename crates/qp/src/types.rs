@@ -174,8 +174,11 @@ pub struct Certificate<T, const N: usize, const M: usize> {
     pub status: Status,
     /// Which algorithm produced the answer.
     pub solver: SolverKind,
-    /// Iterations of the answering algorithm (for the active set: one per computed step
-    /// direction, i.e. per add, drop or dual step; for ADMM: one per ADMM update).
+    /// Iterations of the answering algorithm. For the active set: one per `O(N²)` unit of
+    /// work, that is per computed step (add, drop or dual step), per multiplier-sign drop
+    /// of a warm start, and per constraint loaded into fresh factors by a warm start (a
+    /// warm start whose working set matches the factors already held costs nothing). For
+    /// ADMM: one per ADMM update.
     pub iterations: usize,
     /// Objective `½ xᵀ H x + fᵀ x` at the returned point.
     pub objective: T,

@@ -1,3 +1,4 @@
+#![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 //! Property tests of the three solvers against clarabel on random strictly convex QPs.
 
 mod common;

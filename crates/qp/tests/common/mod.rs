@@ -4,7 +4,7 @@
 //! `clarabel_reference` solves `min ½ xᵀHx + fᵀx s.t. l ≤ x ≤ u, l_A ≤ A x ≤ u_A` with
 //! tightened tolerances, turning each two-sided constraint into a zero cone (when
 //! `l == u`) or two non-negative cone rows.
-#![allow(dead_code)]
+#![allow(dead_code, clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};

@@ -1,0 +1,519 @@
+#![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
+//! Rejected inputs (one test each), warm starts, the fallback path, bounded outcomes and
+//! the documented sizes.
+
+mod common;
+
+use common::{Class, random_qp};
+use kestrel_qp::{
+    ActiveSetSettings, ActiveSetSolver, Activity, AdmmSettings, AdmmSolver, Bounds,
+    FallbackSettings, FallbackSolver, QpError, QpSolver, SolverKind, Status, WorkingSet,
+};
+use nalgebra::{SMatrix, SVector};
+use proptest::prelude::*;
+
+type H3 = SMatrix<f64, 3, 3>;
+type A2 = SMatrix<f64, 2, 3>;
+
+fn small_problem() -> (H3, A2, SVector<f64, 3>, Bounds<f64, 3, 2>) {
+    let h = H3::new(4.0, 1.0, 0.0, 1.0, 3.0, 0.5, 0.0, 0.5, 2.0);
+    let a = A2::new(1.0, 1.0, 1.0, 1.0, -1.0, 0.0);
+    let f = SVector::<f64, 3>::new(-8.0, -6.0, -4.0);
+    let bounds = Bounds::new(
+        SVector::from([-1.0, -1.0, -1.0]),
+        SVector::from([1.0, 1.0, 1.0]),
+        SVector::from([-2.0, -0.5]),
+        SVector::from([1.5, 0.5]),
+    );
+    (h, a, f, bounds)
+}
+
+fn all_constructors(h: &H3, a: &A2) -> [Result<(), QpError>; 3] {
+    [
+        ActiveSetSolver::new(h, a, ActiveSetSettings::default()).map(|_| ()),
+        AdmmSolver::new(h, a, AdmmSettings::default()).map(|_| ()),
+        FallbackSolver::new(h, a, FallbackSettings::default()).map(|_| ()),
+    ]
+}
+
+// ---------------------------------------------------------------- rejected constructor data
+
+#[test]
+fn rejects_non_finite_hessian() {
+    let (mut h, a, _, _) = small_problem();
+    h[(1, 1)] = f64::NAN;
+    for r in all_constructors(&h, &a) {
+        assert_eq!(r, Err(QpError::NonFiniteHessian));
+    }
+    h[(1, 1)] = f64::INFINITY;
+    for r in all_constructors(&h, &a) {
+        assert_eq!(r, Err(QpError::NonFiniteHessian));
+    }
+}
+
+#[test]
+fn rejects_non_finite_constraint_matrix() {
+    let (h, mut a, _, _) = small_problem();
+    a[(1, 2)] = f64::NEG_INFINITY;
+    for r in all_constructors(&h, &a) {
+        assert_eq!(r, Err(QpError::NonFiniteConstraintMatrix));
+    }
+}
+
+#[test]
+fn rejects_asymmetric_hessian() {
+    let (mut h, a, _, _) = small_problem();
+    h[(0, 1)] += 0.1;
+    for r in all_constructors(&h, &a) {
+        assert_eq!(r, Err(QpError::HessianNotSymmetric));
+    }
+}
+
+#[test]
+fn rejects_indefinite_hessian() {
+    let (_, a, _, _) = small_problem();
+    let h = H3::from_diagonal(&SVector::from([1.0, -1.0, 1.0]));
+    for r in all_constructors(&h, &a) {
+        assert_eq!(r, Err(QpError::HessianNotPositiveDefinite));
+    }
+}
+
+#[test]
+fn rejects_semidefinite_hessian() {
+    let (_, a, _, _) = small_problem();
+    let v = SVector::<f64, 3>::new(1.0, 2.0, 3.0);
+    let h = v * v.transpose(); // rank one
+    for r in all_constructors(&h, &a) {
+        assert_eq!(r, Err(QpError::HessianNotPositiveDefinite));
+    }
+}
+
+#[test]
+fn rejects_invalid_active_set_settings() {
+    let (h, a, _, _) = small_problem();
+    let bad = [
+        ActiveSetSettings {
+            max_iterations: 0,
+            ..ActiveSetSettings::default()
+        },
+        ActiveSetSettings {
+            primal_tolerance: f64::NAN,
+            ..ActiveSetSettings::default()
+        },
+        ActiveSetSettings {
+            dual_tolerance: -1.0,
+            ..ActiveSetSettings::default()
+        },
+        ActiveSetSettings {
+            dependence_tolerance: 1.0,
+            ..ActiveSetSettings::default()
+        },
+    ];
+    for s in bad {
+        assert_eq!(s.validate(), Err(QpError::InvalidSettings));
+        assert_eq!(
+            ActiveSetSolver::new(&h, &a, s).map(|_| ()),
+            Err(QpError::InvalidSettings)
+        );
+        let composed = FallbackSettings {
+            active_set: s,
+            ..FallbackSettings::default()
+        };
+        assert_eq!(
+            FallbackSolver::new(&h, &a, composed).map(|_| ()),
+            Err(QpError::InvalidSettings)
+        );
+    }
+    let mut solver = ActiveSetSolver::new(&h, &a, ActiveSetSettings::default()).unwrap();
+    assert_eq!(
+        solver.set_settings(ActiveSetSettings {
+            max_iterations: 0,
+            ..ActiveSetSettings::default()
+        }),
+        Err(QpError::InvalidSettings)
+    );
+    assert_eq!(solver.settings().max_iterations, 300);
+}
+
+#[test]
+fn rejects_invalid_admm_settings() {
+    let (h, a, _, _) = small_problem();
+    let bad = [
+        AdmmSettings {
+            rho: Some(0.0),
+            ..AdmmSettings::default()
+        },
+        AdmmSettings {
+            sigma: f64::INFINITY,
+            ..AdmmSettings::default()
+        },
+        AdmmSettings {
+            alpha: 2.0,
+            ..AdmmSettings::default()
+        },
+        AdmmSettings {
+            max_iterations: 0,
+            ..AdmmSettings::default()
+        },
+        AdmmSettings {
+            check_interval: 0,
+            ..AdmmSettings::default()
+        },
+        AdmmSettings {
+            eps_abs: 0.0,
+            ..AdmmSettings::default()
+        },
+    ];
+    for s in bad {
+        assert_eq!(s.validate(), Err(QpError::InvalidSettings));
+        assert_eq!(
+            AdmmSolver::new(&h, &a, s).map(|_| ()),
+            Err(QpError::InvalidSettings)
+        );
+    }
+}
+
+// ---------------------------------------------------------------- rejected per-solve data
+
+fn solvers() -> (
+    ActiveSetSolver<f64, 3, 2>,
+    AdmmSolver<f64, 3, 2>,
+    FallbackSolver<f64, 3, 2>,
+) {
+    let (h, a, _, _) = small_problem();
+    (
+        ActiveSetSolver::new(&h, &a, ActiveSetSettings::default()).unwrap(),
+        AdmmSolver::new(&h, &a, AdmmSettings::default()).unwrap(),
+        FallbackSolver::new(&h, &a, FallbackSettings::default()).unwrap(),
+    )
+}
+
+fn solve_all(f: &SVector<f64, 3>, bounds: &Bounds<f64, 3, 2>) -> [Result<Status, QpError>; 3] {
+    let (mut s1, mut s2, mut s3) = solvers();
+    [
+        s1.solve(f, bounds, None).map(|s| s.certificate.status),
+        s2.solve(f, bounds, None).map(|s| s.certificate.status),
+        s3.solve(f, bounds, None).map(|s| s.certificate.status),
+    ]
+}
+
+#[test]
+fn rejects_non_finite_linear_cost() {
+    let (_, _, mut f, bounds) = small_problem();
+    f[2] = f64::NAN;
+    for r in solve_all(&f, &bounds) {
+        assert_eq!(r, Err(QpError::NonFiniteLinearCost));
+    }
+}
+
+#[test]
+fn rejects_non_finite_bounds() {
+    let (_, _, f, bounds) = small_problem();
+    let mut cases = [bounds; 4];
+    cases[0].lower[0] = f64::NEG_INFINITY;
+    cases[1].upper[1] = f64::INFINITY;
+    cases[2].row_lower[0] = f64::NAN;
+    cases[3].row_upper[1] = f64::INFINITY;
+    for b in cases {
+        assert_eq!(b.validate(), Err(QpError::NonFiniteBound));
+        for r in solve_all(&f, &b) {
+            assert_eq!(r, Err(QpError::NonFiniteBound));
+        }
+    }
+}
+
+#[test]
+fn crossed_variable_bounds_are_infeasible() {
+    let (_, _, f, mut bounds) = small_problem();
+    bounds.lower[1] = 1.5; // > upper 1.0
+    assert!(!bounds.is_consistent());
+    for r in solve_all(&f, &bounds) {
+        assert_eq!(r, Ok(Status::PrimalInfeasible));
+    }
+}
+
+#[test]
+fn crossed_row_bounds_are_infeasible() {
+    let (_, _, f, mut bounds) = small_problem();
+    bounds.row_lower[1] = 0.6; // > row_upper 0.5
+    for r in solve_all(&f, &bounds) {
+        assert_eq!(r, Ok(Status::PrimalInfeasible));
+    }
+}
+
+#[test]
+fn inconsistent_rows_are_infeasible() {
+    // x0 + x1 + x2 ≥ 3.5 cannot hold in the unit box.
+    let (_, _, f, mut bounds) = small_problem();
+    bounds.row_lower[0] = 3.5;
+    bounds.row_upper[0] = 4.0;
+    for r in solve_all(&f, &bounds) {
+        assert_eq!(r, Ok(Status::PrimalInfeasible));
+    }
+}
+
+// ---------------------------------------------------------------- outcomes
+
+#[test]
+fn small_problem_is_solved_by_all() {
+    let (_, _, f, bounds) = small_problem();
+    let (mut s1, mut s2, mut s3) = solvers();
+    let x1 = s1.solve(&f, &bounds, None).unwrap().x;
+    let x2 = s2.solve(&f, &bounds, None).unwrap().x;
+    let sol3 = s3.solve(&f, &bounds, None).unwrap();
+    assert_eq!(sol3.certificate.status, Status::Optimal);
+    assert_eq!(sol3.certificate.solver, SolverKind::ActiveSet);
+    assert_eq!(sol3.x, x1);
+    assert!((x1 - x2).amax() < 1e-4, "{x1} {x2}");
+    // The row sum x0 + x1 + x2 ≤ 1.5 binds.
+    let c = s1.solution().certificate;
+    assert_eq!(c.working_set.rows[0], Activity::Upper);
+    assert!(s1.solution().row_duals[0] > 0.0);
+}
+
+#[test]
+fn equality_bounds_fix_the_variables() {
+    let (_, _, f, mut bounds) = small_problem();
+    bounds.lower = SVector::from([0.25, -0.5, 0.1]);
+    bounds.upper = bounds.lower;
+    bounds.row_lower = SVector::from([-10.0, -10.0]);
+    bounds.row_upper = SVector::from([10.0, 10.0]);
+    let (mut s1, mut s2, _) = solvers();
+    let sol = s1.solve(&f, &bounds, None).unwrap();
+    assert_eq!(sol.certificate.status, Status::Optimal);
+    assert!((sol.x - bounds.lower).amax() < 1e-14);
+    assert_eq!(sol.certificate.working_set.len(), 3);
+    assert!(sol.certificate.residuals.stationarity < 1e-12);
+    let sol = s2.solve(&f, &bounds, None).unwrap();
+    assert_eq!(sol.x, bounds.lower, "ADMM projects on the bounds");
+}
+
+#[test]
+fn warm_start_takes_fewer_iterations_than_cold() {
+    // A fixed 60-variable problem with many active constraints, then a 1 % perturbation of
+    // f and of the bounds, as between two MPC ticks.
+    let qp = random_qp::<60, 60>(7, Class::RateLimited);
+    let mut solver =
+        Box::new(ActiveSetSolver::new(&qp.h, &qp.a, ActiveSetSettings::default()).unwrap());
+    let first = *solver.solve(&qp.f, &qp.bounds, None).unwrap();
+    assert_eq!(first.certificate.status, Status::Optimal);
+    let active = first.certificate.working_set.len();
+    assert!(active >= 30, "{active} active");
+    let mut f = qp.f * 1.01;
+    f[0] += 0.05;
+    let mut bounds = qp.bounds;
+    bounds.upper *= 1.01;
+    bounds.row_upper *= 1.01;
+    let ws = first.certificate.working_set;
+
+    let warm = *solver.solve(&f, &bounds, Some(&ws)).unwrap();
+    let cold = *solver.solve(&f, &bounds, None).unwrap();
+    // A fresh solver has no factors of `ws`: it loads them, then iterates.
+    let mut fresh =
+        Box::new(ActiveSetSolver::new(&qp.h, &qp.a, ActiveSetSettings::default()).unwrap());
+    let loaded = *fresh.solve(&f, &bounds, Some(&ws)).unwrap();
+    for s in [&warm, &cold, &loaded] {
+        assert_eq!(s.certificate.status, Status::Optimal);
+    }
+    println!(
+        "active {active}; iterations: cold {}, warm (factors reused) {}, warm (loaded) {}",
+        cold.certificate.iterations, warm.certificate.iterations, loaded.certificate.iterations
+    );
+    assert!(warm.certificate.iterations < cold.certificate.iterations);
+    assert!(loaded.certificate.iterations < cold.certificate.iterations);
+    assert!((warm.x - cold.x).amax() < 1e-9);
+    assert!((loaded.x - cold.x).amax() < 1e-9);
+    assert!((warm.certificate.objective - cold.certificate.objective).abs() < 1e-9);
+}
+
+#[test]
+fn a_wrong_warm_start_still_reaches_the_optimum() {
+    let qp = random_qp::<20, 20>(3, Class::Dense);
+    let mut solver = ActiveSetSolver::new(&qp.h, &qp.a, ActiveSetSettings::default()).unwrap();
+    let cold = *solver.solve(&qp.f, &qp.bounds, None).unwrap();
+    for guess in [Activity::Lower, Activity::Upper] {
+        let ws = WorkingSet {
+            bounds: [guess; 20],
+            rows: [guess; 20],
+        };
+        let sol = solver.solve(&qp.f, &qp.bounds, Some(&ws)).unwrap();
+        assert_eq!(sol.certificate.status, Status::Optimal);
+        assert!((sol.x - cold.x).amax() < 1e-9);
+    }
+}
+
+#[test]
+fn iteration_cap_hands_over_to_admm() {
+    let qp = random_qp::<20, 20>(11, Class::Dense);
+    let settings = FallbackSettings {
+        active_set: ActiveSetSettings {
+            max_iterations: 3,
+            ..ActiveSetSettings::default()
+        },
+        ..FallbackSettings::default()
+    };
+    let mut solver = FallbackSolver::new(&qp.h, &qp.a, settings).unwrap();
+    let sol = *solver.solve(&qp.f, &qp.bounds, None).unwrap();
+    assert_eq!(solver.primary_outcome(), (Status::MaxIterations, 3));
+    assert_eq!(sol.certificate.solver, SolverKind::Admm);
+    assert_eq!(sol.certificate.status, Status::Optimal);
+    for i in 0..20 {
+        assert!(sol.x[i] >= qp.bounds.lower[i] && sol.x[i] <= qp.bounds.upper[i]);
+    }
+    let mut exact = ActiveSetSolver::new(&qp.h, &qp.a, ActiveSetSettings::default()).unwrap();
+    let reference = exact
+        .solve(&qp.f, &qp.bounds, None)
+        .unwrap()
+        .certificate
+        .objective;
+    let err = (sol.certificate.objective - reference).abs() / reference.abs().max(1.0);
+    assert!(err < 1e-4, "{err:e}");
+}
+
+#[test]
+fn active_set_cap_is_reported() {
+    let qp = random_qp::<20, 20>(11, Class::Dense);
+    let settings = ActiveSetSettings {
+        max_iterations: 5,
+        ..ActiveSetSettings::default()
+    };
+    let mut solver = ActiveSetSolver::new(&qp.h, &qp.a, settings).unwrap();
+    let c = solver.solve(&qp.f, &qp.bounds, None).unwrap().certificate;
+    assert_eq!(c.status, Status::MaxIterations);
+    assert_eq!(c.iterations, 5);
+}
+
+#[test]
+fn admm_answer_satisfies_the_box_even_when_capped() {
+    let qp = random_qp::<20, 20>(5, Class::Dense);
+    let settings = AdmmSettings {
+        max_iterations: 7,
+        ..AdmmSettings::default()
+    };
+    let mut solver = AdmmSolver::new(&qp.h, &qp.a, settings).unwrap();
+    let sol = solver.solve(&qp.f, &qp.bounds, None).unwrap();
+    assert_eq!(sol.certificate.status, Status::MaxIterations);
+    assert_eq!(sol.certificate.iterations, 7);
+    for i in 0..20 {
+        assert!(sol.x[i] >= qp.bounds.lower[i] && sol.x[i] <= qp.bounds.upper[i]);
+    }
+}
+
+#[test]
+fn solvers_share_one_interface() {
+    fn run<S: QpSolver<f64, 3, 2>>(s: &mut S) -> f64 {
+        let (_, _, f, bounds) = small_problem();
+        s.solve(&f, &bounds, None).unwrap().certificate.objective
+    }
+    let (mut s1, mut s2, mut s3) = solvers();
+    let (o1, o2, o3) = (run(&mut s1), run(&mut s2), run(&mut s3));
+    assert_eq!(o1, o3);
+    assert!((o1 - o2).abs() < 1e-5);
+}
+
+#[test]
+fn f32_solver_matches_f64() {
+    let (h, a, f, bounds) = small_problem();
+    let mut s64 = ActiveSetSolver::new(&h, &a, ActiveSetSettings::default()).unwrap();
+    let x64 = s64.solve(&f, &bounds, None).unwrap().x;
+    let b32 = Bounds::new(
+        bounds.lower.cast::<f32>(),
+        bounds.upper.cast::<f32>(),
+        bounds.row_lower.cast::<f32>(),
+        bounds.row_upper.cast::<f32>(),
+    );
+    let mut s32 = FallbackSolver::new(
+        &h.cast::<f32>(),
+        &a.cast::<f32>(),
+        FallbackSettings::default(),
+    )
+    .unwrap();
+    let sol = s32.solve(&f.cast::<f32>(), &b32, None).unwrap();
+    assert_eq!(sol.certificate.status, Status::Optimal);
+    assert!((sol.x.cast::<f64>() - x64).amax() < 1e-5);
+}
+
+// ---------------------------------------------------------------- sizes
+
+/// The sizes documented in the crate docs (64-bit host; `usize` fields are 4 bytes on
+/// thumbv7em, so the target sizes are a few hundred bytes smaller).
+#[test]
+fn documented_sizes_for_60_variables_and_60_rows() {
+    use core::mem::size_of;
+    let sizes = [
+        (
+            "ActiveSetSolver<f32>",
+            size_of::<ActiveSetSolver<f32, 60, 60>>(),
+            75_728,
+        ),
+        (
+            "ActiveSetSolver<f64>",
+            size_of::<ActiveSetSolver<f64, 60, 60>>(),
+            150_632,
+        ),
+        (
+            "AdmmSolver<f32>",
+            size_of::<AdmmSolver<f32, 60, 60>>(),
+            47_016,
+        ),
+        (
+            "AdmmSolver<f64>",
+            size_of::<AdmmSolver<f64, 60, 60>>(),
+            93_864,
+        ),
+        (
+            "FallbackSolver<f32>",
+            size_of::<FallbackSolver<f32, 60, 60>>(),
+            92_368,
+        ),
+        (
+            "FallbackSolver<f64>",
+            size_of::<FallbackSolver<f64, 60, 60>>(),
+            183_864,
+        ),
+        (
+            "Solution<f64>",
+            size_of::<kestrel_qp::Solution<f64, 60, 60>>(),
+            1_608,
+        ),
+        ("WorkingSet", size_of::<WorkingSet<60, 60>>(), 120),
+    ];
+    for (name, actual, documented) in sizes {
+        println!("size_of::<{name}, 60, 60> = {actual}");
+        assert_eq!(actual, documented, "{name}");
+    }
+}
+
+// ---------------------------------------------------------------- robustness
+
+proptest! {
+    #![proptest_config(ProptestConfig { failure_persistence: None, ..ProptestConfig::with_cases(64) })]
+
+    /// Arbitrary finite data of wild magnitudes and arbitrary warm starts: no panic, the
+    /// caps hold, and the outcome is one of the four statuses.
+    #[test]
+    fn wild_inputs_never_panic(
+        seed in any::<u64>(),
+        scale in prop::sample::select(vec![1e-150, 1e-8, 1.0, 1e8, 1e150]),
+        flat in prop::bool::ANY,
+        guess in prop::sample::select(vec![Activity::Inactive, Activity::Lower, Activity::Upper]),
+    ) {
+        let qp = random_qp::<5, 5>(seed, Class::Degenerate);
+        let mut bounds = qp.bounds;
+        bounds.lower *= scale;
+        bounds.upper *= scale;
+        if flat {
+            bounds.row_lower = bounds.row_upper;
+        }
+        let f = qp.f * scale;
+        let ws = WorkingSet { bounds: [guess; 5], rows: [guess; 5] };
+        let mut s = FallbackSolver::new(&qp.h, &qp.a, FallbackSettings::default()).unwrap();
+        let c = s.solve(&f, &bounds, Some(&ws)).unwrap().certificate;
+        prop_assert!(c.iterations <= 4000);
+        let mut s = ActiveSetSolver::new(&(qp.h * scale), &qp.a, ActiveSetSettings::default());
+        if let Ok(s) = s.as_mut() {
+            let c = s.solve(&f, &bounds, Some(&ws)).unwrap().certificate;
+            prop_assert!(c.iterations <= 300);
+        }
+    }
+}
