@@ -20,13 +20,23 @@ fn pulse(t: f64) -> f64 {
     }
 }
 
-fn presets() -> [(&'static str, AsmcSettings<f64>); 4] {
+fn presets() -> [(&'static str, AsmcSettings<f64>); 5] {
     let fast = Adaptation {
         rho0: Vector3::repeat(20.0),
         ..Adaptation::paper()
     };
     [
         ("SMC (defaults)", AsmcSettings::smc()),
+        (
+            "SMC, stiffer: lambda 10, K1 40, K2 10, phi 0.3",
+            AsmcSettings {
+                lambda: Vector3::repeat(10.0),
+                k1: Vector3::repeat(40.0),
+                k2: Vector3::repeat(10.0),
+                boundary_layer: Vector3::repeat(0.3),
+                ..AsmcSettings::smc()
+            },
+        ),
         ("ASMC, paper rho, plain law", AsmcSettings::asmc()),
         (
             "ASMC, rho0 = 20, plain law",
@@ -93,6 +103,7 @@ fn run_noise(name: &str, settings: AsmcSettings<f64>) -> Result<(), Box<dyn std:
         ((x >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
     };
     let mut at_30 = 0.0;
+    let mut torque_sq = 0.0_f64;
     for k in 0..60_000 {
         let noise_rate = Vector3::new(uniform(), uniform(), uniform()) * 0.05;
         let noise_att = Vector3::new(uniform(), uniform(), uniform()) * 0.005;
@@ -102,6 +113,7 @@ fn run_noise(name: &str, settings: AsmcSettings<f64>) -> Result<(), Box<dyn std:
             &reference,
             DT,
         );
+        torque_sq += out.torque.x * out.torque.x;
         plant.step(
             &mut state,
             &GeneralizedInput {
@@ -115,7 +127,8 @@ fn run_noise(name: &str, settings: AsmcSettings<f64>) -> Result<(), Box<dyn std:
         }
     }
     let last = ctrl.settings().k2.x + ctrl.estimates().a0.x;
-    println!("| {name} | {at_30:.3} | {last:.3} |");
+    let torque_rms = (torque_sq / 60_000.0).sqrt();
+    println!("| {name} | {at_30:.3} | {last:.3} | {torque_rms:.4} |");
     Ok(())
 }
 
@@ -131,9 +144,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!(
         "\nHover with gyro noise +-0.05 rad/s and attitude noise +-0.005 rad (uniform), 60 s.\n"
     );
-    println!("| controller | roll K2 + a0 at 30 s [rad/s^2] | at 60 s [rad/s^2] |");
-    println!("|---|---|---|");
-    for (name, s) in presets().into_iter().skip(1) {
+    println!(
+        "| controller | roll K2 + a0 at 30 s [rad/s^2] | at 60 s [rad/s^2] | roll torque RMS [N m] |"
+    );
+    println!("|---|---|---|---|");
+    for (name, s) in presets() {
         run_noise(name, s)?;
     }
     Ok(())
