@@ -84,6 +84,7 @@ pub mod error;
 pub mod flatness;
 pub mod reference;
 pub mod settings;
+pub mod structured;
 
 pub use condense::{
     Axis, AxisBounds, AxisWeights, Condensing, Prediction, QpBounds, variable_index,

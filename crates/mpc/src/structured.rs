@@ -1,0 +1,704 @@
+//! The structure-exploiting solve of the condensed QP of eq. (10): three per-axis sub-QPs.
+//!
+//! With diagonal `Q_p, Q_v, R, R_Δ` the Hessian of the condensed problem is block diagonal
+//! (one `N × N` block per axis, [`Condensing::axis_hessian`]), the rate rows are block
+//! diagonal too (the same `N × N` increment matrix `D` per axis,
+//! [`Condensing::axis_rate_matrix`]), and every bound belongs to one axis. The `3N`-variable
+//! QP therefore separates exactly:
+//!
+//! ```text
+//! min ½ uᵀ H u + fᵀ u  s.t. l ≤ u ≤ u_max, l_A ≤ A u ≤ u_A
+//!   = Σ_axis  min ½ u_aᵀ H_a u_a + f_aᵀ u_a  s.t. l_a ≤ u_a ≤ u_max,a, l_A,a ≤ D u_a ≤ u_A,a
+//! ```
+//!
+//! [`StructuredSolver`] holds one fixed-size `kestrel-qp` solver per axis (`N = 20`
+//! variables and 20 rate rows for the paper, instead of 60 and 60) and implements the same
+//! [`QpSolver`] interface as the dense solver on the full `3N` problem, so it is a drop-in
+//! replacement: same `f`, same bounds, same warm-start working set (split per axis, so each
+//! axis keeps its own factors and reuses them when its working set did not change). The
+//! dense 60-variable path stays the reference; the tests of this module check that both
+//! give the same solution (1e-9 in f64).
+//!
+//! Cost: a dual active-set iteration costs `O(n²)` in the number of variables `n`, so an
+//! axis iteration costs about a ninth of a dense one, and the three axes together need the
+//! same number of iterations as the dense problem (the dense method adds and drops the
+//! same constraints, interleaved).
+//!
+//! Real-time: no heap, no panics; the per-axis iteration caps bound the time as in
+//! `kestrel-qp` (three solves of at most `max_iterations` iterations each).
+//!
+//! # Example
+//! ```
+//! use kestrel_mpc::structured::StructuredSolver;
+//! use kestrel_mpc::{MpcSettings, PaperMpc, ReferencePreview, TranslationalState};
+//! use kestrel_qp::{ActiveSetSettings, Bounds, QpSolver};
+//! use nalgebra::Vector3;
+//!
+//! let mpc = PaperMpc::<f64>::new(MpcSettings::default())?;
+//! let mut solver =
+//!     StructuredSolver::<_, f64, 20, 60>::active_set(mpc.condensing(), ActiveSetSettings::default())?;
+//! // A 3 m step: acceleration and rate limits are active.
+//! let state = TranslationalState::new(Vector3::new(-3.0, 0.0, 0.0), Vector3::zeros());
+//! let preview = ReferencePreview::hold(Vector3::zeros());
+//! let qp = mpc.condensed_qp(&state, &Vector3::zeros(), &preview)?;
+//! let b = qp.bounds;
+//! let bounds = Bounds::new(b.lower, b.upper, b.row_lower, b.row_upper);
+//! let solution = solver.solve(&qp.linear, &bounds, None)?;
+//! assert!(solution.is_optimal());
+//! assert!(solution.x[0] > 0.0 && solution.x[0] <= 0.8 + 1e-12); // first rate row
+//! # Ok::<(), Box<dyn core::error::Error>>(())
+//! ```
+
+use kestrel_qp::{
+    ActiveSetSettings, ActiveSetSolver, AdmmSettings, AdmmSolver, Bounds, Certificate,
+    FallbackSettings, FallbackSolver, KktResiduals, QpError, QpSolver, Solution, SolverKind,
+    Status, WorkingSet,
+};
+use nalgebra::{RealField, SVector};
+
+use crate::condense::{Axis, Condensing};
+
+/// The condensed QP of eq. (10) solved as three independent per-axis QPs, each by its own
+/// solver `S` (`HORIZON` variables and `HORIZON` rate rows); see the [module docs](self).
+///
+/// `NV = 3 · HORIZON` is the size of the full problem it stands in for (a mismatch fails
+/// to compile). Build it with [`StructuredSolver::active_set`],
+/// [`StructuredSolver::fallback`], [`StructuredSolver::admm`] or, for solvers set up by
+/// hand, [`StructuredSolver::from_axis_solvers`].
+#[derive(Debug, Clone)]
+pub struct StructuredSolver<S, T, const HORIZON: usize, const NV: usize> {
+    axes: [S; 3],
+    solution: Solution<T, NV, NV>,
+}
+
+impl<T: RealField + Copy, const HORIZON: usize, const NV: usize>
+    StructuredSolver<ActiveSetSolver<T, HORIZON, HORIZON>, T, HORIZON, NV>
+{
+    /// One dual active-set solver per axis, factorized once from the per-axis blocks.
+    ///
+    /// # Errors
+    /// As [`ActiveSetSolver::new`].
+    pub fn active_set(
+        condensing: &Condensing<T, HORIZON>,
+        settings: ActiveSetSettings<T>,
+    ) -> Result<Self, QpError> {
+        let rate = condensing.axis_rate_matrix();
+        let [x, y, z] = Axis::ALL
+            .map(|axis| ActiveSetSolver::new(condensing.axis_hessian(axis), &rate, settings));
+        Ok(Self::from_axis_solvers([x?, y?, z?]))
+    }
+}
+
+impl<T: RealField + Copy, const HORIZON: usize, const NV: usize>
+    StructuredSolver<FallbackSolver<T, HORIZON, HORIZON>, T, HORIZON, NV>
+{
+    /// One composed solver (active set, ADMM when it cannot finish) per axis, as the dense
+    /// [`Mpc`](crate::Mpc) uses on the full problem.
+    ///
+    /// # Errors
+    /// As [`FallbackSolver::new`].
+    pub fn fallback(
+        condensing: &Condensing<T, HORIZON>,
+        settings: FallbackSettings<T>,
+    ) -> Result<Self, QpError> {
+        let rate = condensing.axis_rate_matrix();
+        let [x, y, z] = Axis::ALL
+            .map(|axis| FallbackSolver::new(condensing.axis_hessian(axis), &rate, settings));
+        Ok(Self::from_axis_solvers([x?, y?, z?]))
+    }
+}
+
+impl<T: RealField + Copy, const HORIZON: usize, const NV: usize>
+    StructuredSolver<AdmmSolver<T, HORIZON, HORIZON>, T, HORIZON, NV>
+{
+    /// One ADMM solver per axis.
+    ///
+    /// # Errors
+    /// As [`AdmmSolver::new`].
+    pub fn admm(
+        condensing: &Condensing<T, HORIZON>,
+        settings: AdmmSettings<T>,
+    ) -> Result<Self, QpError> {
+        let rate = condensing.axis_rate_matrix();
+        let [x, y, z] =
+            Axis::ALL.map(|axis| AdmmSolver::new(condensing.axis_hessian(axis), &rate, settings));
+        Ok(Self::from_axis_solvers([x?, y?, z?]))
+    }
+}
+
+impl<S, T: RealField + Copy, const HORIZON: usize, const NV: usize>
+    StructuredSolver<S, T, HORIZON, NV>
+{
+    /// Wraps three per-axis solvers, in the order x, y, z. Each must have been built with
+    /// the axis' Hessian block ([`Condensing::axis_hessian`]) and the rate block
+    /// ([`Condensing::axis_rate_matrix`]).
+    pub fn from_axis_solvers(axes: [S; 3]) -> Self {
+        const { assert!(NV == 3 * HORIZON, "NV must equal 3 * HORIZON") };
+        let zero = T::zero();
+        Self {
+            axes,
+            solution: Solution {
+                x: SVector::zeros(),
+                bound_duals: SVector::zeros(),
+                row_duals: SVector::zeros(),
+                certificate: Certificate {
+                    status: Status::NumericalError,
+                    solver: SolverKind::ActiveSet,
+                    iterations: 0,
+                    objective: zero,
+                    residuals: KktResiduals {
+                        stationarity: zero,
+                        primal: zero,
+                        complementarity: zero,
+                    },
+                    working_set: WorkingSet::empty(),
+                },
+            },
+        }
+    }
+
+    /// The per-axis solvers (x, y, z), e.g. for their own last solutions or outcomes.
+    pub fn axis_solvers(&self) -> &[S; 3] {
+        &self.axes
+    }
+
+    /// The solver of one axis.
+    pub fn axis_solver(&self, axis: Axis) -> &S {
+        &self.axes[axis as usize]
+    }
+
+    /// The combined answer of the last solve (see [`QpSolver::solve`] for its certificate).
+    pub fn solution(&self) -> &Solution<T, NV, NV> {
+        &self.solution
+    }
+}
+
+/// The block of `axis` of a full working set.
+pub fn axis_working_set<const HORIZON: usize, const NV: usize>(
+    full: &WorkingSet<NV, NV>,
+    axis: Axis,
+) -> WorkingSet<HORIZON, HORIZON> {
+    const { assert!(NV == 3 * HORIZON, "NV must equal 3 * HORIZON") };
+    let offset = axis as usize * HORIZON;
+    let mut block = WorkingSet::empty();
+    for (dst, src) in block.bounds.iter_mut().zip(full.bounds.iter().skip(offset)) {
+        *dst = *src;
+    }
+    for (dst, src) in block.rows.iter_mut().zip(full.rows.iter().skip(offset)) {
+        *dst = *src;
+    }
+    block
+}
+
+/// The worse of two statuses: infeasible, then numerical error, then iteration cap.
+fn worse(a: Status, b: Status) -> Status {
+    let rank = |s: Status| match s {
+        Status::PrimalInfeasible => 3,
+        Status::NumericalError => 2,
+        Status::MaxIterations => 1,
+        _ => 0,
+    };
+    if rank(b) > rank(a) { b } else { a }
+}
+
+impl<S, T, const HORIZON: usize, const NV: usize> QpSolver<T, NV, NV>
+    for StructuredSolver<S, T, HORIZON, NV>
+where
+    S: QpSolver<T, HORIZON, HORIZON>,
+    T: RealField + Copy,
+{
+    /// Solves the full problem axis by axis. `f`, `bounds` and `warm_start` are those of
+    /// the full `NV`-variable QP, in the per-axis block ordering of
+    /// [`variable_index`](crate::variable_index); the warm start is split per axis.
+    ///
+    /// The combined [`Certificate`]: `status` is the worst axis status
+    /// (`PrimalInfeasible`, then `NumericalError`, then `MaxIterations`, else `Optimal`);
+    /// `solver` is [`SolverKind::ActiveSet`] only when every axis was answered by the active
+    /// set; `iterations` and `objective` are the sums over the axes; the residuals are the
+    /// largest axis residuals (the residuals of the full problem, since the blocks are
+    /// disjoint); the working set is the three axis working sets side by side.
+    ///
+    /// # Errors
+    /// [`QpError::NonFiniteLinearCost`] or [`QpError::NonFiniteBound`], checked on the full
+    /// data before any axis is solved.
+    fn solve(
+        &mut self,
+        f: &SVector<T, NV>,
+        bounds: &Bounds<T, NV, NV>,
+        warm_start: Option<&WorkingSet<NV, NV>>,
+    ) -> Result<&Solution<T, NV, NV>, QpError> {
+        if !f.iter().all(|v| v.is_finite()) {
+            return Err(QpError::NonFiniteLinearCost);
+        }
+        bounds.validate()?;
+        let zero = T::zero();
+        let out = &mut self.solution;
+        let mut status = Status::Optimal;
+        let mut all_active_set = true;
+        let mut iterations = 0usize;
+        let mut objective = zero;
+        let mut residuals = KktResiduals {
+            stationarity: zero,
+            primal: zero,
+            complementarity: zero,
+        };
+        for (axis, solver) in Axis::ALL.into_iter().zip(self.axes.iter_mut()) {
+            let offset = axis as usize * HORIZON;
+            let axis_f = f.fixed_rows::<HORIZON>(offset).into_owned();
+            let axis_bounds = Bounds::new(
+                bounds.lower.fixed_rows::<HORIZON>(offset).into_owned(),
+                bounds.upper.fixed_rows::<HORIZON>(offset).into_owned(),
+                bounds.row_lower.fixed_rows::<HORIZON>(offset).into_owned(),
+                bounds.row_upper.fixed_rows::<HORIZON>(offset).into_owned(),
+            );
+            let axis_warm = warm_start.map(|w| axis_working_set::<HORIZON, NV>(w, axis));
+            let sol = solver.solve(&axis_f, &axis_bounds, axis_warm.as_ref())?;
+            out.x.fixed_rows_mut::<HORIZON>(offset).copy_from(&sol.x);
+            out.bound_duals
+                .fixed_rows_mut::<HORIZON>(offset)
+                .copy_from(&sol.bound_duals);
+            out.row_duals
+                .fixed_rows_mut::<HORIZON>(offset)
+                .copy_from(&sol.row_duals);
+            let cert = &sol.certificate;
+            let ws = &cert.working_set;
+            for (dst, src) in out
+                .certificate
+                .working_set
+                .bounds
+                .iter_mut()
+                .skip(offset)
+                .zip(ws.bounds.iter())
+            {
+                *dst = *src;
+            }
+            for (dst, src) in out
+                .certificate
+                .working_set
+                .rows
+                .iter_mut()
+                .skip(offset)
+                .zip(ws.rows.iter())
+            {
+                *dst = *src;
+            }
+            status = worse(status, cert.status);
+            all_active_set &= cert.solver == SolverKind::ActiveSet;
+            iterations += cert.iterations;
+            objective += cert.objective;
+            residuals.stationarity = residuals.stationarity.max(cert.residuals.stationarity);
+            residuals.primal = residuals.primal.max(cert.residuals.primal);
+            residuals.complementarity = residuals
+                .complementarity
+                .max(cert.residuals.complementarity);
+        }
+        let cert = &mut out.certificate;
+        cert.status = status;
+        cert.solver = if all_active_set {
+            SolverKind::ActiveSet
+        } else {
+            SolverKind::Admm
+        };
+        cert.iterations = iterations;
+        cert.objective = objective;
+        cert.residuals = residuals;
+        Ok(&self.solution)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::controller::{PAPER_HORIZON, PaperMpc, shifted_working_set};
+    use crate::reference::{ReferencePreview, TranslationalState};
+    use crate::settings::MpcSettings;
+    use kestrel_qp::Activity;
+    use nalgebra::Vector3;
+    use proptest::prelude::*;
+
+    const N: usize = PAPER_HORIZON;
+    const NV: usize = 3 * PAPER_HORIZON;
+
+    /// Runs `f` on a thread with a large stack: the 60-variable solvers are big values and
+    /// unoptimized test builds keep several copies of them on the stack.
+    fn with_large_stack<F: FnOnce() + Send + 'static>(f: F) {
+        let handle = std::thread::Builder::new()
+            .stack_size(64 << 20)
+            .spawn(f)
+            .unwrap();
+        if let Err(panic) = handle.join() {
+            std::panic::resume_unwind(panic);
+        }
+    }
+
+    fn settings(position_weight: f64) -> MpcSettings<f64> {
+        MpcSettings {
+            position_weight: [position_weight; 3],
+            ..MpcSettings::default()
+        }
+    }
+
+    /// The dense 60-variable QP of one tick and its bounds.
+    fn dense_qp(
+        mpc: &PaperMpc<f64>,
+        state: &TranslationalState<f64>,
+        last: &Vector3<f64>,
+        preview: &ReferencePreview<f64, N>,
+    ) -> (SVector<f64, NV>, Bounds<f64, NV, NV>) {
+        let qp = mpc.condensed_qp(state, last, preview).unwrap();
+        let b = qp.bounds;
+        (
+            qp.linear,
+            Bounds::new(b.lower, b.upper, b.row_lower, b.row_upper),
+        )
+    }
+
+    fn active_set_split(
+        mpc: &PaperMpc<f64>,
+    ) -> StructuredSolver<ActiveSetSolver<f64, N, N>, f64, N, NV> {
+        StructuredSolver::active_set(mpc.condensing(), ActiveSetSettings::default()).unwrap()
+    }
+
+    fn dense_solver(mpc: &PaperMpc<f64>) -> ActiveSetSolver<f64, NV, NV> {
+        ActiveSetSolver::new(
+            &mpc.hessian(),
+            &mpc.rate_matrix(),
+            ActiveSetSettings::default(),
+        )
+        .unwrap()
+    }
+
+    fn assert_same_point(a: &SVector<f64, NV>, b: &SVector<f64, NV>) {
+        for i in 0..NV {
+            assert!(
+                (a[i] - b[i]).abs() <= 1e-9 * (1.0 + b[i].abs()),
+                "u[{i}]: {} vs {}",
+                a[i],
+                b[i]
+            );
+        }
+    }
+
+    fn assert_same_objective(a: f64, b: f64) {
+        assert!((a - b).abs() <= 1e-9 * (1.0 + b.abs()), "{a} vs {b}");
+    }
+
+    fn preview_ramp(start: [f64; 3], velocity: [f64; 3], ts: f64) -> ReferencePreview<f64, N> {
+        let (p0, v) = (Vector3::from(start), Vector3::from(velocity));
+        ReferencePreview::from_fn(|i| (p0 + v * (ts * (i + 1) as f64), v))
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+
+        /// On random states, references and last inputs (many constraints active), the
+        /// structured path and the dense 60-variable path give the same point and objective.
+        #[test]
+        fn structured_equals_dense_on_random_problems(
+            position in prop::array::uniform3(-5.0..5.0_f64),
+            velocity in prop::array::uniform3(-3.0..3.0_f64),
+            last in prop::array::uniform3(-5.0..5.0_f64),
+            ref_start in prop::array::uniform3(-2.0..2.0_f64),
+            ref_velocity in prop::array::uniform3(-2.0..2.0_f64),
+            stiff in any::<bool>(),
+        ) {
+            with_large_stack(move || {
+                check_random_problem(position, velocity, last, ref_start, ref_velocity, stiff);
+            });
+        }
+    }
+
+    /// On a random state, reference and last input (many constraints active), the
+    /// structured path and the dense 60-variable path give the same point and objective.
+    fn check_random_problem(
+        position: [f64; 3],
+        velocity: [f64; 3],
+        last: [f64; 3],
+        ref_start: [f64; 3],
+        ref_velocity: [f64; 3],
+        stiff: bool,
+    ) {
+        let mpc = PaperMpc::<f64>::new(settings(if stiff { 100.0 } else { 10.0 })).unwrap();
+        let state = TranslationalState::new(Vector3::from(position), Vector3::from(velocity));
+        let preview = preview_ramp(ref_start, ref_velocity, 0.02);
+        let (f, bounds) = dense_qp(&mpc, &state, &Vector3::from(last), &preview);
+
+        let mut dense = dense_solver(&mpc);
+        let reference = *dense.solve(&f, &bounds, None).unwrap();
+        assert!(reference.is_optimal());
+
+        let mut structured = active_set_split(&mpc);
+        let split = *structured.solve(&f, &bounds, None).unwrap();
+        assert!(split.is_optimal());
+        assert_same_point(&split.x, &reference.x);
+        assert_same_objective(split.certificate.objective, reference.certificate.objective);
+        assert!(split.certificate.residuals.primal <= 1e-9);
+        assert!(split.certificate.residuals.stationarity <= 1e-8);
+
+        // The composed per-axis solver answers with the active set and agrees too.
+        let mut composed = StructuredSolver::<_, f64, N, NV>::fallback(
+            mpc.condensing(),
+            FallbackSettings::default(),
+        )
+        .unwrap();
+        let c = *composed.solve(&f, &bounds, None).unwrap();
+        assert_eq!(c.certificate.solver, SolverKind::ActiveSet);
+        assert_same_point(&c.x, &reference.x);
+    }
+
+    #[test]
+    fn combined_certificate_is_the_union_of_the_axes() {
+        with_large_stack(|| {
+            let mpc = PaperMpc::<f64>::new(settings(100.0)).unwrap();
+            let state =
+                TranslationalState::new(Vector3::new(-4.0, 3.0, 0.5), Vector3::new(1.0, 0.0, -1.0));
+            let preview = ReferencePreview::hold(Vector3::zeros());
+            let (f, bounds) = dense_qp(&mpc, &state, &Vector3::new(0.5, -0.5, 0.0), &preview);
+            let mut structured = StructuredSolver::<_, f64, N, NV>::active_set(
+                mpc.condensing(),
+                ActiveSetSettings::default(),
+            )
+            .unwrap();
+            let split = *structured.solve(&f, &bounds, None).unwrap();
+            let mut iterations = 0;
+            let mut objective = 0.0;
+            for axis in Axis::ALL {
+                let axis_sol = structured.axis_solver(axis).solution();
+                iterations += axis_sol.certificate.iterations;
+                objective += axis_sol.certificate.objective;
+                let offset = axis as usize * N;
+                for i in 0..N {
+                    assert_eq!(split.x[offset + i], axis_sol.x[i]);
+                    assert_eq!(
+                        split.certificate.working_set.bounds[offset + i],
+                        axis_sol.certificate.working_set.bounds[i]
+                    );
+                    assert_eq!(
+                        split.certificate.working_set.rows[offset + i],
+                        axis_sol.certificate.working_set.rows[i]
+                    );
+                }
+            }
+            assert_eq!(split.certificate.iterations, iterations);
+            assert_eq!(split.certificate.objective, objective);
+            // A 4 m step on the stiff weighting: many bounds and rate rows are active.
+            assert!(
+                split.certificate.working_set.len() >= 20,
+                "{}",
+                split.certificate.working_set.len()
+            );
+            // Objective of the combined point on the full H.
+            let h = mpc.hessian();
+            let full = 0.5 * split.x.dot(&(h * split.x)) + f.dot(&split.x);
+            assert_same_objective(split.certificate.objective, full);
+        });
+    }
+
+    /// A receding-horizon sequence on the prediction model: the structured path warm started
+    /// per axis from the shifted working set gives the dense cold answers, and its warm
+    /// starts cost fewer iterations in total than cold starts.
+    #[test]
+    fn warm_started_sequence_matches_the_dense_path() {
+        with_large_stack(|| {
+            let mpc = PaperMpc::<f64>::new(settings(100.0)).unwrap();
+            let ts = mpc.settings().sample_time;
+            let mut dense = dense_solver(&mpc);
+            let mut warm = StructuredSolver::<_, f64, N, NV>::active_set(
+                mpc.condensing(),
+                ActiveSetSettings::default(),
+            )
+            .unwrap();
+            let mut cold = warm.clone();
+            let mut state =
+                TranslationalState::new(Vector3::new(-3.0, 2.0, -1.0), Vector3::zeros());
+            let preview = ReferencePreview::hold(Vector3::zeros());
+            let mut last = Vector3::zeros();
+            let mut warm_start: Option<WorkingSet<NV, NV>> = None;
+            let (mut warm_iterations, mut cold_iterations) = (0, 0);
+            for _ in 0..40 {
+                let (f, bounds) = dense_qp(&mpc, &state, &last, &preview);
+                let reference = *dense.solve(&f, &bounds, None).unwrap();
+                let w = *warm.solve(&f, &bounds, warm_start.as_ref()).unwrap();
+                let c = *cold.solve(&f, &bounds, None).unwrap();
+                assert!(w.is_optimal() && c.is_optimal());
+                assert_same_point(&w.x, &reference.x);
+                assert_same_point(&c.x, &reference.x);
+                warm_iterations += w.certificate.iterations;
+                cold_iterations += c.certificate.iterations;
+                warm_start = Some(shifted_working_set::<N, NV>(&w.certificate.working_set));
+                // Apply the first input to the model, eq. (9).
+                for axis in Axis::ALL {
+                    let a = axis as usize;
+                    let u = w.x[a * N];
+                    state.position[a] += ts * state.velocity[a] + 0.5 * ts * ts * u;
+                    state.velocity[a] += ts * u;
+                    last[a] = u;
+                }
+            }
+            assert!(
+                warm_iterations < cold_iterations,
+                "warm {warm_iterations} vs cold {cold_iterations}"
+            );
+        });
+    }
+
+    #[test]
+    fn f32_structured_matches_f64_dense() {
+        with_large_stack(|| {
+            let mpc64 = PaperMpc::<f64>::new(settings(10.0)).unwrap();
+            let mpc32 = PaperMpc::<f32>::new(MpcSettings {
+                position_weight: [10.0; 3],
+                ..MpcSettings::default()
+            })
+            .unwrap();
+            let state =
+                TranslationalState::new(Vector3::new(2.5, -1.0, 0.5), Vector3::new(0.0, 0.5, 0.0));
+            let preview = ReferencePreview::hold(Vector3::zeros());
+            let last = Vector3::new(0.0, 0.2, -0.1);
+            let (f, bounds) = dense_qp(&mpc64, &state, &last, &preview);
+            let reference = *dense_solver(&mpc64).solve(&f, &bounds, None).unwrap();
+
+            let qp = mpc32
+                .condensed_qp(
+                    &TranslationalState::new(state.position.cast(), state.velocity.cast()),
+                    &last.cast(),
+                    &ReferencePreview::hold(Vector3::zeros()),
+                )
+                .unwrap();
+            let b = qp.bounds;
+            let bounds32 = Bounds::new(b.lower, b.upper, b.row_lower, b.row_upper);
+            let mut structured = StructuredSolver::<_, f32, N, NV>::active_set(
+                mpc32.condensing(),
+                ActiveSetSettings::default(),
+            )
+            .unwrap();
+            let split = *structured.solve(&qp.linear, &bounds32, None).unwrap();
+            assert!(split.is_optimal());
+            let x = split.x.cast::<f64>();
+            assert!((x - reference.x).amax() <= 1e-3 * (1.0 + reference.x.amax()));
+            let obj = f64::from(split.certificate.objective);
+            let ref_obj = reference.certificate.objective;
+            assert!(
+                (obj - ref_obj).abs() <= 1e-4 * (1.0 + ref_obj.abs()),
+                "{obj} vs {ref_obj}"
+            );
+        });
+    }
+
+    #[test]
+    fn hover_has_nothing_active_and_the_unconstrained_answer() {
+        with_large_stack(|| {
+            let mpc = PaperMpc::<f64>::new(settings(10.0)).unwrap();
+            let state = TranslationalState::new(
+                Vector3::new(0.01, 0.0, -0.02),
+                Vector3::new(0.0, 0.01, 0.0),
+            );
+            let preview = ReferencePreview::hold(Vector3::zeros());
+            let (f, bounds) = dense_qp(&mpc, &state, &Vector3::zeros(), &preview);
+            let mut structured = StructuredSolver::<_, f64, N, NV>::active_set(
+                mpc.condensing(),
+                ActiveSetSettings::default(),
+            )
+            .unwrap();
+            let split = *structured.solve(&f, &bounds, None).unwrap();
+            assert!(split.certificate.working_set.is_empty());
+            assert_same_point(&split.x, &mpc.condensing().unconstrained_solution(&f));
+        });
+    }
+
+    #[test]
+    fn non_finite_data_is_rejected_before_any_axis_is_solved() {
+        with_large_stack(|| {
+            let mpc = PaperMpc::<f64>::new(settings(10.0)).unwrap();
+            let preview = ReferencePreview::hold(Vector3::zeros());
+            let state = TranslationalState::new(Vector3::new(1.0, 1.0, 1.0), Vector3::zeros());
+            let (f, bounds) = dense_qp(&mpc, &state, &Vector3::zeros(), &preview);
+            let mut structured = StructuredSolver::<_, f64, N, NV>::active_set(
+                mpc.condensing(),
+                ActiveSetSettings::default(),
+            )
+            .unwrap();
+            let mut bad_f = f;
+            bad_f[NV - 1] = f64::NAN;
+            assert_eq!(
+                structured.solve(&bad_f, &bounds, None).err(),
+                Some(QpError::NonFiniteLinearCost)
+            );
+            // The x axis solver was not run: its last solution is still the empty one.
+            assert_eq!(
+                structured
+                    .axis_solver(Axis::X)
+                    .solution()
+                    .certificate
+                    .iterations,
+                0
+            );
+            let mut bad_bounds = bounds;
+            bad_bounds.row_upper[0] = f64::INFINITY;
+            assert_eq!(
+                structured.solve(&f, &bad_bounds, None).err(),
+                Some(QpError::NonFiniteBound)
+            );
+        });
+    }
+
+    #[test]
+    fn an_infeasible_axis_makes_the_whole_problem_infeasible() {
+        with_large_stack(|| {
+            let mpc = PaperMpc::<f64>::new(settings(10.0)).unwrap();
+            let preview = ReferencePreview::hold(Vector3::zeros());
+            let state = TranslationalState::new(Vector3::new(1.0, 1.0, 1.0), Vector3::zeros());
+            let (f, mut bounds) = dense_qp(&mpc, &state, &Vector3::zeros(), &preview);
+            // Axis y, step 3: lower above upper.
+            bounds.lower[N + 3] = 1.0;
+            bounds.upper[N + 3] = -1.0;
+            let mut structured = StructuredSolver::<_, f64, N, NV>::active_set(
+                mpc.condensing(),
+                ActiveSetSettings::default(),
+            )
+            .unwrap();
+            let split = *structured.solve(&f, &bounds, None).unwrap();
+            assert_eq!(split.certificate.status, Status::PrimalInfeasible);
+            let mut dense = dense_solver(&mpc);
+            assert_eq!(
+                dense.solve(&f, &bounds, None).unwrap().certificate.status,
+                Status::PrimalInfeasible
+            );
+        });
+    }
+
+    #[test]
+    fn worst_status_wins() {
+        assert_eq!(
+            worse(Status::Optimal, Status::MaxIterations),
+            Status::MaxIterations
+        );
+        assert_eq!(
+            worse(Status::NumericalError, Status::MaxIterations),
+            Status::NumericalError
+        );
+        assert_eq!(
+            worse(Status::NumericalError, Status::PrimalInfeasible),
+            Status::PrimalInfeasible
+        );
+        assert_eq!(
+            worse(Status::PrimalInfeasible, Status::Optimal),
+            Status::PrimalInfeasible
+        );
+        assert_eq!(worse(Status::Optimal, Status::Optimal), Status::Optimal);
+    }
+
+    #[test]
+    fn axis_working_set_takes_the_block() {
+        let mut full = WorkingSet::<NV, NV>::empty();
+        full.bounds[N + 2] = Activity::Upper;
+        full.rows[2 * N] = Activity::Lower;
+        let y = axis_working_set::<N, NV>(&full, Axis::Y);
+        let z = axis_working_set::<N, NV>(&full, Axis::Z);
+        assert_eq!(y.bounds[2], Activity::Upper);
+        assert_eq!(y.len(), 1);
+        assert_eq!(z.rows[0], Activity::Lower);
+        assert_eq!(z.len(), 1);
+        assert!(axis_working_set::<N, NV>(&full, Axis::X).is_empty());
+    }
+}
