@@ -112,10 +112,10 @@ pub struct Adaptation<T: RealField + Copy> {
     /// ρ₀ per axis (1/s², gain of dâ₀/dt = ρ₀|s|), ≥ 0. Default: the paper's
     /// (0.05, 0.07, 2.15).
     pub rho0: Vector3<T>,
-    /// ρ₁ per axis (1/(rad·s²), gain of dâ₁/dt = ρ₁|s||e_η|), ≥ 0. Default: the paper's
+    /// ρ₁ per axis (1/(rad²·s²), gain of dâ₁/dt = ρ₁|s||e_η|), ≥ 0. Default: the paper's
     /// (0.70, 0.70, 1.10).
     pub rho1: Vector3<T>,
-    /// ρ₂ per axis (1/rad, gain of dâ₂/dt = ρ₂|s||e_ω|), ≥ 0. Default: the paper's
+    /// ρ₂ per axis (1/rad², gain of dâ₂/dt = ρ₂|s||e_ω|), ≥ 0. Default: the paper's
     /// (0.07, 0.07, 0.50).
     pub rho2: Vector3<T>,
     /// Estimates at construction and after [`reset`](crate::AttitudeController::reset), ≥ 0.
