@@ -12,7 +12,8 @@ pub enum Setting {
     K1,
     /// [`AsmcSettings::k2`](crate::AsmcSettings::k2): must be finite and ≥ 0.
     K2,
-    /// [`AsmcSettings::boundary_layer`](crate::AsmcSettings::boundary_layer): finite, > 0.
+    /// [`AsmcSettings::boundary_layer`](crate::AsmcSettings::boundary_layer): finite, > 0,
+    /// with a finite reciprocal.
     BoundaryLayer,
     /// [`Adaptation::rho0`](crate::Adaptation::rho0): must be finite and ≥ 0.
     Rho0,
@@ -43,7 +44,9 @@ impl fmt::Display for Setting {
             Setting::Lambda => "lambda (must be finite and > 0)",
             Setting::K1 => "k1 (must be finite and > 0)",
             Setting::K2 => "k2 (must be finite and >= 0)",
-            Setting::BoundaryLayer => "boundary_layer (must be finite and > 0)",
+            Setting::BoundaryLayer => {
+                "boundary_layer (must be finite and > 0, with a finite reciprocal)"
+            }
             Setting::Rho0 => "adaptation.rho0 (must be finite and >= 0)",
             Setting::Rho1 => "adaptation.rho1 (must be finite and >= 0)",
             Setting::Rho2 => "adaptation.rho2 (must be finite and >= 0)",

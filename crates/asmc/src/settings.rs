@@ -236,7 +236,10 @@ impl<T: RealField + Copy> AsmcSettings<T> {
         if !all(&self.k2, |x| x >= zero) {
             return bad(Setting::K2);
         }
-        if !all(&self.boundary_layer, |x| x > zero) {
+        // 1/φ is precomputed: it must be finite too (rules out subnormal widths).
+        if !all(&self.boundary_layer, |x| {
+            x > zero && (T::one() / x).is_finite()
+        }) {
             return bad(Setting::BoundaryLayer);
         }
         let a = &self.adaptation;
@@ -353,6 +356,7 @@ mod tests {
         rejects(|s| s.k1.x = f64::INFINITY, Setting::K1);
         rejects(|s| s.k2.z = -0.1, Setting::K2);
         rejects(|s| s.boundary_layer.x = 0.0, Setting::BoundaryLayer);
+        rejects(|s| s.boundary_layer.y = 1e-320, Setting::BoundaryLayer);
         rejects(|s| s.adaptation.rho0.x = -1.0, Setting::Rho0);
         rejects(|s| s.adaptation.rho1.y = f64::NAN, Setting::Rho1);
         rejects(|s| s.adaptation.rho2.z = -1e-9, Setting::Rho2);
