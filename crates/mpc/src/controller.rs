@@ -170,7 +170,7 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> Mpc<T, HORIZON,
     }
 
     /// Forms the condensed QP of one tick (`f`, constant, bounds), after checking that the
-    /// inputs are finite.
+    /// inputs are finite and that the QP data did not overflow.
     pub fn condensed_qp(
         &self,
         state: &TranslationalState<T>,
@@ -189,6 +189,9 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> Mpc<T, HORIZON,
         let (linear, constant) =
             self.condensing
                 .linear_term::<NV>(state, preview, last_acceleration);
+        if !(linear.iter().all(|x| x.is_finite()) && constant.is_finite()) {
+            return Err(MpcError::InputOverflow);
+        }
         let bounds = self.condensing.bounds::<NV>(
             &self.acceleration_min,
             &self.acceleration_max,
@@ -284,11 +287,10 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> Mpc<T, HORIZON,
 }
 
 /// A per-solve QP error. The MPC checks its inputs first, so this only happens when finite
-/// inputs overflow to a non-finite `f` (absurd magnitudes).
+/// inputs overflow to a non-finite `f` or bound (absurd magnitudes).
 fn qp_runtime_error(error: QpError) -> MpcError {
     match error {
-        QpError::NonFiniteLinearCost => MpcError::NonFiniteState,
-        QpError::NonFiniteBound => MpcError::NonFiniteLastAcceleration,
+        QpError::NonFiniteLinearCost | QpError::NonFiniteBound => MpcError::InputOverflow,
         _ => MpcError::SolverFailure,
     }
 }

@@ -30,6 +30,8 @@ pub enum MpcError {
     NonFiniteReference,
     /// The last applied acceleration is not finite.
     NonFiniteLastAcceleration,
+    /// The inputs are finite but so large that the QP data overflowed.
+    InputOverflow,
     /// The QP solver failed and its fallback gave no usable (finite) answer.
     SolverFailure,
 }
@@ -50,6 +52,7 @@ impl fmt::Display for MpcError {
             Self::NonFiniteState => "measured position or velocity is not finite",
             Self::NonFiniteReference => "reference preview is not finite",
             Self::NonFiniteLastAcceleration => "last applied acceleration is not finite",
+            Self::InputOverflow => "MPC inputs are so large that the QP data overflowed",
             Self::SolverFailure => "QP solver and its fallback gave no usable answer",
         };
         f.write_str(text)

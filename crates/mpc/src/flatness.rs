@@ -423,6 +423,14 @@ mod tests {
             prop_assert!((back - a_c).norm() < 1e-12, "{back} vs {a_c}");
             prop_assert!((r.achieved_acceleration - a_c).norm() < 1e-12);
             prop_assert!((r.hover_relative_thrust - (r.total_thrust - settings.mass * settings.gravity)).abs() < 1e-12);
+
+            // f32: the same identity at single precision.
+            let s32 = FlatnessSettings::<f32>::default();
+            let r32 = Flatness::new(s32).unwrap().map(&a_c.cast::<f32>(), yaw as f32, 0.0).unwrap();
+            prop_assert!(!r32.saturation.any());
+            let back32 = kestrel_plant::rotation(&Vector3::new(r32.roll, r32.pitch, r32.yaw))
+                * Vector3::z() * (r32.total_thrust / s32.mass) - Vector3::z() * s32.gravity;
+            prop_assert!((back32 - a_c.cast::<f32>()).amax() < 2e-5, "{back32} vs {a_c}");
         }
 
         /// Whatever is requested, the saturated output respects tilt and thrust limits, and

@@ -228,6 +228,39 @@ fn active_constraints_match_clarabel_and_respect_bounds() {
     });
 }
 
+/// f32 with active constraints: the command respects every bound and its sequence is
+/// near-optimal for the f64 problem.
+#[test]
+fn f32_active_constraints_respect_bounds_and_are_near_optimal() {
+    with_large_stack(|| {
+        proptest!(ProptestConfig { cases: 12, ..config() }, |(p in prop::array::uniform3(-4.0..4.0_f64),
+            v in prop::array::uniform3(-3.0..3.0_f64),
+            last in prop::array::uniform3(-6.0..6.0_f64))| {
+            let s64 = MpcSettings::<f64>::default();
+            let mut m64 = PaperMpc::<f64>::new(s64).unwrap();
+            let mut m32 = PaperMpc::<f32>::new(MpcSettings::default()).unwrap();
+            let state = TranslationalState::new(vec3(p), vec3(v));
+            let last = vec3(last);
+            let preview = ReferencePreview::hold(Vector3::zeros());
+            let o64 = m64.step(&state, &last, &preview).unwrap();
+            let o32 = m32.step(
+                &TranslationalState::new(state.position.cast(), state.velocity.cast()),
+                &last.cast(),
+                &ReferencePreview::hold(Vector3::zeros()),
+            ).unwrap();
+            prop_assert_eq!(o32.diagnostics.status, Status::Optimal);
+            let u32_as_64: SVector<f64, NV> = m32.planned_inputs().cast();
+            assert_respects_bounds(&s64, &last, &u32_as_64, 1e-5);
+            let cost32 = eq10_cost::<N, NV>(&s64, &state, &preview, &last, &u32_as_64);
+            let cost64 = o64.diagnostics.cost;
+            // Within 1e-5 of the bounds the f32 sequence may even be marginally cheaper.
+            prop_assert!((cost32 - cost64).abs() <= 1e-4 * cost64,
+                "f32 sequence cost {cost32} vs f64 optimum {cost64}");
+            prop_assert!((o32.acceleration.cast::<f64>() - o64.acceleration).amax() < 1e-2);
+        });
+    });
+}
+
 #[test]
 fn condensed_cost_equals_simulated_eq10_at_the_solution_on_a_hard_step() {
     with_large_stack(|| {
@@ -320,6 +353,13 @@ fn non_finite_inputs_give_a_typed_fault_and_hover() {
         bad_preview.velocity[N - 1].z = f64::NAN;
         let fault = mpc.step(&good, &zero, &bad_preview).unwrap_err();
         assert_eq!(fault.error, MpcError::NonFiniteReference);
+
+        // Finite but absurd inputs overflow the QP data: a fault, not a panic.
+        let huge =
+            TranslationalState::new(Vector3::new(1e300, 0.0, 0.0), Vector3::new(1e300, 0.0, 0.0));
+        let fault = mpc.step(&huge, &zero, &preview).unwrap_err();
+        assert_eq!(fault.error, MpcError::InputOverflow);
+        assert_eq!(fault.safe_acceleration, Vector3::zeros());
 
         // After a fault the next tick is a cold start and works.
         let out = mpc.step(&good, &zero, &preview).unwrap();
