@@ -1,0 +1,1267 @@
+//! Bad input and faults: the cascade fed NaN, infinities, huge values, frozen and jumping
+//! references, attitudes near the Euler singularity, and QPs that cannot be solved.
+//!
+//! Every case checks the same contract (`kestrel::FlightController::step`): no panic, a
+//! finite command on every tick, the fault reported in `Faults`, and recovery once the input
+//! is good again (no faults, a sensible command, tracking resumes). Recovery that needs
+//! dynamics is checked in closed loop against `kestrel_plant::Quadrotor`.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use kestrel::kestrel_asmc::{Adaptation, AsmcError, Setting};
+use kestrel::kestrel_mpc::{FlatnessError, MpcError, MpcSettings, PaperMpc, TranslationalState};
+use kestrel::kestrel_qp::{
+    ActiveSetSettings, ActiveSetSolver, AdmmSettings, AdmmSolver, Bounds, FallbackSettings,
+    FallbackSolver, QpSolver, Status,
+};
+use kestrel::{
+    CascadeError, CascadeSettings, ControllerKind, PaperFlightController, Reference,
+    ReferencePreview, State, TickOutput,
+};
+use kestrel_plant::Quadrotor;
+use nalgebra::{RealField, SMatrix, SVector, Vector3};
+use proptest::prelude::*;
+
+type Ref64 = Reference<f64, { kestrel::PAPER_HORIZON }>;
+
+const HOVER: [f64; 3] = [0.0, 0.0, 1.0];
+/// Inner ticks per outer tick of the paper preset (1 kHz inner, 50 Hz outer).
+const TICKS_PER_OUTER: usize = 20;
+
+fn hover_point<T: RealField + Copy>() -> Vector3<T> {
+    Vector3::new(
+        nalgebra::convert(HOVER[0]),
+        nalgebra::convert(HOVER[1]),
+        nalgebra::convert(HOVER[2]),
+    )
+}
+
+/// Runs `body` on a thread with a large stack: the paper-size cascade holds several 60 × 60
+/// matrices (a few hundred kB in `f64`) and unoptimized test builds keep copies of it on the
+/// stack while constructing it.
+fn with_large_stack(body: impl FnOnce() + Send + 'static) {
+    std::thread::Builder::new()
+        .stack_size(64 << 20)
+        .spawn(body)
+        .unwrap()
+        .join()
+        .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+}
+
+fn controller<T: RealField + Copy>(kind: ControllerKind) -> PaperFlightController<T> {
+    PaperFlightController::new(&CascadeSettings::paper(kind)).unwrap()
+}
+
+fn finite<T: RealField + Copy>(out: &TickOutput<T>) -> bool {
+    out.command.thrust.is_finite() && out.command.torque.iter().all(|x| x.is_finite())
+}
+
+/// A command a QDrone2 could fly at or near hover: `|U_z| ≤ m g`, `|τ| ≤ 1 N m`.
+fn sensible(out: &TickOutput<f64>) -> bool {
+    finite(out) && out.command.thrust.abs() <= 1.504 * 9.81 && out.command.torque.norm() <= 1.0
+}
+
+fn assert_finite<T: RealField + Copy>(out: &TickOutput<T>, what: &str) {
+    assert!(finite(out), "{what}: non-finite command {:?}", out.command);
+}
+
+/// Runs `ticks` inner ticks at rest on the reference and checks every one is nominal.
+fn assert_recovers_at_rest(c: &mut PaperFlightController<f64>, ticks: usize, what: &str) {
+    let state = State::hover_at(hover_point());
+    let reference = Ref64::hold(hover_point(), 0.0);
+    for k in 0..ticks {
+        let out = c.step(&state, &reference);
+        assert!(
+            out.faults.is_empty(),
+            "{what}: fault {:?} on recovery tick {k}",
+            out.faults
+        );
+        assert!(
+            sensible(&out),
+            "{what}: recovery tick {k}: {:?}",
+            out.command
+        );
+        // The adaptive gain must not have been wound up by the bad input (K₂ ≤ 2 rad/s²
+        // at the start; 100 rad/s² is far above anything a nominal flight reaches).
+        let gain = out.attitude.effective_gain.amax();
+        assert!(
+            gain < 100.0,
+            "{what}: K_eff = {gain} rad/s² after the bad input"
+        );
+    }
+}
+
+/// One corrupted field of the measured state.
+#[derive(Clone, Copy, Debug)]
+enum Field {
+    Position(usize),
+    Velocity(usize),
+    Attitude(usize),
+    BodyRate(usize),
+}
+
+impl Field {
+    const ALL: [Field; 12] = [
+        Field::Position(0),
+        Field::Position(1),
+        Field::Position(2),
+        Field::Velocity(0),
+        Field::Velocity(1),
+        Field::Velocity(2),
+        Field::Attitude(0),
+        Field::Attitude(1),
+        Field::Attitude(2),
+        Field::BodyRate(0),
+        Field::BodyRate(1),
+        Field::BodyRate(2),
+    ];
+
+    fn set<T: Copy>(self, state: &mut State<T>, value: T) {
+        match self {
+            Field::Position(i) => state.position[i] = value,
+            Field::Velocity(i) => state.velocity[i] = value,
+            Field::Attitude(i) => state.attitude[i] = value,
+            Field::BodyRate(i) => state.body_rate[i] = value,
+        }
+    }
+}
+
+/// Feeds `value` in `field` for one outer period (20 inner ticks), starting on an outer
+/// tick after one nominal outer period, and checks finiteness and the reported fault on
+/// every corrupted tick; then checks recovery at rest.
+fn non_finite_measurement_case(kind: ControllerKind, value: f64) {
+    for field in Field::ALL {
+        let mut c = controller::<f64>(kind);
+        let good = State::hover_at(hover_point());
+        let reference = Ref64::hold(hover_point(), 0.0);
+        for _ in 0..TICKS_PER_OUTER {
+            assert!(c.step(&good, &reference).faults.is_empty());
+        }
+        let mut bad = good;
+        field.set(&mut bad, value);
+        for k in 0..TICKS_PER_OUTER {
+            let out = c.step(&bad, &reference);
+            let what = format!("{kind:?} {field:?} = {value}, tick {k}");
+            assert_finite(&out, &what);
+            match field {
+                Field::Position(_) | Field::Velocity(_) => {
+                    // The outer loop sees the bad state on its tick and holds the fault for
+                    // its period; the safe acceleration is hover.
+                    assert_eq!(out.faults.mpc, Some(MpcError::NonFiniteState), "{what}");
+                    assert_eq!(out.outer.acceleration, Vector3::zeros(), "{what}");
+                    assert_eq!(out.command.thrust, 0.0, "{what}: hover thrust expected");
+                    assert_eq!(out.faults.attitude, None, "{what}");
+                }
+                Field::Attitude(_) => {
+                    assert_eq!(
+                        out.faults.attitude,
+                        Some(AsmcError::NonFiniteAttitude),
+                        "{what}"
+                    );
+                    assert!(out.faults.mpc.is_none(), "{what}");
+                    // τ = C(ω) = 0 at zero body rate.
+                    assert_eq!(out.command.torque, Vector3::zeros(), "{what}");
+                }
+                Field::BodyRate(_) => {
+                    assert_eq!(
+                        out.faults.attitude,
+                        Some(AsmcError::NonFiniteBodyRate),
+                        "{what}"
+                    );
+                    assert!(out.faults.mpc.is_none(), "{what}");
+                    assert_eq!(out.command.torque, Vector3::zeros(), "{what}");
+                }
+            }
+        }
+        assert_recovers_at_rest(
+            &mut c,
+            3 * TICKS_PER_OUTER,
+            &format!("{kind:?} {field:?} = {value}"),
+        );
+    }
+}
+
+#[test]
+fn nan_in_each_measured_field_is_reported_and_recovered() {
+    with_large_stack(|| {
+        for kind in [ControllerKind::Asmc, ControllerKind::Smc] {
+            non_finite_measurement_case(kind, f64::NAN);
+        }
+    });
+}
+
+#[test]
+fn positive_infinity_in_each_measured_field_is_reported_and_recovered() {
+    with_large_stack(|| {
+        for kind in [ControllerKind::Asmc, ControllerKind::Smc] {
+            non_finite_measurement_case(kind, f64::INFINITY);
+        }
+    });
+}
+
+#[test]
+fn negative_infinity_in_each_measured_field_is_reported_and_recovered() {
+    with_large_stack(|| {
+        for kind in [ControllerKind::Asmc, ControllerKind::Smc] {
+            non_finite_measurement_case(kind, f64::NEG_INFINITY);
+        }
+    });
+}
+
+#[test]
+fn nan_measurement_in_f32_is_reported_and_recovered() {
+    with_large_stack(|| {
+        for field in Field::ALL {
+            let mut c = controller::<f32>(ControllerKind::Asmc);
+            let good = State::hover_at(hover_point::<f32>());
+            let reference = Reference::<f32, { kestrel::PAPER_HORIZON }>::hold(hover_point(), 0.0);
+            let mut bad = good;
+            field.set(&mut bad, f32::NAN);
+            for _ in 0..TICKS_PER_OUTER {
+                let out = c.step(&bad, &reference);
+                assert_finite(&out, &format!("f32 {field:?}"));
+                assert!(!out.faults.is_empty(), "f32 {field:?}: no fault reported");
+            }
+            for _ in 0..2 * TICKS_PER_OUTER {
+                let out = c.step(&good, &reference);
+                assert!(out.faults.is_empty(), "f32 {field:?}: {:?}", out.faults);
+                assert!(out.command.torque.norm() < 1e-3 && out.command.thrust.abs() < 1e-3);
+            }
+        }
+    });
+}
+
+/// Where a corrupted reference value goes.
+#[derive(Clone, Copy, Debug)]
+enum RefField {
+    /// `preview.position[i][axis]`.
+    Position(usize, usize),
+    /// `preview.velocity[i][axis]`.
+    Velocity(usize, usize),
+    Yaw,
+    YawRate,
+}
+
+impl RefField {
+    const ALL: [RefField; 8] = [
+        RefField::Position(0, 0),
+        RefField::Position(19, 2),
+        RefField::Velocity(0, 1),
+        RefField::Velocity(10, 0),
+        RefField::Position(5, 1),
+        RefField::Velocity(19, 2),
+        RefField::Yaw,
+        RefField::YawRate,
+    ];
+
+    fn set(self, reference: &mut Ref64, value: f64) {
+        match self {
+            RefField::Position(i, a) => reference.preview.position[i][a] = value,
+            RefField::Velocity(i, a) => reference.preview.velocity[i][a] = value,
+            RefField::Yaw => reference.yaw = value,
+            RefField::YawRate => reference.yaw_rate = value,
+        }
+    }
+}
+
+fn non_finite_reference_case(value: f64) {
+    for kind in [ControllerKind::Asmc, ControllerKind::Smc] {
+        for field in RefField::ALL {
+            let mut c = controller::<f64>(kind);
+            let state = State::hover_at(hover_point());
+            let mut bad = Ref64::hold(hover_point(), 0.0);
+            field.set(&mut bad, value);
+            for k in 0..TICKS_PER_OUTER {
+                let out = c.step(&state, &bad);
+                let what = format!("{kind:?} reference {field:?} = {value}, tick {k}");
+                assert_finite(&out, &what);
+                match field {
+                    RefField::Position(..) | RefField::Velocity(..) => {
+                        assert_eq!(out.faults.mpc, Some(MpcError::NonFiniteReference), "{what}");
+                    }
+                    RefField::Yaw | RefField::YawRate => {
+                        assert_eq!(
+                            out.faults.flatness,
+                            Some(FlatnessError::NonFiniteInput),
+                            "{what}"
+                        );
+                    }
+                }
+            }
+            assert_recovers_at_rest(
+                &mut c,
+                3 * TICKS_PER_OUTER,
+                &format!("{kind:?} reference {field:?} = {value}"),
+            );
+        }
+    }
+}
+
+#[test]
+fn nan_in_the_reference_is_reported_and_recovered() {
+    with_large_stack(|| {
+        non_finite_reference_case(f64::NAN);
+    });
+}
+
+#[test]
+fn infinite_reference_is_reported_and_recovered() {
+    with_large_stack(|| {
+        non_finite_reference_case(f64::INFINITY);
+        non_finite_reference_case(f64::NEG_INFINITY);
+    });
+}
+
+/// The paper preset of `kind`.
+fn paper(kind: ControllerKind) -> CascadeSettings<f64> {
+    CascadeSettings::paper(kind)
+}
+
+/// MPC–ASMC with the flight safeguards of the adaptation (leakage and projection bound).
+fn flight_asmc() -> CascadeSettings<f64> {
+    let mut s = CascadeSettings::paper(ControllerKind::Asmc);
+    s.attitude.adaptation = Adaptation::flight();
+    s
+}
+
+/// Huge but finite values in one measured field for one outer period.
+///
+/// The contract: a finite command on every tick, and at rest on good input afterwards the
+/// controller is nominal again (no faults, hover command, gain not wound up) after one
+/// outer period. Whether the absurd input itself is reported is checked separately.
+fn huge_measurement_case(settings: CascadeSettings<f64>, fields: &[Field], value: f64) {
+    let kind = settings.kind();
+    for &field in fields {
+        let mut c = PaperFlightController::new(&settings).unwrap();
+        let good = State::hover_at(hover_point());
+        let reference = Ref64::hold(hover_point(), 0.0);
+        let mut bad = good;
+        field.set(&mut bad, value);
+        for k in 0..TICKS_PER_OUTER {
+            let out = c.step(&bad, &reference);
+            assert_finite(&out, &format!("{kind:?} {field:?} = {value}, tick {k}"));
+        }
+        // One outer period to settle the rate filter, then nominal.
+        for _ in 0..TICKS_PER_OUTER {
+            let out = c.step(&good, &reference);
+            assert_finite(&out, &format!("{kind:?} {field:?} = {value}, settling"));
+        }
+        assert_recovers_at_rest(
+            &mut c,
+            2 * TICKS_PER_OUTER,
+            &format!("{kind:?} {field:?} = {value}"),
+        );
+    }
+}
+
+#[test]
+fn huge_translational_measurement_gives_a_finite_saturated_command() {
+    with_large_stack(|| {
+        for kind in [ControllerKind::Asmc, ControllerKind::Smc] {
+            for value in [1e30, -1e30] {
+                for field in [
+                    Field::Position(0),
+                    Field::Position(2),
+                    Field::Velocity(1),
+                    Field::Velocity(2),
+                ] {
+                    let mut c = controller::<f64>(kind);
+                    let mut bad = State::hover_at(hover_point());
+                    field.set(&mut bad, value);
+                    let out = c.step(&bad, &Ref64::hold(hover_point(), 0.0));
+                    assert_finite(&out, &format!("{field:?} = {value}"));
+                    // Saturated by the MPC's box, or the MPC's safe (hover) command.
+                    assert!(
+                        out.outer.acceleration.amax() <= 4.0 + 1e-9,
+                        "{field:?} = {value}: a_c = {}",
+                        out.outer.acceleration
+                    );
+                    // The thrust stays within the flatness range [0.1, 2] m g.
+                    let m_g = 1.504 * 9.81;
+                    assert!(
+                        out.command.thrust >= -0.9 * m_g - 1e-9 && out.command.thrust <= m_g + 1e-9,
+                        "{field:?} = {value}: U_z = {}",
+                        out.command.thrust
+                    );
+                }
+            }
+        }
+    });
+}
+
+#[test]
+fn huge_measurement_smc_recovers() {
+    with_large_stack(|| {
+        let smc = paper(ControllerKind::Smc);
+        huge_measurement_case(smc, &Field::ALL, 1e30);
+        huge_measurement_case(smc, &Field::ALL, -1e30);
+    });
+}
+
+#[test]
+fn huge_position_velocity_attitude_asmc_recovers() {
+    with_large_stack(|| {
+        let fields: Vec<Field> = Field::ALL
+            .into_iter()
+            .filter(|f| !matches!(f, Field::BodyRate(_)))
+            .collect();
+        let asmc = paper(ControllerKind::Asmc);
+        huge_measurement_case(asmc, &fields, 1e30);
+        huge_measurement_case(asmc, &fields, -1e30);
+    });
+}
+
+#[test]
+fn huge_measurement_asmc_with_flight_safeguards_recovers() {
+    with_large_stack(|| {
+        // Leakage and the projection bound of `Adaptation::flight` cap the estimates, so
+        // even an absurd body rate cannot wind the gain up for good.
+        huge_measurement_case(flight_asmc(), &Field::ALL, 1e30);
+        huge_measurement_case(flight_asmc(), &Field::ALL, -1e30);
+    });
+}
+
+#[test]
+#[ignore = "kestrel-asmc: the paper's plain law (no bound) integrates an absurd body rate; \
+            one outer period of ω = 1e30 rad/s leaves K_eff ≈ 1e27 rad/s² for good"]
+fn huge_body_rate_winds_up_the_paper_adaptation() {
+    with_large_stack(|| {
+        huge_measurement_case(paper(ControllerKind::Asmc), &[Field::BodyRate(0)], 1e30);
+    });
+}
+
+#[test]
+#[ignore = "kestrel / kestrel-asmc: finite but absurd measurements (|η| or |ω| = 1e30) are \
+            used without a fault: τ ≈ 5e29 N m for ω = 1e30 rad/s, η = 1e30 rad silently \
+            wraps to an error near 0"]
+fn huge_measurement_is_reported() {
+    with_large_stack(|| {
+        // A body rate of 1e30 rad/s or an attitude of 1e30 rad is no measurement of a
+        // flying vehicle; the cascade should say so rather than act on it silently.
+        for field in Field::ALL {
+            let mut c = controller::<f64>(ControllerKind::Asmc);
+            let mut bad = State::hover_at(hover_point());
+            field.set(&mut bad, 1e30);
+            let out = c.step(&bad, &Ref64::hold(hover_point(), 0.0));
+            assert!(
+                !out.faults.is_empty(),
+                "{field:?} = 1e30 accepted silently: {:?}",
+                out.command
+            );
+        }
+    });
+}
+
+fn huge_reference_case(settings: CascadeSettings<f64>, fields: &[RefField], value: f64) {
+    let kind = settings.kind();
+    for &field in fields {
+        let mut c = PaperFlightController::new(&settings).unwrap();
+        let state = State::hover_at(hover_point());
+        let mut bad = Ref64::hold(hover_point(), 0.0);
+        field.set(&mut bad, value);
+        for k in 0..TICKS_PER_OUTER {
+            let out = c.step(&state, &bad);
+            assert_finite(
+                &out,
+                &format!("{kind:?} reference {field:?} = {value}, tick {k}"),
+            );
+            assert!(out.outer.acceleration.amax() <= 4.0 + 1e-9);
+        }
+        for _ in 0..TICKS_PER_OUTER {
+            let out = c.step(&state, &Ref64::hold(hover_point(), 0.0));
+            assert_finite(&out, "settling");
+        }
+        assert_recovers_at_rest(
+            &mut c,
+            2 * TICKS_PER_OUTER,
+            &format!("{kind:?} reference {field:?} = {value}"),
+        );
+    }
+}
+
+#[test]
+fn huge_reference_smc_recovers() {
+    with_large_stack(|| {
+        let smc = paper(ControllerKind::Smc);
+        huge_reference_case(smc, &RefField::ALL, 1e30);
+        huge_reference_case(smc, &RefField::ALL, -1e30);
+    });
+}
+
+#[test]
+fn huge_reference_asmc_recovers() {
+    with_large_stack(|| {
+        let fields: Vec<RefField> = RefField::ALL
+            .into_iter()
+            .filter(|f| !matches!(f, RefField::YawRate))
+            .collect();
+        let asmc = paper(ControllerKind::Asmc);
+        huge_reference_case(asmc, &fields, 1e30);
+        huge_reference_case(asmc, &fields, -1e30);
+        huge_reference_case(flight_asmc(), &RefField::ALL, 1e30);
+        huge_reference_case(flight_asmc(), &RefField::ALL, -1e30);
+    });
+}
+
+#[test]
+#[ignore = "kestrel-asmc: the paper's plain law integrates an absurd yaw-rate reference; \
+            one outer period of ψ̇_d = 1e30 rad/s leaves K_eff,ψ ≈ 4e28 rad/s² for good"]
+fn huge_yaw_rate_reference_winds_up_the_paper_adaptation() {
+    with_large_stack(|| {
+        huge_reference_case(paper(ControllerKind::Asmc), &[RefField::YawRate], 1e30);
+    });
+}
+
+/// ω × Jω of the QDrone2 overflows for this body rate (the attitude loop's gyroscopic
+/// term, eq. (17)).
+fn gyroscopic_term_overflows<T: RealField + Copy>(body_rate: &Vector3<T>) -> bool {
+    let inertia = kestrel::Vehicle::<T>::qdrone2().inertia;
+    let c = body_rate.cross(&inertia.component_mul(body_rate));
+    body_rate.iter().all(|x| x.is_finite()) && !c.iter().all(|x| x.is_finite())
+}
+
+/// The input region of the known kestrel-asmc bug (see
+/// `nan_attitude_with_huge_body_rate_gives_a_finite_torque`): a non-finite attitude with a
+/// finite body rate whose gyroscopic term overflows. The property tests skip only the
+/// finiteness assertion of such ticks, so that they keep testing everything else.
+fn known_gyroscopic_overflow<T: RealField + Copy>(state: &State<T>) -> bool {
+    !state.attitude.iter().all(|x| x.is_finite()) && gyroscopic_term_overflows(&state.body_rate)
+}
+
+#[test]
+#[ignore = "kestrel-asmc bug (src/controller.rs, non-finite attitude/reference branch of \
+            AttitudeController::step): the fallback τ = C(ω) is not checked for overflow; \
+            η = NaN with ω = [1e200; 3] returns τ = [NaN, NaN, NaN]"]
+fn nan_attitude_with_huge_body_rate_gives_a_finite_torque() {
+    with_large_stack(|| {
+        let mut c = controller::<f64>(ControllerKind::Smc);
+        let mut bad = State::hover_at(hover_point());
+        bad.attitude.x = f64::NAN;
+        bad.body_rate = Vector3::repeat(1e200);
+        assert!(gyroscopic_term_overflows(&bad.body_rate));
+        let out = c.step(&bad, &Ref64::hold(hover_point(), 0.0));
+        assert_eq!(out.faults.attitude, Some(AsmcError::NonFiniteAttitude));
+        assert_finite(&out, "η = NaN, ω = 1e200");
+    });
+}
+
+// ---------------------------------------------------------------------------------------
+// Closed loop against the plant.
+
+/// A closed loop at 1 kHz: controller and plant step together (the true state is measured).
+struct Loop {
+    plant: Quadrotor<f64>,
+    state: State<f64>,
+    controller: PaperFlightController<f64>,
+    dt: f64,
+    time: f64,
+}
+
+impl Loop {
+    fn new(kind: ControllerKind, state: State<f64>) -> Self {
+        let controller = controller::<f64>(kind);
+        let dt = controller.inner_period();
+        Self {
+            plant: Quadrotor::qdrone2(),
+            state,
+            controller,
+            dt,
+            time: 0.0,
+        }
+    }
+
+    /// One tick with the given measurement and reference; returns the controller output.
+    fn tick_with(&mut self, measured: &State<f64>, reference: &Ref64) -> TickOutput<f64> {
+        let out = self.controller.step(measured, reference);
+        assert_finite(&out, &format!("t = {:.3}", self.time));
+        self.plant
+            .step(&mut self.state, &out.command, self.dt)
+            .unwrap_or_else(|e| {
+                panic!("plant at t = {:.3}: {e}; state {:?}", self.time, self.state)
+            });
+        self.time += self.dt;
+        out
+    }
+
+    fn tick(&mut self, reference: &Ref64) -> TickOutput<f64> {
+        let measured = self.state;
+        self.tick_with(&measured, reference)
+    }
+
+    fn tilt(&self) -> f64 {
+        let (roll, pitch) = (self.state.attitude.x, self.state.attitude.y);
+        (roll.cos() * pitch.cos()).clamp(-1.0, 1.0).acos()
+    }
+}
+
+/// A straight line at constant velocity, previewed at the outer samples.
+fn line_reference(t: f64, start: Vector3<f64>, velocity: Vector3<f64>) -> Ref64 {
+    let ts = 0.02;
+    Ref64 {
+        preview: ReferencePreview::from_fn(|i| {
+            let tau = t + ts * (i as f64 + 1.0);
+            (start + velocity * tau, velocity)
+        }),
+        yaw: 0.0,
+        yaw_rate: 0.0,
+    }
+}
+
+#[test]
+fn ten_metre_reference_step_is_flown_within_limits() {
+    with_large_stack(|| {
+        for kind in [ControllerKind::Asmc, ControllerKind::Smc] {
+            let mut lp = Loop::new(kind, State::hover_at(hover_point()));
+            let target = Vector3::new(10.0, 0.0, 1.0);
+            let reference = Ref64::hold(target, 0.0);
+            let mut max_tilt: f64 = 0.0;
+            let mut max_altitude_error: f64 = 0.0;
+            let steps = (8.0 / lp.dt) as usize;
+            for _ in 0..steps {
+                let out = lp.tick(&reference);
+                assert!(
+                    out.faults.is_empty(),
+                    "{kind:?} t = {:.3}: {:?}",
+                    lp.time,
+                    out.faults
+                );
+                max_tilt = max_tilt.max(lp.tilt());
+                max_altitude_error = max_altitude_error.max((lp.state.position.z - 1.0).abs());
+            }
+            let error = (lp.state.position - target).norm();
+            // The flatness tilt limit is 35°; the attitude loop may overshoot it a little.
+            assert!(
+                max_tilt.to_degrees() < 40.0,
+                "{kind:?}: tilt {:.1}°",
+                max_tilt.to_degrees()
+            );
+            assert!(
+                max_altitude_error < 0.3,
+                "{kind:?}: altitude error {max_altitude_error}"
+            );
+            assert!(
+                error < 0.05,
+                "{kind:?}: 8 s after a 10 m step the error is {error} m"
+            );
+            assert!(lp.state.velocity.norm() < 0.05, "{kind:?}: still moving");
+        }
+    });
+}
+
+#[test]
+fn reference_jumping_back_and_forth_every_outer_tick_stays_in_control() {
+    with_large_stack(|| {
+        // A broken generator alternating between x = +5 m and x = -5 m on every outer tick.
+        // Each tick's QP saturates the acceleration-rate limit towards the current target,
+        // so a_c alternates between +δ and 0 (δ = 0.8 m/s²) and the mean pulls towards the
+        // first target: the vehicle drifts, but stays within the references' span, upright,
+        // with no faults and a command within its limits.
+        let mut lp = Loop::new(ControllerKind::Asmc, State::hover_at(hover_point()));
+        let a = Ref64::hold(Vector3::new(5.0, 0.0, 1.0), 0.0);
+        let b = Ref64::hold(Vector3::new(-5.0, 0.0, 1.0), 0.0);
+        let mut max_x: f64 = 0.0;
+        for k in 0..(8.0 / lp.dt) as usize {
+            let reference = if (k / TICKS_PER_OUTER).is_multiple_of(2) {
+                &a
+            } else {
+                &b
+            };
+            let out = lp.tick(reference);
+            assert!(out.faults.is_empty());
+            assert!(out.outer.acceleration.amax() <= 4.0 + 1e-9);
+            assert!(lp.tilt().to_degrees() < 40.0);
+            max_x = max_x.max(lp.state.position.x.abs());
+        }
+        assert!(max_x < 5.5, "left the references' span: |x| = {max_x}");
+        assert!(
+            (lp.state.position.z - 1.0).abs() < 0.2,
+            "{}",
+            lp.state.position
+        );
+    });
+}
+
+#[test]
+fn frozen_reference_is_held_then_tracking_resumes() {
+    with_large_stack(|| {
+        let start = Vector3::new(0.0, 0.0, 1.0);
+        let velocity = Vector3::new(0.5, 0.25, 0.0);
+        let mut lp = Loop::new(ControllerKind::Asmc, State::hover_at(start));
+        // 2 s of tracking a line at constant velocity.
+        let mut reference = line_reference(0.0, start, velocity);
+        for _ in 0..(2.0 / lp.dt) as usize {
+            if lp.controller.outer_due() {
+                reference = line_reference(lp.time, start, velocity);
+            }
+            assert!(lp.tick(&reference).faults.is_empty());
+        }
+        // The generator freezes: the same preview (a moving one) is repeated for 3 s. The
+        // cascade has no way to know; it must stay in control and settle near the last
+        // previewed points, not run away.
+        let frozen = reference;
+        for _ in 0..(3.0 / lp.dt) as usize {
+            let out = lp.tick(&frozen);
+            assert!(out.faults.is_empty());
+            assert!(lp.tilt().to_degrees() < 40.0);
+        }
+        let last = frozen.preview.position[kestrel::PAPER_HORIZON - 1];
+        let first = frozen.preview.position[0];
+        let lateral = lp.state.position - first;
+        assert!(
+            lateral.norm() < (last - first).norm() + 0.1,
+            "drifted to {} while the frozen preview spans {} .. {}",
+            lp.state.position,
+            first,
+            last
+        );
+        assert!(lp.state.velocity.norm() < 0.2, "v = {}", lp.state.velocity);
+        // The generator resumes: after 3 s of catching up the error is small again.
+        for _ in 0..(4.0 / lp.dt) as usize {
+            if lp.controller.outer_due() {
+                reference = line_reference(lp.time, start, velocity);
+            }
+            assert!(lp.tick(&reference).faults.is_empty());
+        }
+        let target = start + velocity * lp.time;
+        let error = (lp.state.position - target).norm();
+        assert!(error < 0.05, "tracking error {error} m after resuming");
+    });
+}
+
+#[test]
+fn nan_burst_in_flight_is_survived() {
+    with_large_stack(|| {
+        // 100 ms of NaN position and attitude measurements in hover (a sensor drop-out):
+        // the cascade flies the safe command and recovers when the measurements return.
+        for kind in [ControllerKind::Asmc, ControllerKind::Smc] {
+            let mut lp = Loop::new(kind, State::hover_at(hover_point()));
+            let reference = Ref64::hold(hover_point(), 0.0);
+            for _ in 0..500 {
+                lp.tick(&reference);
+            }
+            for _ in 0..100 {
+                let mut bad = lp.state;
+                bad.position.x = f64::NAN;
+                bad.attitude.y = f64::NAN;
+                let out = lp.tick_with(&bad, &reference);
+                assert!(out.faults.mpc.is_some() || !lp.controller.outer_due());
+                assert_eq!(out.faults.attitude, Some(AsmcError::NonFiniteAttitude));
+            }
+            let mut last_fault = 0.0;
+            for _ in 0..2000 {
+                let out = lp.tick(&reference);
+                if !out.faults.is_empty() {
+                    last_fault = lp.time;
+                }
+            }
+            assert!(last_fault < 0.7, "{kind:?}: faults until t = {last_fault}");
+            let error = (lp.state.position - hover_point()).norm();
+            assert!(
+                error < 0.02,
+                "{kind:?}: error {error} m 2 s after the drop-out"
+            );
+            assert!(lp.tilt() < 0.01);
+        }
+    });
+}
+
+#[test]
+fn attitude_near_euler_singularity_is_reported() {
+    with_large_stack(|| {
+        let margin = 10.0_f64.to_radians();
+        for pitch in [
+            core::f64::consts::FRAC_PI_2 - 0.5 * margin,
+            core::f64::consts::FRAC_PI_2,
+            -core::f64::consts::FRAC_PI_2,
+            core::f64::consts::FRAC_PI_2 + 1e-3,
+            3.0 * core::f64::consts::FRAC_PI_2,
+        ] {
+            for kind in [ControllerKind::Asmc, ControllerKind::Smc] {
+                let mut c = controller::<f64>(kind);
+                let mut state = State::hover_at(hover_point());
+                state.attitude.y = pitch;
+                let out = c.step(&state, &Ref64::hold(hover_point(), 0.0));
+                assert_finite(&out, &format!("pitch {pitch}"));
+                assert_eq!(
+                    out.faults.attitude,
+                    Some(AsmcError::NearSingularity),
+                    "pitch {pitch}"
+                );
+                assert!(out.attitude.near_singularity);
+                // The torque pushes the pitch back towards level (negative for θ near +π/2).
+                let wrapped = (pitch + core::f64::consts::PI)
+                    .rem_euclid(2.0 * core::f64::consts::PI)
+                    - core::f64::consts::PI;
+                assert!(
+                    out.command.torque.y * wrapped < 0.0,
+                    "pitch {pitch}: τ_θ = {}",
+                    out.command.torque.y
+                );
+            }
+        }
+    });
+}
+
+#[test]
+fn recovery_from_near_singular_attitude_in_closed_loop() {
+    with_large_stack(|| {
+        for kind in [ControllerKind::Asmc, ControllerKind::Smc] {
+            let mut state = State::hover_at(hover_point());
+            state.attitude = Vector3::new(0.2, 1.45, 0.3); // 83° pitch, 5° from the singularity
+            state.body_rate = Vector3::new(0.0, 1.0, 0.0); // still pitching up
+            let mut lp = Loop::new(kind, state);
+            let reference = Ref64::hold(hover_point(), 0.0);
+            let first = lp.tick(&reference);
+            assert_eq!(first.faults.attitude, Some(AsmcError::NearSingularity));
+            let mut last_fault = 0.0;
+            for _ in 0..(4.0 / lp.dt) as usize {
+                let out = lp.tick(&reference);
+                if !out.faults.is_empty() {
+                    last_fault = lp.time;
+                }
+            }
+            assert!(
+                last_fault < 0.5,
+                "{kind:?}: singularity fault until t = {last_fault}"
+            );
+            assert!(
+                lp.tilt().to_degrees() < 1.0,
+                "{kind:?}: tilt {}",
+                lp.tilt().to_degrees()
+            );
+            let error = (lp.state.position - hover_point()).norm();
+            assert!(error < 0.5, "{kind:?}: 4 s later the error is {error} m");
+        }
+    });
+}
+
+// ---------------------------------------------------------------------------------------
+// QPs that cannot be solved as posed, and settings that contradict each other.
+
+#[test]
+fn mpc_last_command_far_outside_the_box_gives_a_command_in_the_box() {
+    with_large_stack(|| {
+        let mut mpc = PaperMpc::<f64>::new(MpcSettings::default()).unwrap();
+        let state = TranslationalState::new(hover_point(), Vector3::zeros());
+        let preview = ReferencePreview::hold(hover_point());
+        for last in [
+            Vector3::new(1e6, -1e6, 1e3),
+            Vector3::new(-50.0, 50.0, -9.0),
+        ] {
+            let out = mpc.step(&state, &last, &preview).unwrap();
+            let a = out.acceleration;
+            assert!(a.iter().all(|x| x.is_finite()));
+            // The box wins: the first increment is measured from the clamped last command.
+            let clamped = last.map(|x| x.clamp(-4.0, 4.0));
+            for i in 0..3 {
+                assert!(a[i].abs() <= 4.0 + 1e-9, "{last}: a_c = {a}");
+                assert!((a[i] - clamped[i]).abs() <= 0.8 + 1e-9, "{last}: a_c = {a}");
+            }
+            assert_eq!(out.diagnostics.status, Status::Optimal, "{last}");
+        }
+        // So far outside that the Δu cost of eq. (10) overflows: a fault with the safe
+        // (hover) command, or a command in the box; the next good tick solves normally.
+        let absurd = Vector3::new(1e300, -1e300, 0.0);
+        match mpc.step(&state, &absurd, &preview) {
+            Ok(out) => assert!(out.acceleration.amax() <= 4.0 + 1e-9),
+            Err(fault) => assert_eq!(fault.safe_acceleration, Vector3::zeros()),
+        }
+        let out = mpc.step(&state, &Vector3::zeros(), &preview).unwrap();
+        assert!(out.acceleration.norm() < 1e-9);
+    });
+}
+
+#[test]
+fn mpc_non_finite_last_command_is_a_fault() {
+    with_large_stack(|| {
+        let mut mpc = PaperMpc::<f64>::new(MpcSettings::default()).unwrap();
+        let state = TranslationalState::new(hover_point(), Vector3::zeros());
+        let preview = ReferencePreview::hold(hover_point());
+        let fault = mpc
+            .step(&state, &Vector3::new(f64::NAN, 0.0, 0.0), &preview)
+            .unwrap_err();
+        assert_eq!(fault.error, MpcError::NonFiniteLastAcceleration);
+        assert_eq!(fault.safe_acceleration, Vector3::zeros());
+        let out = mpc.step(&state, &Vector3::zeros(), &preview).unwrap();
+        assert!(out.acceleration.norm() < 1e-9);
+    });
+}
+
+#[test]
+fn mpc_box_shrunk_away_from_the_last_command_stays_feasible() {
+    with_large_stack(|| {
+        // Limits changed at run time so that the last command lies far outside the new box.
+        let mut mpc = PaperMpc::<f64>::new(MpcSettings::default()).unwrap();
+        let state = TranslationalState::new(Vector3::zeros(), Vector3::zeros());
+        let preview = ReferencePreview::hold(Vector3::new(10.0, -10.0, 5.0));
+        let mut last = Vector3::zeros();
+        for _ in 0..10 {
+            last = mpc.step(&state, &last, &preview).unwrap().acceleration;
+        }
+        assert!(last.x > 1.0 && last.y < -1.0, "{last}");
+        mpc.set_acceleration_limits([-0.5, 0.2, -0.1], [-0.2, 0.5, 0.1])
+            .unwrap();
+        let out = mpc.step(&state, &last, &preview).unwrap();
+        let a = out.acceleration;
+        assert!(a.x >= -0.5 - 1e-9 && a.x <= -0.2 + 1e-9, "{a}");
+        assert!(a.y >= 0.2 - 1e-9 && a.y <= 0.5 + 1e-9, "{a}");
+        assert!(a.z.abs() <= 0.1 + 1e-9, "{a}");
+        // Degenerate box min == max pins the command.
+        mpc.set_acceleration_limits([1.0; 3], [1.0; 3]).unwrap();
+        let a = mpc.step(&state, &a, &preview).unwrap().acceleration;
+        assert!((a - Vector3::repeat(1.0)).amax() < 1e-9, "{a}");
+        // Inverted limits are refused and the old ones kept.
+        assert_eq!(
+            mpc.set_acceleration_limits([1.0, 0.0, 0.0], [0.0, 1.0, 1.0]),
+            Err(MpcError::InvalidAccelerationLimits)
+        );
+        assert_eq!(mpc.settings().acceleration_min, [1.0; 3]);
+    });
+}
+
+fn box_and_rows<const N: usize>(
+    lower: f64,
+    upper: f64,
+    row_lower: f64,
+    row_upper: f64,
+) -> Bounds<f64, N, N> {
+    Bounds::new(
+        SVector::repeat(lower),
+        SVector::repeat(upper),
+        SVector::repeat(row_lower),
+        SVector::repeat(row_upper),
+    )
+}
+
+/// `H = I + 0.1·(ones)`, `A` = first differences (the MPC's rate rows).
+fn difference_problem<const N: usize>() -> (SMatrix<f64, N, N>, SMatrix<f64, N, N>) {
+    let h = SMatrix::<f64, N, N>::identity() + SMatrix::repeat(0.1);
+    let mut a = SMatrix::<f64, N, N>::identity();
+    for i in 1..N {
+        a[(i, i - 1)] = -1.0;
+    }
+    (h, a)
+}
+
+#[test]
+fn infeasible_qps_are_reported_by_every_solver() {
+    with_large_stack(|| {
+        const N: usize = 8;
+        let (h, a) = difference_problem::<N>();
+        let f = SVector::<f64, N>::repeat(1.0);
+        let cases = [
+            // Crossed box.
+            box_and_rows::<N>(1.0, -1.0, -10.0, 10.0),
+            // Crossed rows.
+            box_and_rows::<N>(-1.0, 1.0, 1.0, 0.5),
+            // Each bound consistent, but no common point: x₀ ∈ [0, 1] and x₀ ≥ 5 via row 0.
+            box_and_rows::<N>(0.0, 1.0, 5.0, 6.0),
+        ];
+        for (n, bounds) in cases.iter().enumerate() {
+            let mut active = ActiveSetSolver::new(&h, &a, ActiveSetSettings::default()).unwrap();
+            let sol = active.solve(&f, bounds, None).unwrap();
+            assert_eq!(
+                sol.certificate.status,
+                Status::PrimalInfeasible,
+                "active set, case {n}"
+            );
+            assert!(sol.x.iter().all(|x| x.is_finite()), "active set, case {n}");
+
+            let settings = AdmmSettings::default();
+            let mut admm = AdmmSolver::new(&h, &a, settings).unwrap();
+            let sol = admm.solve(&f, bounds, None).unwrap();
+            assert!(
+                matches!(
+                    sol.certificate.status,
+                    Status::PrimalInfeasible | Status::MaxIterations
+                ),
+                "ADMM, case {n}: {:?}",
+                sol.certificate.status
+            );
+            assert!(sol.certificate.iterations <= settings.max_iterations);
+            assert!(sol.x.iter().all(|x| x.is_finite()), "ADMM, case {n}");
+
+            let mut composed = FallbackSolver::new(&h, &a, FallbackSettings::default()).unwrap();
+            let sol = composed.solve(&f, bounds, None).unwrap();
+            assert_ne!(
+                sol.certificate.status,
+                Status::Optimal,
+                "composed, case {n}"
+            );
+            assert!(sol.x.iter().all(|x| x.is_finite()), "composed, case {n}");
+
+            // The same solvers then solve a feasible problem normally.
+            let good = box_and_rows::<N>(-1.0, 1.0, -1.0, 1.0);
+            assert!(active.solve(&f, &good, None).unwrap().is_optimal());
+            assert!(composed.solve(&f, &good, None).unwrap().is_optimal());
+            assert!(admm.solve(&f, &good, None).unwrap().is_optimal());
+        }
+    });
+}
+
+#[test]
+fn qp_non_finite_data_is_an_error_not_a_panic() {
+    with_large_stack(|| {
+        const N: usize = 4;
+        let (h, a) = difference_problem::<N>();
+        let mut solver = FallbackSolver::new(&h, &a, FallbackSettings::default()).unwrap();
+        let bounds = box_and_rows::<N>(-1.0, 1.0, -1.0, 1.0);
+        let mut f = SVector::<f64, N>::zeros();
+        f[2] = f64::NAN;
+        assert!(solver.solve(&f, &bounds, None).is_err());
+        let mut inf_bounds = bounds;
+        inf_bounds.upper[1] = f64::INFINITY;
+        assert!(solver.solve(&SVector::zeros(), &inf_bounds, None).is_err());
+        let mut bad_h = h;
+        bad_h[(0, 0)] = f64::NAN;
+        assert!(FallbackSolver::new(&bad_h, &a, FallbackSettings::default()).is_err());
+        let mut indefinite = h;
+        indefinite[(3, 3)] = -1.0;
+        assert!(ActiveSetSolver::new(&indefinite, &a, ActiveSetSettings::default()).is_err());
+        assert!(
+            solver
+                .solve(&SVector::zeros(), &bounds, None)
+                .unwrap()
+                .is_optimal()
+        );
+    });
+}
+
+#[test]
+fn contradictory_cascade_settings_are_rejected_at_construction() {
+    with_large_stack(|| {
+        let base = CascadeSettings::<f64>::paper(ControllerKind::Asmc);
+        let build = |edit: &dyn Fn(&mut CascadeSettings<f64>)| {
+            let mut s = base;
+            edit(&mut s);
+            PaperFlightController::<f64>::new(&s).err()
+        };
+        assert_eq!(
+            build(&|s| s.inner_ticks_per_outer = 0),
+            Some(CascadeError::ZeroInnerTicks)
+        );
+        assert_eq!(
+            build(&|s| s.mpc.acceleration_min = [5.0, -4.0, -4.0]),
+            Some(CascadeError::Mpc(MpcError::InvalidAccelerationLimits))
+        );
+        assert_eq!(
+            build(&|s| s.mpc.acceleration_max[2] = f64::NAN),
+            Some(CascadeError::Mpc(MpcError::InvalidAccelerationLimits))
+        );
+        assert_eq!(
+            build(&|s| s.mpc.jerk_max = [0.0; 3]),
+            Some(CascadeError::Mpc(MpcError::InvalidRateLimit))
+        );
+        assert_eq!(
+            build(&|s| s.mpc.sample_time = -0.02),
+            Some(CascadeError::Mpc(MpcError::InvalidSampleTime))
+        );
+        assert_eq!(
+            build(&|s| s.mpc.position_weight[1] = -1.0),
+            Some(CascadeError::Mpc(MpcError::InvalidWeight))
+        );
+        assert_eq!(
+            build(&|s| {
+                s.mpc.position_weight[0] = 0.0;
+                s.mpc.velocity_weight[0] = 0.0;
+                s.mpc.acceleration_weight[0] = 0.0;
+                s.mpc.acceleration_increment_weight[0] = 0.0;
+            }),
+            Some(CascadeError::Mpc(MpcError::HessianNotPositiveDefinite))
+        );
+        assert_eq!(
+            build(&|s| {
+                s.flatness.min_thrust = 20.0;
+                s.flatness.max_thrust = 10.0;
+            }),
+            Some(CascadeError::Flatness(FlatnessError::InvalidThrustLimits))
+        );
+        assert_eq!(
+            build(&|s| s.flatness.max_tilt = 2.0),
+            Some(CascadeError::Flatness(FlatnessError::InvalidTiltLimit))
+        );
+        assert_eq!(
+            build(&|s| s.vehicle.mass = -1.0),
+            Some(CascadeError::Flatness(FlatnessError::InvalidMass))
+        );
+        assert_eq!(
+            build(&|s| s.vehicle.inertia.y = 0.0),
+            Some(CascadeError::Attitude(AsmcError::InvalidInertia))
+        );
+        assert_eq!(
+            build(&|s| s.attitude.boundary_layer.x = 0.0),
+            Some(CascadeError::Attitude(AsmcError::InvalidSetting(
+                Setting::BoundaryLayer
+            )))
+        );
+        assert_eq!(
+            build(&|s| s.attitude.singularity_margin = 2.0),
+            Some(CascadeError::Attitude(AsmcError::InvalidSetting(
+                Setting::SingularityMargin
+            )))
+        );
+        // Each error names its stage.
+        let text = build(&|s| s.inner_ticks_per_outer = 0).unwrap().to_string();
+        assert!(text.contains("inner_ticks_per_outer"), "{text}");
+    });
+}
+
+#[test]
+#[ignore = "kestrel: FlightController::new validates the MPC and flatness settings \
+            separately; an MPC acceleration box the thrust range cannot fly is accepted"]
+fn mpc_box_that_the_thrust_range_cannot_fly_is_rejected() {
+    with_large_stack(|| {
+        // A vertical acceleration box entirely above what the thrust range can produce
+        // (a_z ≥ 12 m/s² needs U_T ≥ m (g + 12) = 32.8 N > U_max = 2 m g = 29.5 N): every
+        // command the MPC may give is then saturated by the flatness mapping, and the MPC's
+        // rate limits and predictions are fiction. The two stages' settings contradict.
+        let mut s = CascadeSettings::<f64>::paper(ControllerKind::Asmc);
+        s.mpc.acceleration_min = [-4.0, -4.0, 12.0];
+        s.mpc.acceleration_max = [4.0, 4.0, 14.0];
+        assert!(
+            PaperFlightController::<f64>::new(&s).is_err(),
+            "an MPC box beyond the thrust range is accepted"
+        );
+    });
+}
+
+// ---------------------------------------------------------------------------------------
+// Arbitrary bit patterns.
+
+fn any_f64() -> impl Strategy<Value = f64> {
+    any::<u64>().prop_map(f64::from_bits)
+}
+
+fn any_f32() -> impl Strategy<Value = f32> {
+    any::<u32>().prop_map(f32::from_bits)
+}
+
+/// Mostly ordinary values, some special: so that a case mixes good and bad fields.
+fn mixed_f64() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        3 => -10.0..10.0_f64,
+        1 => any_f64(),
+        1 => prop::sample::select(vec![
+            f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e30, -1e30, f64::MAX, f64::MIN,
+            f64::MIN_POSITIVE, -0.0, 1e-300,
+        ]),
+    ]
+}
+
+fn state_from(values: &[f64]) -> State<f64> {
+    let v = |i: usize| Vector3::new(values[i], values[i + 1], values[i + 2]);
+    State {
+        position: v(0),
+        velocity: v(3),
+        attitude: v(6),
+        body_rate: v(9),
+    }
+}
+
+fn reference_from(values: &[f64]) -> Ref64 {
+    // 2 + 2·3·N values: yaw, yaw rate, then the preview.
+    let n = kestrel::PAPER_HORIZON;
+    Ref64 {
+        preview: ReferencePreview::from_fn(|i| {
+            let p = 2 + 6 * i;
+            let _ = n;
+            (
+                Vector3::new(values[p], values[p + 1], values[p + 2]),
+                Vector3::new(values[p + 3], values[p + 4], values[p + 5]),
+            )
+        }),
+        yaw: values[0],
+        yaw_rate: values[1],
+    }
+}
+
+const REFERENCE_VALUES: usize = 2 + 6 * kestrel::PAPER_HORIZON;
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// Raw bit patterns in every measured and reference field, for a few ticks including an
+    /// outer one, then good input: the command is finite on every tick.
+    #[test]
+    fn arbitrary_bits_give_a_finite_command(
+        state in prop::collection::vec(any_f64(), 12),
+        reference in prop::collection::vec(any_f64(), REFERENCE_VALUES),
+        asmc in any::<bool>(),
+    ) {
+        with_large_stack(move || {
+            let kind = if asmc { ControllerKind::Asmc } else { ControllerKind::Smc };
+            let mut c = controller::<f64>(kind);
+            let state = state_from(&state);
+            let reference = reference_from(&reference);
+            for _ in 0..3 {
+                let out = c.step(&state, &reference);
+                assert!(finite(&out) || known_gyroscopic_overflow(&state), "{:?}", out.command);
+            }
+            let good = State::hover_at(hover_point());
+            let hold = Ref64::hold(hover_point(), 0.0);
+            for _ in 0..2 * TICKS_PER_OUTER {
+                let out = c.step(&good, &hold);
+                assert!(finite(&out), "{:?}", out.command);
+            }
+        });
+    }
+
+    /// A mix of ordinary and extreme values, changing every tick, over two outer periods.
+    #[test]
+    fn mixed_values_every_tick_give_a_finite_command(
+        ticks in prop::collection::vec(
+            (
+                prop::collection::vec(mixed_f64(), 12),
+                prop::collection::vec(mixed_f64(), REFERENCE_VALUES),
+            ),
+            2 * TICKS_PER_OUTER,
+        ),
+        asmc in any::<bool>(),
+    ) {
+        with_large_stack(move || {
+            let kind = if asmc { ControllerKind::Asmc } else { ControllerKind::Smc };
+            let mut c = controller::<f64>(kind);
+            for (state, reference) in &ticks {
+                let state = state_from(state);
+                let out = c.step(&state, &reference_from(reference));
+                assert!(finite(&out) || known_gyroscopic_overflow(&state), "{:?}", out.command);
+            }
+        });
+    }
+
+    /// The f32 build that flies, fed raw f32 bit patterns.
+    #[test]
+    fn arbitrary_bits_give_a_finite_command_in_f32(
+        state in prop::collection::vec(any_f32(), 12),
+        reference in prop::collection::vec(any_f32(), REFERENCE_VALUES),
+    ) {
+        with_large_stack(move || {
+            let mut c = controller::<f32>(ControllerKind::Asmc);
+            let v = |i: usize| Vector3::new(state[i], state[i + 1], state[i + 2]);
+            let measured = State {
+                position: v(0),
+                velocity: v(3),
+                attitude: v(6),
+                body_rate: v(9),
+            };
+            let r = Reference::<f32, { kestrel::PAPER_HORIZON }> {
+                preview: ReferencePreview::from_fn(|i| {
+                    let p = 2 + 6 * i;
+                    (
+                        Vector3::new(reference[p], reference[p + 1], reference[p + 2]),
+                        Vector3::new(reference[p + 3], reference[p + 4], reference[p + 5]),
+                    )
+                }),
+                yaw: reference[0],
+                yaw_rate: reference[1],
+            };
+            for _ in 0..3 {
+                let out = c.step(&measured, &r);
+                assert!(
+                    finite(&out) || known_gyroscopic_overflow(&measured),
+                    "{:?}",
+                    out.command
+                );
+            }
+        });
+    }
+}
