@@ -1,6 +1,6 @@
 //! The receding-horizon controller: condensed QP of eq. (10) solved each tick by
-//! `kestrel-qp`'s dual active set with the ADMM fallback, warm started from the shifted
-//! previous working set.
+//! `kestrel-qp`'s dual active set with the ADMM fallback, warm started from the previous
+//! tick's working set ([`WarmStart`]).
 
 use kestrel_qp::{
     Activity, Bounds, FallbackSettings, FallbackSolver, KktResiduals, QpError, QpSolver,
@@ -18,6 +18,35 @@ pub const PAPER_HORIZON: usize = 20;
 
 /// The MPC of the paper: `N = 20`, `3N = 60` accelerations and 60 rate rows.
 pub type PaperMpc<T> = Mpc<T, PAPER_HORIZON, { 3 * PAPER_HORIZON }>;
+
+/// How each tick's QP is warm started from the previous tick.
+///
+/// The dual active-set method is warm started by a working set alone (its primal point
+/// follows from the set and the factors), so the choice is which set to pass:
+///
+/// - [`WarmStart::PreviousWorkingSet`] (default) passes the previous optimal set unchanged.
+///   `kestrel-qp` then reuses its factors as they are (no reload) and only adds or drops the
+///   constraints that changed.
+/// - [`WarmStart::ShiftedWorkingSet`] passes the set moved one sample forward in time
+///   ([`shifted_working_set`]), the classical receding-horizon guess. It is usually closer to
+///   the new optimal set, but any set other than the factored one is reloaded from scratch
+///   (one factor update per constraint), which with the current `kestrel-qp` costs about as
+///   much as a cold start.
+/// - [`WarmStart::Cold`] passes nothing.
+///
+/// All three give the same solution (tested); they differ only in iterations. The
+/// comparison is printed by
+/// `cargo test -p kestrel-mpc --test mpc warm_start_policies -- --nocapture`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum WarmStart {
+    /// No warm start.
+    Cold,
+    /// The previous tick's optimal working set, unchanged (factor reuse).
+    #[default]
+    PreviousWorkingSet,
+    /// The previous working set shifted one sample forward in time.
+    ShiftedWorkingSet,
+}
 
 /// The condensed QP of one tick: `min ½ uᵀ H u + fᵀ u` subject to `bounds`, with eq. (10)
 /// equal to the objective plus `constant`. `H` and `A` are [`Mpc::hessian`] and
@@ -76,7 +105,9 @@ pub struct Mpc<T, const HORIZON: usize, const NV: usize> {
     acceleration_min: Vector3<T>,
     acceleration_max: Vector3<T>,
     increment_limit: Vector3<T>,
-    warm_start: Option<WorkingSet<NV, NV>>,
+    warm_start_policy: WarmStart,
+    /// Working set of the last successful solve (unshifted); `None` after a fault or reset.
+    previous_working_set: Option<WorkingSet<NV, NV>>,
     planned: SVector<T, NV>,
 }
 
@@ -107,7 +138,8 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> Mpc<T, HORIZON,
             acceleration_max: Vector3::new(max_x, max_y, max_z),
             condensing,
             solver,
-            warm_start: None,
+            warm_start_policy: WarmStart::default(),
+            previous_working_set: None,
             planned: SVector::zeros(),
         })
     }
@@ -151,9 +183,19 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> Mpc<T, HORIZON,
         Ok(())
     }
 
+    /// The warm-start policy in use.
+    pub fn warm_start(&self) -> WarmStart {
+        self.warm_start_policy
+    }
+
+    /// Chooses the warm-start policy (default [`WarmStart::PreviousWorkingSet`]).
+    pub fn set_warm_start(&mut self, policy: WarmStart) {
+        self.warm_start_policy = policy;
+    }
+
     /// Drops the warm start; the next tick solves cold.
     pub fn reset(&mut self) {
-        self.warm_start = None;
+        self.previous_working_set = None;
         self.planned = SVector::zeros();
     }
 
@@ -206,8 +248,8 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> Mpc<T, HORIZON,
     }
 
     /// One MPC tick: forms the QP from the measured state, the last applied acceleration
-    /// and the reference preview, solves it (warm started), and returns the first
-    /// acceleration of the optimal sequence.
+    /// and the reference preview, solves it (warm started per [`WarmStart`]), and returns
+    /// the first acceleration of the optimal sequence.
     ///
     /// The command is projected onto the feasible set of `u_0` (box ∩ first rate row),
     /// which changes an optimal answer only within the solver tolerance and guarantees the
@@ -232,11 +274,16 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> Mpc<T, HORIZON,
             qp.bounds.row_lower,
             qp.bounds.row_upper,
         );
-        let warm_started = self.warm_start.is_some();
-        let solution = match self
-            .solver
-            .solve(&qp.linear, &bounds, self.warm_start.as_ref())
-        {
+        let warm_start = match self.warm_start_policy {
+            WarmStart::Cold => None,
+            WarmStart::PreviousWorkingSet => self.previous_working_set,
+            WarmStart::ShiftedWorkingSet => self
+                .previous_working_set
+                .as_ref()
+                .map(shifted_working_set::<HORIZON, NV>),
+        };
+        let warm_started = warm_start.is_some();
+        let solution = match self.solver.solve(&qp.linear, &bounds, warm_start.as_ref()) {
             Ok(solution) => *solution,
             Err(error) => return Err(self.fault(qp_runtime_error(error))),
         };
@@ -261,7 +308,7 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> Mpc<T, HORIZON,
             acceleration[axis as usize] = solution.x[i].clamp(lo, hi);
         }
         self.planned = solution.x;
-        self.warm_start = Some(shifted_working_set::<HORIZON, NV>(&certificate.working_set));
+        self.previous_working_set = Some(certificate.working_set);
         Ok(MpcOutput {
             acceleration,
             diagnostics: MpcDiagnostics {

@@ -16,7 +16,8 @@
 //!   the box wins ([`Condensing::axis_bounds`]), so the QP is always feasible.
 //! - **Receding horizon** ([`Mpc`], [`PaperMpc`] for `N = 20`, 60 variables): the QP is
 //!   solved by `kestrel-qp`'s dual active set with the ADMM fallback, warm started from the
-//!   previous working set shifted by one step; each tick returns `a_c` and
+//!   previous tick's working set ([`WarmStart`]: as is, by default, or shifted by one
+//!   sample); each tick returns `a_c` and
 //!   [`MpcDiagnostics`] (status, iterations, which solver answered, cost).
 //! - **Flatness mapping** ([`Flatness`]), eq. (11)–(13): `U_z`, `φ_d`, `θ_d` from `a_c` and
 //!   `ψ_d`, with ordered vertical-floor / tilt / thrust-range saturation that keeps the thrust
@@ -90,7 +91,8 @@ pub use condense::{
     Axis, AxisBounds, AxisWeights, Condensing, Prediction, QpBounds, variable_index,
 };
 pub use controller::{
-    CondensedQp, Mpc, MpcDiagnostics, MpcOutput, PAPER_HORIZON, PaperMpc, shifted_working_set,
+    CondensedQp, Mpc, MpcDiagnostics, MpcOutput, PAPER_HORIZON, PaperMpc, WarmStart,
+    shifted_working_set,
 };
 pub use error::{FlatnessError, MpcError, MpcFault};
 pub use flatness::{

@@ -10,7 +10,7 @@ use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeCone
 use common::{eq10_cost, input_at, simulate, unconstrained_optimum, with_large_stack};
 use kestrel_mpc::{
     CondensedQp, Mpc, MpcError, MpcSettings, PaperMpc, ReferencePreview, SolverKind, Status,
-    TranslationalState,
+    TranslationalState, WarmStart,
 };
 use nalgebra::{SMatrix, SVector, Vector3};
 use proptest::prelude::*;
@@ -373,47 +373,109 @@ fn non_finite_inputs_give_a_typed_fault_and_hover() {
     });
 }
 
-/// Closed loop on the prediction model: a 2 m step with velocity error converges, every
-/// command respects the limits, and warm starts (shifted working set) save iterations.
+/// Closed loop on the prediction model with the three warm-start policies: the commands
+/// agree with a cold start, respect the limits, a 2 m step with velocity error converges,
+/// and the default policy saves iterations. Prints the iteration table quoted in the docs:
+/// `cargo test -p kestrel-mpc --test mpc warm_start_policies -- --nocapture`.
 #[test]
-fn closed_loop_on_the_model_converges_and_warm_starts_help() {
+fn warm_start_policies_agree_and_the_default_saves_iterations() {
     with_large_stack(|| {
+        type Reference = Box<dyn Fn(f64) -> (Vector3<f64>, Vector3<f64>)>;
+        let circle: Reference = Box::new(|t: f64| {
+            let w = 2.0;
+            (
+                Vector3::new((w * t).cos(), (w * t).sin(), 0.3 * (w * t).sin()),
+                Vector3::new(
+                    -w * (w * t).sin(),
+                    w * (w * t).cos(),
+                    0.3 * w * (w * t).cos(),
+                ),
+            )
+        });
+        let hold: Reference = Box::new(|_| (Vector3::zeros(), Vector3::zeros()));
+        let cases = [
+            (
+                "2 m step with velocity error",
+                [-2.0, 1.0, -0.5],
+                [0.0, 1.0, 0.0],
+                hold,
+                200,
+            ),
+            (
+                "1 m circle at 2 rad/s, from rest at its centre",
+                [0.0; 3],
+                [0.0; 3],
+                circle,
+                150,
+            ),
+        ];
+        let policies = [
+            WarmStart::PreviousWorkingSet,
+            WarmStart::ShiftedWorkingSet,
+            WarmStart::Cold,
+        ];
         let settings = MpcSettings::<f64>::default();
-        let mut warm = PaperMpc::<f64>::new(settings).unwrap();
-        let mut cold = PaperMpc::<f64>::new(settings).unwrap();
-        let (a, b) = common::discrete_model(settings.sample_time);
-        let mut x = common::stack(&TranslationalState::new(
-            Vector3::new(-2.0, 1.0, -0.5),
-            Vector3::new(0.0, 1.0, 0.0),
-        ));
-        let preview = ReferencePreview::hold(Vector3::zeros());
-        let mut last = Vector3::zeros();
-        let (mut warm_iterations, mut cold_iterations) = (0, 0);
         let delta = settings.increment_limit();
-        for _ in 0..200 {
-            let state = TranslationalState::new(
-                Vector3::new(x[0], x[2], x[4]),
-                Vector3::new(x[1], x[3], x[5]),
-            );
-            let out = warm.step(&state, &last, &preview).unwrap();
-            cold.reset();
-            let reference = cold.step(&state, &last, &preview).unwrap();
-            assert!((out.acceleration - reference.acceleration).amax() < 1e-8);
-            assert_eq!(out.diagnostics.status, Status::Optimal);
-            warm_iterations += out.diagnostics.iterations;
-            cold_iterations += reference.diagnostics.iterations;
-            for axis in 0..3 {
-                assert!(out.acceleration[axis].abs() <= 4.0 + 1e-12);
-                assert!((out.acceleration[axis] - last[axis]).abs() <= delta[axis] + 1e-9);
-            }
-            last = out.acceleration;
-            x = a * x + b * last;
-        }
-        assert!(x.amax() < 1e-2, "final state {x}");
-        assert!(
-            warm_iterations < cold_iterations,
-            "warm {warm_iterations} vs cold {cold_iterations}"
+        let (a, b) = common::discrete_model(settings.sample_time);
+        eprintln!(
+            "| scenario | ticks | previous set (default): total / worst | shifted set | cold |"
         );
+        eprintln!("|---|---|---|---|---|");
+        for (name, p0, v0, reference, ticks) in cases {
+            let mut mpcs = policies.map(|policy| {
+                let mut mpc = PaperMpc::<f64>::new(settings).unwrap();
+                mpc.set_warm_start(policy);
+                mpc
+            });
+            let mut x = common::stack(&TranslationalState::new(vec3(p0), vec3(v0)));
+            let mut last = Vector3::zeros();
+            let mut total = [0usize; 3];
+            let mut worst = [0usize; 3];
+            for k in 0..ticks {
+                let t = k as f64 * settings.sample_time;
+                let preview = ReferencePreview::from_fn(|i| {
+                    reference(t + settings.sample_time * (i + 1) as f64)
+                });
+                let state = TranslationalState::new(
+                    Vector3::new(x[0], x[2], x[4]),
+                    Vector3::new(x[1], x[3], x[5]),
+                );
+                let outs: Vec<_> = mpcs
+                    .iter_mut()
+                    .map(|m| m.step(&state, &last, &preview).unwrap())
+                    .collect();
+                for (n, out) in outs.iter().enumerate() {
+                    assert_eq!(out.diagnostics.status, Status::Optimal);
+                    assert_eq!(out.diagnostics.warm_started, k > 0 && n < 2);
+                    assert!(
+                        (out.acceleration - outs[2].acceleration).amax() < 1e-8,
+                        "{name}, tick {k}"
+                    );
+                    total[n] += out.diagnostics.iterations;
+                    worst[n] = worst[n].max(out.diagnostics.iterations);
+                }
+                let command = outs[0].acceleration;
+                for axis in 0..3 {
+                    assert!(command[axis].abs() <= 4.0 + 1e-12);
+                    assert!((command[axis] - last[axis]).abs() <= delta[axis] + 1e-9);
+                }
+                last = command;
+                x = a * x + b * last;
+            }
+            eprintln!(
+                "| {name} | {ticks} | {} / {} | {} / {} | {} / {} |",
+                total[0], worst[0], total[1], worst[1], total[2], worst[2]
+            );
+            if name.contains("step") {
+                assert!(x.amax() < 1e-2, "final state {x}");
+            }
+            assert!(
+                total[0] < total[2],
+                "{name}: warm {} vs cold {}",
+                total[0],
+                total[2]
+            );
+        }
     });
 }
 
