@@ -9,8 +9,8 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus};
 use common::{eq10_cost, input_at, simulate, unconstrained_optimum, with_large_stack};
 use kestrel_mpc::{
-    CondensedQp, Mpc, MpcError, MpcSettings, PaperMpc, ReferencePreview, SolverKind, Status,
-    TranslationalState, WarmStart,
+    CondensedQp, FallbackSettings, Mpc, MpcError, MpcSettings, PaperMpc, ReferencePreview,
+    SolverKind, Status, TranslationalState, WarmStart,
 };
 use nalgebra::{SMatrix, SVector, Vector3};
 use proptest::prelude::*;
@@ -476,6 +476,45 @@ fn warm_start_policies_agree_and_the_default_saves_iterations() {
                 total[2]
             );
         }
+    });
+}
+
+/// An active set capped at 2 iterations cannot finish a hard step: ADMM answers, the
+/// diagnostics say so, and the command still respects the box and the first rate row.
+#[test]
+fn fallback_answer_is_reported_and_bounded() {
+    with_large_stack(|| {
+        let settings = MpcSettings::<f64>::default();
+        let mut solver = FallbackSettings::<f64>::default();
+        solver.active_set.max_iterations = 2;
+        let mut mpc = PaperMpc::<f64>::with_solver_settings(settings, solver).unwrap();
+        let state =
+            TranslationalState::new(Vector3::new(-3.0, 2.0, -1.0), Vector3::new(1.0, 0.0, 0.0));
+        let last = Vector3::new(3.9, -3.9, 0.0);
+        let out = mpc
+            .step(&state, &last, &ReferencePreview::hold(Vector3::zeros()))
+            .unwrap();
+        assert_eq!(out.diagnostics.solver, SolverKind::Admm);
+        assert_eq!(out.diagnostics.active_set_outcome.0, Status::MaxIterations);
+        assert!(matches!(
+            out.diagnostics.status,
+            Status::Optimal | Status::MaxIterations
+        ));
+        let delta = settings.increment_limit();
+        for axis in 0..3 {
+            let a = out.acceleration[axis];
+            assert!(
+                a.abs() <= 4.0 && (a - last[axis]).abs() <= delta[axis],
+                "{a}"
+            );
+        }
+        // Close to the true optimum (ADMM tolerance), computed without the cap.
+        let mut exact = PaperMpc::<f64>::new(settings).unwrap();
+        let reference = exact
+            .step(&state, &last, &ReferencePreview::hold(Vector3::zeros()))
+            .unwrap();
+        assert_eq!(reference.diagnostics.solver, SolverKind::ActiveSet);
+        assert!((out.acceleration - reference.acceleration).amax() < 1e-3);
     });
 }
 
