@@ -1,4 +1,131 @@
-//! Work in progress.
+//! Fixed-size dense convex QP solvers for the Kestrel MPC: a dual active-set method
+//! (Goldfarb–Idnani) as the primary solver and an OSQP-style ADMM as its fallback, both
+//! `no_std`, allocation-free and bounded in time.
+//!
+//! # Problem
+//!
+//! ```text
+//! minimize    ½ xᵀ H x + fᵀ x
+//! subject to  l   ≤ x   ≤ u        (N simple bounds)
+//!             l_A ≤ A x ≤ u_A      (M general rows)
+//! ```
+//!
+//! with `N` variables and `M` rows as const generics (`M` may be 0), scalar `T` (`f32` on the
+//! flight controller, `f64` on the host), `H` symmetric positive definite. In the
+//! translational MPC of the paper, eq. (10) over the prediction model (8)–(9) is condensed
+//! into exactly this form: `x` holds the `3 × 20 = 60` predicted accelerations, the simple
+//! bounds are the acceleration limits and the rows are the acceleration-rate (Δu) limits.
+//! `H` and `A` depend only on the model and the weights, so they are fixed when a solver is
+//! built; `f` and all four bound vectors may change on every solve.
+//!
+//! # Solvers
+//!
+//! - [`ActiveSetSolver`]: the dual active-set method of Goldfarb and Idnani (the method of
+//!   quadprog). `H = L Lᵀ` is factorized once and `L⁻ᵀ` stored; the method keeps
+//!   `J = L⁻ᵀ Q` and a triangular `R` for the active constraints and updates them with
+//!   Givens rotations when a constraint is added or dropped (`O(N²)` each, never a
+//!   refactorization). It starts from the unconstrained minimum `−H⁻¹ f`, repeatedly adds
+//!   the most violated constraint (a partial step may first drop a constraint whose
+//!   multiplier would turn negative), and stops when nothing is violated: the point is then
+//!   optimal to rounding, and the certificate says so with KKT residuals. It detects
+//!   infeasibility when a violated constraint is linearly dependent on the active ones and
+//!   no multiplier limits the dual step. Simple bounds are unit rows: their `Jᵀ n` is a row
+//!   of `J` and their violation is one comparison, so box constraints cost `O(N)` where a
+//!   general row costs `O(N²)`.
+//! - [`AdmmSolver`]: ADMM in the form of OSQP (relaxation α, fixed ρ and σ, so the factor
+//!   of `H + (σ + ρ) I + ρ AᵀA` is computed once), with OSQP's residual-based termination
+//!   and primal-infeasibility certificate. Its returned `x` is always projected onto
+//!   `l ≤ x ≤ u`, so the simple bounds hold exactly even at its iteration cap.
+//! - [`FallbackSolver`]: the active set, answered by ADMM (seeded with the unfinished
+//!   active-set iterate) when the active set reports [`Status::MaxIterations`] or
+//!   [`Status::NumericalError`]. [`Certificate::solver`] says which one answered.
+//!
+//! All three implement [`QpSolver`]. Every solve returns a [`Solution`]: the point, the
+//! duals, and a [`Certificate`] with the [`Status`] (`Optimal`, `MaxIterations`,
+//! `PrimalInfeasible`, `NumericalError`), the iteration count, the objective, the
+//! [`KktResiduals`] (stationarity, primal feasibility, complementarity) of the returned
+//! point and the active [`WorkingSet`]. Non-finite data is an [`Err`](QpError); a solve
+//! that does not converge is a status, never an error.
+//!
+//! # Why a dual active-set method
+//!
+//! The MPC's hard cases are the ones where many constraints bind at once (a large step in
+//! the reference saturates accelerations and rates over most of the horizon, 30–55 of the
+//! 120 constraints). A dual method needs no feasible starting point (no phase one: the
+//! unconstrained minimum is one product with the stored factors), each iteration costs
+//! `O(N²)` with factor updates, and the iteration count is close to the number of
+//! constraints that end up active, so its worst case is predictable. Interior-point methods
+//! need a fresh `O(N³)` factorization in every one of their 10–30 iterations whatever the
+//! active set, and ADMM needs hundreds of iterations for moderate accuracy. Between MPC
+//! ticks the active set changes little: passing the previous [`WorkingSet`] back makes the
+//! solve reuse the factors it already holds (`H` and `A` never change, so they are still
+//! exact) and usually finish in a handful of iterations.
+//!
+//! # Real-time properties
+//!
+//! - No heap, no recursion, no panics on the solve path; all data lives in the solver
+//!   (problem data, factors and workspace are preallocated, sized by `N` and `M`).
+//! - Every loop is bounded: the active set by [`ActiveSetSettings::max_iterations`]
+//!   (each iteration `O(N² + N·M)`; a warm start that loads a working set into fresh factors
+//!   counts one iteration per loaded constraint), ADMM by
+//!   [`AdmmSettings::max_iterations`] (each `O(N² + N·M)`). A solve of the composed solver
+//!   is therefore bounded by both caps together.
+//! - No `N × N` temporary is formed during a solve; the stack use of a solve is a few
+//!   scalars plus loop state. The solvers themselves are large and belong in static or
+//!   long-lived storage. Sizes for `N = M = 60` on a 64-bit host (the test
+//!   `documented_sizes_for_60_variables_and_60_rows` in `tests/api.rs` asserts them):
+//!
+//! | type (`N = M = 60`)       | `f32`     | `f64`      |
+//! |---------------------------|-----------|------------|
+//! | [`ActiveSetSolver`]       | 75 728 B  | 150 632 B  |
+//! | [`AdmmSolver`]            | 47 016 B  | 93 864 B   |
+//! | [`FallbackSolver`]        | 92 368 B  | 183 864 B  |
+//! | [`WorkingSet`]            | 120 B     | 120 B      |
+//!
+//! - Measured iteration counts (`cargo test -p kestrel-qp --test api warm_start --
+//!   --nocapture`): on a fixed 60-variable, 60-row rate-limited problem with 59 active
+//!   constraints, a cold solve takes 107 iterations, a warm start from the previous working
+//!   set with the factors still held takes 0, and the same warm start into a fresh solver
+//!   takes 59 (one per loaded constraint).
+//!
+//! # Example
+//!
+//! ```
+//! use kestrel_qp::{ActiveSetSettings, ActiveSetSolver, Bounds, QpSolver, Status};
+//! use nalgebra::{SMatrix, SVector};
+//!
+//! // min ½‖x‖² − 3 x₀ − 3 x₁  s.t.  0 ≤ x ≤ 2,  x₀ + x₁ ≤ 3.
+//! let h = SMatrix::<f64, 2, 2>::identity();
+//! let a = SMatrix::<f64, 1, 2>::new(1.0, 1.0);
+//! let mut solver = ActiveSetSolver::new(&h, &a, ActiveSetSettings::default())?;
+//! let bounds = Bounds::new(
+//!     SVector::from([0.0, 0.0]),
+//!     SVector::from([2.0, 2.0]),
+//!     SVector::from([-10.0]),
+//!     SVector::from([3.0]),
+//! );
+//! let f = SVector::from([-3.0, -3.0]);
+//! let solution = solver.solve(&f, &bounds, None)?;
+//! assert_eq!(solution.certificate.status, Status::Optimal);
+//! assert!((solution.x[0] - 1.5).abs() < 1e-12 && (solution.x[1] - 1.5).abs() < 1e-12);
+//! assert!(solution.certificate.residuals.stationarity < 1e-12);
+//!
+//! // Next tick: warm start from the previous working set (the factors are reused).
+//! let working_set = solution.certificate.working_set;
+//! let f = SVector::from([-3.1, -2.9]);
+//! let solution = solver.solve(&f, &bounds, Some(&working_set))?;
+//! assert_eq!(solution.certificate.status, Status::Optimal);
+//! assert_eq!(solution.certificate.iterations, 0);
+//! # Ok::<(), kestrel_qp::QpError>(())
+//! ```
+//!
+//! # Features
+//!
+//! - `std` (default): lets nalgebra use the platform's float functions instead of `libm`.
+//!   The solvers are identical with and without it; the crate builds for
+//!   `thumbv7em-none-eabihf` with `--no-default-features`.
+//!
+//! MSRV: Rust 1.95.
 #![cfg_attr(not(feature = "std"), no_std)]
 #![deny(missing_docs)]
 
