@@ -21,6 +21,11 @@ Commands:
   no-std      only build every controller crate for thumbv7em-none-eabihf
   firmware    build the Cortex-M4F images, run them in QEMU, check instruction/stack/
               flash figures against firmware/snapshot.toml (`--update` rewrites it)
+  sim         run the closed-loop simulator (release build); with no arguments it
+              reproduces the paper's Section IV (scenarios/paper.toml, both
+              controllers) into out/paper. Arguments go to kestrel-sim, e.g.
+              `cargo xtask sim --scenario FILE --controller asmc|smc|both --out DIR
+              --scalar f64|f32 --no-plots`; `cargo xtask sim --help` lists them
   help        this text
 ";
 
@@ -42,6 +47,7 @@ fn try_main() -> Result<()> {
         Some("test") => test(&rest),
         Some("no-std") => no_std_builds(),
         Some("firmware") => firmware::command(&rest),
+        Some("sim") => sim(&rest),
         Some("help") | Some("--help") | Some("-h") | None => {
             print!("{USAGE}");
             Ok(())
@@ -112,4 +118,23 @@ fn test(extra: &[String]) -> Result<()> {
     run(c)?;
     firmware::test_step()?;
     Ok(())
+}
+
+/// `cargo run --release -p kestrel-sim --bin kestrel-sim -- ARGS`, from the caller's
+/// directory (so relative `--scenario`/`--out` paths mean what the caller typed).
+fn sim(args: &[String]) -> Result<()> {
+    let mut c = Command::new(env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
+    c.arg("run")
+        .arg("--manifest-path")
+        .arg(project_root().join("Cargo.toml"))
+        .args([
+            "--release",
+            "-p",
+            "kestrel-sim",
+            "--bin",
+            "kestrel-sim",
+            "--",
+        ])
+        .args(args);
+    run(c)
 }

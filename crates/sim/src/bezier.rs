@@ -137,8 +137,7 @@ impl BezierTrajectory {
                     for i in 0..n - 1 {
                         d2[i] = d1[i + 1] - d1[i];
                     }
-                    out.acceleration[axis] = (n * (n - 1)) as f64
-                        / (self.duration * self.duration)
+                    out.acceleration[axis] = (n * (n - 1)) as f64 / (self.duration * self.duration)
                         * de_casteljau(&d2[..n - 1], u);
                 }
             }
@@ -201,8 +200,16 @@ mod tests {
         // Triple end points: velocity and acceleration vanish at the ends from inside too.
         for t in [20.0 + 1e-9, 70.0 - 1e-9] {
             let s = b.sample(t);
-            assert!(s.velocity.iter().all(|v| v.abs() < 1e-9), "{:?}", s.velocity);
-            assert!(s.acceleration.iter().all(|a| a.abs() < 1e-6), "{:?}", s.acceleration);
+            assert!(
+                s.velocity.iter().all(|v| v.abs() < 1e-9),
+                "{:?}",
+                s.velocity
+            );
+            assert!(
+                s.acceleration.iter().all(|a| a.abs() < 1e-6),
+                "{:?}",
+                s.acceleration
+            );
         }
     }
 
@@ -237,8 +244,14 @@ mod tests {
             for axis in 0..3 {
                 let fd_v = (p.position[axis] - m.position[axis]) / (2.0 * h);
                 let fd_a = (p.velocity[axis] - m.velocity[axis]) / (2.0 * h);
-                assert!((s.velocity[axis] - fd_v).abs() < 1e-8, "v t={t} axis={axis}");
-                assert!((s.acceleration[axis] - fd_a).abs() < 1e-8, "a t={t} axis={axis}");
+                assert!(
+                    (s.velocity[axis] - fd_v).abs() < 1e-8,
+                    "v t={t} axis={axis}"
+                );
+                assert!(
+                    (s.acceleration[axis] - fd_a).abs() < 1e-8,
+                    "a t={t} axis={axis}"
+                );
             }
         }
     }

@@ -1,6 +1,57 @@
-//! Work in progress.
+//! Host simulator for the Kestrel cascade: the paper's Section IV experiment, and any other
+//! scenario, run with the very controller code that flies.
+//!
+//! The simulator adds only what is not the controller: the QDrone2 plant of
+//! `kestrel-plant` (eq. (1)–(5), RK4 at the plant step, zero-order hold on the commands),
+//! the generalized-input disturbances added at the plant input, eq. (33), the optional
+//! actuator and sensor-noise models, the Bezier reference of Section IV, the metrics of
+//! eq. (34)–(36), and the reports. The control law is `kestrel::FlightController` alone.
+//!
+//! - [`scenario`]: TOML scenario files ([`scenario::Scenario`]), validated field by field;
+//!   `scenarios/paper.toml` is the default and is embedded in the crate.
+//! - [`bezier`]: the Bernstein-form Bezier reference with analytic derivatives.
+//! - [`run`]: [`run::run`]`(&Scenario, ControllerKind) -> Result<RunResult, SimError>`,
+//!   one deterministic closed-loop run, no I/O (reusable by sweeps).
+//! - [`metrics`]: eq. (34)–(36) and the paper's Table III values.
+//! - [`output`]: CSV log, `results.json`, `report.md`; [`plots`]: Fig. 1–4 as PNG.
+//!
+//! The binary `kestrel-sim` (also `cargo xtask sim`) ties them together.
+//!
+//! ```
+//! use kestrel_sim::metrics::{MetricSample, Metrics};
+//! use kestrel_sim::scenario::Scenario;
+//!
+//! // The paper scenario: 75 s, Table II pulses, an 11th-order Bezier peaking near 1.5 m.
+//! let paper = Scenario::paper()?;
+//! let reference = paper.reference.trajectory()?;
+//! assert_eq!(reference.degree(), 11);
+//! let peak = reference.sample(45.0).position[2];
+//! assert!((peak - 1.5).abs() < 1e-3);
+//!
+//! // A bad value is rejected with its field name.
+//! let err = Scenario::from_toml_str("[rates]\ninner_rate = 300.0").unwrap_err();
+//! assert!(err.to_string().contains("rates.inner_rate"));
+//!
+//! // Eq. (35) on two samples with errors 3 m and 4 m: RMSE = sqrt(12.5), MAE = 3.5.
+//! let at = |time, x| MetricSample {
+//!     time,
+//!     position: [x, 0.0, 0.0],
+//!     position_ref: [0.0; 3],
+//!     roll_pitch: [0.0; 2],
+//!     roll_pitch_ref: [0.0; 2],
+//! };
+//! let m = Metrics::compute([at(0.0, 3.0), at(1.0, 4.0)], 0.0, 1.0);
+//! assert!((m.position_rmse - 12.5_f64.sqrt()).abs() < 1e-12);
+//! assert_eq!(m.position_mae, 3.5);
+//! # Ok::<(), kestrel_sim::scenario::ScenarioError>(())
+//! ```
+//!
+//! No optional features. MSRV: the workspace's (Rust 1.95).
 #![deny(missing_docs)]
 
 pub mod bezier;
 pub mod metrics;
+pub mod output;
+pub mod plots;
+pub mod run;
 pub mod scenario;

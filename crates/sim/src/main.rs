@@ -1,1 +1,159 @@
-fn main() {}
+//! `kestrel-sim`: runs a scenario with MPC–SMC and/or MPC–ASMC and writes the CSV logs,
+//! `results.json`, `report.md` and the figures. `cargo xtask sim ARGS` forwards here.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use clap::{Parser, ValueEnum};
+use kestrel_sim::output::write_outputs;
+use kestrel_sim::plots::write_figures;
+use kestrel_sim::run::{ControllerKind, RunResult, run};
+use kestrel_sim::scenario::{Scalar, Scenario};
+
+/// Closed-loop simulation of the Kestrel cascade (MPC outer loop, flatness mapping,
+/// ASMC or SMC attitude loop) on the QDrone2 model, reproducing the paper's Section IV.
+///
+/// Prints the Table III metrics of each run and the folder the outputs went to: one CSV
+/// log per controller (every signal), results.json, report.md (Table III beside the
+/// paper's), scenario.toml (the scenario as run) and fig1..fig4 PNGs.
+#[derive(Debug, Parser)]
+#[command(name = "kestrel-sim", version)]
+struct Cli {
+    /// Scenario TOML file. Default: the built-in paper scenario (scenarios/paper.toml,
+    /// embedded in the binary, so this works from any directory). Missing fields take the
+    /// paper values; unknown or invalid fields are rejected with their name.
+    #[arg(long, value_name = "FILE")]
+    scenario: Option<PathBuf>,
+
+    /// Inner-loop law: `asmc` (MPC–ASMC), `smc` (the MPC–SMC baseline) or `both`.
+    #[arg(long, value_enum, default_value_t = ControllerArg::Both)]
+    controller: ControllerArg,
+
+    /// Output folder, created if needed. Default: out/<scenario name>, with a `-f32`
+    /// suffix when the cascade runs in f32.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+
+    /// Scalar type of the cascade (the plant is always f64): `f64`, or `f32` as flown on
+    /// the Cortex-M4F. Default: the scenario's `scalar` field (f64 in the paper scenario).
+    #[arg(long, value_enum)]
+    scalar: Option<ScalarArg>,
+
+    /// Skip the PNG figures (the CSV, JSON and Markdown outputs are still written).
+    #[arg(long)]
+    no_plots: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ControllerArg {
+    /// MPC–ASMC only.
+    Asmc,
+    /// MPC–SMC only.
+    Smc,
+    /// MPC–SMC, then MPC–ASMC.
+    Both,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ScalarArg {
+    /// Double precision.
+    F64,
+    /// Single precision.
+    F32,
+}
+
+fn main() -> ExitCode {
+    match try_main() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn try_main() -> Result<(), String> {
+    let cli = Cli::parse();
+    let mut scenario = match &cli.scenario {
+        Some(path) => Scenario::load(path),
+        None => Scenario::paper(),
+    }
+    .map_err(|e| e.to_string())?;
+    if let Some(s) = cli.scalar {
+        scenario.scalar = match s {
+            ScalarArg::F64 => Scalar::F64,
+            ScalarArg::F32 => Scalar::F32,
+        };
+    }
+    let kinds: &[ControllerKind] = match cli.controller {
+        ControllerArg::Asmc => &[ControllerKind::Asmc],
+        ControllerArg::Smc => &[ControllerKind::Smc],
+        ControllerArg::Both => &ControllerKind::BOTH,
+    };
+    let out = cli.out.clone().unwrap_or_else(|| {
+        let suffix = if scenario.scalar == Scalar::F32 {
+            "-f32"
+        } else {
+            ""
+        };
+        PathBuf::from("out").join(format!("{}{suffix}", scenario.name))
+    });
+
+    let mut runs: Vec<RunResult> = Vec::new();
+    let mut wall_times = Vec::new();
+    for &kind in kinds {
+        let started = Instant::now();
+        let result = run(&scenario, kind).map_err(|e| format!("{kind}: {e}"))?;
+        let wall = started.elapsed().as_secs_f64();
+        let m = &result.metrics;
+        println!(
+            "{:<9} ({}) {:>7.3} s wall | RMSE {:.4} m  MAE {:.4} m  max {:.4} m  \
+             roll-pitch RMSE {:.3} deg{}",
+            kind.label(),
+            scenario.scalar,
+            wall,
+            m.position_rmse,
+            m.position_mae,
+            m.position_max,
+            m.roll_pitch_rmse_deg,
+            if result.summary.in_control {
+                String::new()
+            } else {
+                format!(
+                    "  [lost control or stopped at {:.3} s]",
+                    result.summary.end_time
+                )
+            },
+        );
+        wall_times.push(wall);
+        runs.push(result);
+    }
+    if wall_times.len() > 1 {
+        println!(
+            "simulation total: {:.3} s wall",
+            wall_times.iter().sum::<f64>()
+        );
+    }
+
+    let figures = if cli.no_plots {
+        Vec::new()
+    } else {
+        write_figures(&out, &runs).map_err(|e| format!("figures: {e}"))?
+    };
+    let command = reproduce_command();
+    write_outputs(&out, &scenario, &runs, &wall_times, &command, &figures)
+        .map_err(|e| format!("writing {}: {e}", out.display()))?;
+    println!("outputs in {}", out.display());
+    Ok(())
+}
+
+/// The command line that reproduces this run, as `cargo xtask sim ...`.
+fn reproduce_command() -> String {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.is_empty() {
+        "cargo xtask sim".into()
+    } else {
+        format!("cargo xtask sim {}", args.join(" "))
+    }
+}

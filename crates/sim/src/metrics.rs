@@ -239,7 +239,11 @@ mod tests {
         assert!((pct(PAPER_SMC.position_rmse, PAPER_ASMC.position_rmse) - 66.1).abs() < 0.05);
         assert!((pct(PAPER_SMC.position_max, PAPER_ASMC.position_max) - 65.1).abs() < 0.05);
         assert!(
-            (pct(PAPER_SMC.roll_pitch_rmse_deg, PAPER_ASMC.roll_pitch_rmse_deg) - 52.1).abs()
+            (pct(
+                PAPER_SMC.roll_pitch_rmse_deg,
+                PAPER_ASMC.roll_pitch_rmse_deg
+            ) - 52.1)
+                .abs()
                 < 0.05
         );
     }

@@ -14,9 +14,12 @@
 use std::fmt;
 use std::path::Path;
 
+use kestrel::PAPER_HORIZON;
+use kestrel::kestrel_asmc::{AsmcSettings, Safeguard};
+use kestrel::kestrel_mpc::MpcSettings;
 use kestrel_plant::{
-    ActuatorSettings, Channel as PlantChannel, DisturbanceSchedule, HalfSinePulse,
-    TABLE2_PULSES, Vehicle,
+    ActuatorSettings, Channel as PlantChannel, DisturbanceSchedule, HalfSinePulse, TABLE2_PULSES,
+    Vehicle,
 };
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -262,16 +265,18 @@ pub struct MpcConfig {
 }
 
 impl Default for MpcConfig {
+    /// `kestrel_mpc::MpcSettings::default()` at the paper's horizon.
     fn default() -> Self {
+        let d = MpcSettings::<f64>::default();
         Self {
-            horizon: 20,
-            position_weight: [10.0; 3],
-            velocity_weight: [1.0; 3],
-            acceleration_weight: [0.01; 3],
-            acceleration_increment_weight: [0.01; 3],
-            acceleration_min: [-4.0; 3],
-            acceleration_max: [4.0; 3],
-            jerk_max: [40.0; 3],
+            horizon: PAPER_HORIZON,
+            position_weight: d.position_weight,
+            velocity_weight: d.velocity_weight,
+            acceleration_weight: d.acceleration_weight,
+            acceleration_increment_weight: d.acceleration_increment_weight,
+            acceleration_min: d.acceleration_min,
+            acceleration_max: d.acceleration_max,
+            jerk_max: d.jerk_max,
         }
     }
 }
@@ -345,11 +350,11 @@ pub struct EstimateBound {
 pub struct AsmcConfig {
     /// Sliding-surface slope Λ, eq. (16), 1/s. Default [8, 8, 4].
     pub lambda: [f64; 3],
-    /// Linear reaching gain K_1, eq. (18), 1/s. Default [10, 10, 5].
+    /// Linear reaching gain K_1, eq. (18), 1/s. Default [20, 20, 10].
     pub k1: [f64; 3],
-    /// Nominal switching gain K_2, eq. (19), rad/s². Default [2, 2, 1].
+    /// Nominal switching gain K_2, eq. (19), rad/s². Default [5, 5, 3].
     pub k2: [f64; 3],
-    /// Boundary-layer width φ of sat_φ, eq. (18), rad/s. Default [0.2, 0.2, 0.3].
+    /// Boundary-layer width φ of sat_φ, eq. (18), rad/s. Default [0.25, 0.25, 0.3].
     pub boundary_layer: [f64; 3],
     /// ρ₀ per axis, eq. (21). Default (0.05, 0.07, 2.15) (Section III-B).
     pub rho0: [f64; 3],
@@ -368,18 +373,31 @@ pub struct AsmcConfig {
 }
 
 impl Default for AsmcConfig {
+    /// `kestrel_asmc::AsmcSettings::default()`: the crate's QDrone2 gains and the paper's
+    /// adaptation (plain law, no bound, no torque limit).
     fn default() -> Self {
+        let d = AsmcSettings::<f64>::default();
+        let a = d.adaptation;
+        let arr = |v: Vector3<f64>| [v.x, v.y, v.z];
         Self {
-            lambda: [8.0, 8.0, 4.0],
-            k1: [10.0, 10.0, 5.0],
-            k2: [2.0, 2.0, 1.0],
-            boundary_layer: [0.2, 0.2, 0.3],
-            rho0: [0.05, 0.07, 2.15],
-            rho1: [0.70, 0.70, 1.10],
-            rho2: [0.07, 0.07, 0.50],
-            safeguard: SafeguardConfig::Plain,
-            upper_bound: None,
-            torque_limit: None,
+            lambda: arr(d.lambda),
+            k1: arr(d.k1),
+            k2: arr(d.k2),
+            boundary_layer: arr(d.boundary_layer),
+            rho0: arr(a.rho0),
+            rho1: arr(a.rho1),
+            rho2: arr(a.rho2),
+            safeguard: match a.safeguard {
+                Safeguard::Leakage { sigma } => SafeguardConfig::Leakage { sigma: arr(sigma) },
+                Safeguard::DeadZone { width } => SafeguardConfig::DeadZone { width: arr(width) },
+                _ => SafeguardConfig::Plain,
+            },
+            upper_bound: a.upper_bound.map(|b| EstimateBound {
+                a0: arr(b.a0),
+                a1: arr(b.a1),
+                a2: arr(b.a2),
+            }),
+            torque_limit: d.torque_limit.map(arr),
         }
     }
 }
@@ -389,14 +407,16 @@ impl Default for AsmcConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SmcConfig {
-    /// Fixed switching gain per axis [roll, pitch, yaw], rad/s². Default [2, 2, 1].
+    /// Fixed switching gain per axis [roll, pitch, yaw], rad/s². Default [5, 5, 3].
     pub switching_gain: [f64; 3],
 }
 
 impl Default for SmcConfig {
+    /// K_2 of `kestrel_asmc::AsmcSettings::smc()`.
     fn default() -> Self {
+        let k2 = AsmcSettings::<f64>::smc().k2;
         Self {
-            switching_gain: [2.0, 2.0, 1.0],
+            switching_gain: [k2.x, k2.y, k2.z],
         }
     }
 }
@@ -679,7 +699,10 @@ fn positive(field: &str, v: f64) -> Result<(), ScenarioError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(invalid(field, format!("must be a finite number > 0, got {v}")))
+        Err(invalid(
+            field,
+            format!("must be a finite number > 0, got {v}"),
+        ))
     }
 }
 
@@ -687,7 +710,10 @@ fn non_negative(field: &str, v: f64) -> Result<(), ScenarioError> {
     if v.is_finite() && v >= 0.0 {
         Ok(())
     } else {
-        Err(invalid(field, format!("must be a finite number ≥ 0, got {v}")))
+        Err(invalid(
+            field,
+            format!("must be a finite number ≥ 0, got {v}"),
+        ))
     }
 }
 
@@ -740,7 +766,11 @@ impl Scenario {
     /// Number of plant steps of the run (valid after [`Scenario::validate`]).
     pub fn plant_steps(&self) -> usize {
         let n = (self.duration / self.rates.plant_step).round();
-        if n.is_finite() && n >= 0.0 { n as usize } else { 0 }
+        if n.is_finite() && n >= 0.0 {
+            n as usize
+        } else {
+            0
+        }
     }
 
     /// The metric window as a closed interval [start, end], s.
@@ -820,12 +850,22 @@ impl Scenario {
         }
 
         let m = &self.mpc;
-        if m.horizon == 0 {
-            return Err(invalid("mpc.horizon", "must be at least 1"));
+        if m.horizon != PAPER_HORIZON {
+            return Err(invalid(
+                "mpc.horizon",
+                format!(
+                    "the simulator links the cascade built for N = {PAPER_HORIZON}, got {}",
+                    m.horizon
+                ),
+            ));
         }
         each("mpc.position_weight", &m.position_weight, non_negative)?;
         each("mpc.velocity_weight", &m.velocity_weight, non_negative)?;
-        each("mpc.acceleration_weight", &m.acceleration_weight, non_negative)?;
+        each(
+            "mpc.acceleration_weight",
+            &m.acceleration_weight,
+            non_negative,
+        )?;
         each(
             "mpc.acceleration_increment_weight",
             &m.acceleration_increment_weight,
@@ -880,8 +920,8 @@ impl Scenario {
             SafeguardConfig::Leakage { sigma } => each("asmc.safeguard.sigma", sigma, positive)?,
             SafeguardConfig::DeadZone { width } => {
                 each("asmc.safeguard.width", width, positive)?;
-                for i in 0..3 {
-                    if width[i] > a.boundary_layer[i] {
+                for (i, (w, phi)) in width.iter().zip(&a.boundary_layer).enumerate() {
+                    if w > phi {
                         return Err(invalid(
                             format!("asmc.safeguard.width[{i}]"),
                             "must not exceed asmc.boundary_layer",
@@ -992,6 +1032,27 @@ mod tests {
     }
 
     #[test]
+    fn flatness_defaults_match_the_crate() {
+        use kestrel::kestrel_mpc::FlatnessSettings;
+        let d = FlatnessSettings::<f64>::default();
+        let f = FlatnessConfig::default();
+        let mg = d.mass * d.gravity;
+        assert!((f.max_tilt_deg.to_radians() - d.max_tilt).abs() < 1e-12);
+        assert!((f.min_thrust_ratio * mg - d.min_thrust).abs() < 1e-12);
+        assert!((f.max_thrust_ratio * mg - d.max_thrust).abs() < 1e-12);
+        assert!(
+            (f.min_vertical_acceleration_ratio * d.gravity - d.min_vertical_acceleration).abs()
+                < 1e-12
+        );
+        assert_eq!(f.rate_filter_time_constant, d.rate_filter_time_constant);
+    }
+
+    #[test]
+    fn horizon_must_match_the_linked_cascade() {
+        expect_invalid("[mpc]\nhorizon = 10\n", "mpc.horizon");
+    }
+
+    #[test]
     fn empty_file_is_the_paper_scenario() {
         assert_eq!(Scenario::from_toml_str("").unwrap(), Scenario::default());
     }
@@ -1062,7 +1123,10 @@ mod tests {
 
     #[test]
     fn non_positive_inertia_rejected_with_index() {
-        expect_invalid("[vehicle]\ninertia = [0.01, 0.0, 0.02]\n", "vehicle.inertia[1]");
+        expect_invalid(
+            "[vehicle]\ninertia = [0.01, 0.0, 0.02]\n",
+            "vehicle.inertia[1]",
+        );
     }
 
     #[test]

@@ -1,0 +1,577 @@
+//! Files a simulation leaves behind: the CSV log, `results.json` and `report.md`.
+//!
+//! The formatting functions are pure (they return strings or write to any `io::Write`);
+//! [`write_outputs`] puts everything into a folder.
+
+use std::fmt::Write as _;
+use std::io::{self, Write};
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::metrics::{Metrics, PAPER_ASMC, PAPER_SMC, PaperMetrics};
+use crate::run::{ControllerKind, RunResult, RunSummary, Sample};
+use crate::scenario::{Scalar, Scenario};
+
+/// Column names of the CSV log, in order. Units are in the names (`_rad`, `_n`, `_nm`, ...).
+///
+/// `*_cmd` is the controller's output (held between its ticks), `*_dist` the eq. (33)
+/// disturbance and `*_plant` what reaches the rigid body (actuator output plus disturbance).
+pub const CSV_COLUMNS: [&str; 56] = [
+    "t_s",
+    "x_m",
+    "y_m",
+    "z_m",
+    "vx_mps",
+    "vy_mps",
+    "vz_mps",
+    "roll_rad",
+    "pitch_rad",
+    "yaw_rad",
+    "p_radps",
+    "q_radps",
+    "r_radps",
+    "x_ref_m",
+    "y_ref_m",
+    "z_ref_m",
+    "vx_ref_mps",
+    "vy_ref_mps",
+    "vz_ref_mps",
+    "ax_cmd_mps2",
+    "ay_cmd_mps2",
+    "az_cmd_mps2",
+    "roll_ref_rad",
+    "pitch_ref_rad",
+    "yaw_ref_rad",
+    "roll_rate_ref_radps",
+    "pitch_rate_ref_radps",
+    "yaw_rate_ref_radps",
+    "uz_cmd_n",
+    "tau_roll_cmd_nm",
+    "tau_pitch_cmd_nm",
+    "tau_yaw_cmd_nm",
+    "uz_dist_n",
+    "tau_roll_dist_nm",
+    "tau_pitch_dist_nm",
+    "tau_yaw_dist_nm",
+    "uz_plant_n",
+    "tau_roll_plant_nm",
+    "tau_pitch_plant_nm",
+    "tau_yaw_plant_nm",
+    "s_roll_radps",
+    "s_pitch_radps",
+    "s_yaw_radps",
+    "k_eff_roll_radps2",
+    "k_eff_pitch_radps2",
+    "k_eff_yaw_radps2",
+    "qp_status",
+    "qp_iterations",
+    "solver",
+    "fault",
+    "rotor_saturation",
+    "position_error_m",
+    "roll_error_rad",
+    "pitch_error_rad",
+    "tilt_deg",
+    "roll_pitch_torque_nm",
+];
+
+/// Writes the CSV log: a header of [`CSV_COLUMNS`] and one row per sample. Floats are
+/// written in Rust's shortest round-trip form, so values read back are bit-identical.
+pub fn write_csv<W: Write>(mut w: W, samples: &[Sample]) -> io::Result<()> {
+    writeln!(w, "{}", CSV_COLUMNS.join(","))?;
+    let mut line = String::with_capacity(1024);
+    for s in samples {
+        line.clear();
+        let c = &s.control;
+        let m = s.metric_sample();
+        let position_error = (0..3)
+            .map(|i| (m.position[i] - m.position_ref[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let tilt = (s.attitude[0].cos() * s.attitude[1].cos())
+            .clamp(-1.0, 1.0)
+            .acos()
+            .to_degrees();
+        let floats = std::iter::once(s.time)
+            .chain(s.position)
+            .chain(s.velocity)
+            .chain(s.attitude)
+            .chain(s.body_rate)
+            .chain(s.position_ref)
+            .chain(s.velocity_ref)
+            .chain(c.acceleration_cmd)
+            .chain(c.attitude_ref)
+            .chain(c.attitude_rate_ref)
+            .chain(c.gf)
+            .chain(s.disturbance)
+            .chain(s.applied)
+            .chain(c.sliding_surface)
+            .chain(c.switching_gain);
+        for (i, v) in floats.enumerate() {
+            if i > 0 {
+                line.push(',');
+            }
+            let _ = write!(line, "{v}");
+        }
+        let _ = write!(
+            line,
+            ",{},{},{},{},{},{},{},{},{},{}",
+            c.qp_status,
+            c.qp_iterations,
+            c.solver,
+            c.fault,
+            s.rotor_saturation,
+            position_error,
+            m.roll_pitch[0] - m.roll_pitch_ref[0],
+            m.roll_pitch[1] - m.roll_pitch_ref[1],
+            tilt,
+            c.gf[1].hypot(c.gf[2]),
+        );
+        writeln!(w, "{line}")?;
+    }
+    w.flush()
+}
+
+/// The content of `results.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ResultsFile {
+    /// Scenario name.
+    pub scenario: String,
+    /// Scenario description.
+    pub description: String,
+    /// Scalar type of the cascade.
+    pub scalar: Scalar,
+    /// Simulated time, s.
+    pub duration: f64,
+    /// Metric window [start, end], s.
+    pub metric_window: [f64; 2],
+    /// One entry per controller run.
+    pub runs: Vec<RunRecord>,
+}
+
+/// One run in `results.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunRecord {
+    /// Inner-loop law.
+    pub controller: ControllerKind,
+    /// Eq. (34)–(36) over the window (NaN is written as `null`).
+    pub metrics: Metrics,
+    /// Table III of the paper for this controller.
+    pub paper: PaperMetrics,
+    /// Whole-run summary.
+    pub summary: RunSummary,
+    /// Wall-clock time of the simulation itself (no I/O), s, when measured.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wall_time_s: Option<f64>,
+    /// CSV log file name, relative to the output folder.
+    pub csv: String,
+}
+
+/// Table III values of the paper for `kind`.
+pub fn paper_metrics(kind: ControllerKind) -> PaperMetrics {
+    match kind {
+        ControllerKind::Asmc => PAPER_ASMC,
+        ControllerKind::Smc => PAPER_SMC,
+    }
+}
+
+/// File name of the CSV log of `kind`.
+pub fn csv_name(kind: ControllerKind) -> String {
+    format!("{}.csv", kind.id())
+}
+
+/// Builds `results.json`'s content; `wall_times[i]` belongs to `runs[i]`.
+pub fn results_file(scenario: &Scenario, runs: &[RunResult], wall_times: &[f64]) -> ResultsFile {
+    let (start, end) = scenario.metric_window();
+    ResultsFile {
+        scenario: scenario.name.clone(),
+        description: scenario.description.clone(),
+        scalar: scenario.scalar,
+        duration: scenario.duration,
+        metric_window: [start, end],
+        runs: runs
+            .iter()
+            .enumerate()
+            .map(|(i, r)| RunRecord {
+                controller: r.controller,
+                metrics: r.metrics,
+                paper: paper_metrics(r.controller),
+                summary: r.summary.clone(),
+                wall_time_s: wall_times.get(i).copied(),
+                csv: csv_name(r.controller),
+            })
+            .collect(),
+    }
+}
+
+fn improvement(smc: f64, asmc: f64) -> String {
+    if smc.is_finite() && asmc.is_finite() && smc > 0.0 {
+        format!("{:.1} %", 100.0 * (smc - asmc) / smc)
+    } else {
+        "–".into()
+    }
+}
+
+fn num(v: f64, digits: usize) -> String {
+    if v.is_finite() {
+        format!("{v:.digits$}")
+    } else {
+        "–".into()
+    }
+}
+
+/// One Table III row: name, our value, the paper's value, decimals.
+type TableRow = (
+    &'static str,
+    fn(&Metrics) -> f64,
+    fn(&PaperMetrics) -> f64,
+    usize,
+);
+
+/// The Markdown report: the scenario, Table III beside ours, run summaries and figures.
+/// `command` is the command line that reproduces the run; `figures` the PNG file names
+/// written (empty with `--no-plots`).
+pub fn report_markdown(
+    scenario: &Scenario,
+    runs: &[RunResult],
+    wall_times: &[f64],
+    command: &str,
+    figures: &[(String, String)],
+) -> String {
+    let mut md = String::new();
+    let (start, end) = scenario.metric_window();
+    let r = &scenario.rates;
+    let _ = writeln!(md, "# Simulation report: `{}`\n", scenario.name);
+    let _ = writeln!(md, "{}\n", scenario.description);
+    let _ = writeln!(md, "Reproduce with:\n\n```sh\n{command}\n```\n");
+    let _ = writeln!(md, "## Setup\n");
+    let _ = writeln!(md, "| item | value |\n|---|---|");
+    let _ = writeln!(md, "| simulated time | {} s |", scenario.duration);
+    let _ = writeln!(
+        md,
+        "| rates | MPC T_s = {} s, attitude loop {} Hz, plant RK4 step {} s, log every {} s |",
+        r.outer_period, r.inner_rate, r.plant_step, r.log_period
+    );
+    let _ = writeln!(md, "| cascade scalar | {} (plant: f64) |", scenario.scalar);
+    let _ = writeln!(
+        md,
+        "| reference | Bezier of order {}, t_s = {} s, t_f = {} s, ψ_d = {}° |",
+        scenario.reference.control_points.len().saturating_sub(1),
+        scenario.reference.start_time,
+        scenario.reference.duration,
+        scenario.reference.yaw_deg
+    );
+    let pulses: Vec<String> = scenario
+        .disturbances
+        .iter()
+        .map(|d| {
+            format!(
+                "{:?} {} at {} s for {} s",
+                d.channel, d.amplitude, d.onset, d.duration
+            )
+        })
+        .collect();
+    let _ = writeln!(
+        md,
+        "| disturbances (eq. 33, half-sine) | {} |",
+        if pulses.is_empty() {
+            "none".to_string()
+        } else {
+            pulses.join("; ")
+        }
+    );
+    let _ = writeln!(
+        md,
+        "| actuator model | {} |",
+        if scenario.actuator.enabled {
+            "on"
+        } else {
+            "off"
+        }
+    );
+    let _ = writeln!(
+        md,
+        "| sensor noise | {} (seed {}) |",
+        if scenario.sensor_noise.enabled {
+            "on"
+        } else {
+            "off"
+        },
+        scenario.seed
+    );
+    let n_s = runs.first().map_or(0, |r| r.metrics.samples);
+    let _ = writeln!(
+        md,
+        "| metric window | [{start}, {end}] s, N_s = {n_s} logged samples |\n"
+    );
+
+    let _ = writeln!(md, "## Table III: paper and this run\n");
+    let find = |k: ControllerKind| runs.iter().find(|r| r.controller == k);
+    let (smc, asmc) = (find(ControllerKind::Smc), find(ControllerKind::Asmc));
+    let rows: [TableRow; 4] = [
+        (
+            "Position RMSE [m]",
+            |m| m.position_rmse,
+            |p| p.position_rmse,
+            3,
+        ),
+        (
+            "Position MAE [m]",
+            |m| m.position_mae,
+            |p| p.position_mae,
+            3,
+        ),
+        (
+            "Maximum position error [m]",
+            |m| m.position_max,
+            |p| p.position_max,
+            3,
+        ),
+        (
+            "Roll–pitch attitude RMSE [deg]",
+            |m| m.roll_pitch_rmse_deg,
+            |p| p.roll_pitch_rmse_deg,
+            2,
+        ),
+    ];
+    let _ = writeln!(
+        md,
+        "| metric | paper MPC–SMC | ours MPC–SMC | paper MPC–ASMC | ours MPC–ASMC | \
+         paper improvement | our improvement |\n|---|---|---|---|---|---|---|"
+    );
+    for (name, ours, paper, digits) in rows {
+        let o_smc = smc.map_or(f64::NAN, |r| ours(&r.metrics));
+        let o_asmc = asmc.map_or(f64::NAN, |r| ours(&r.metrics));
+        let _ = writeln!(
+            md,
+            "| {name} | {} | {} | {} | {} | {} | {} |",
+            num(paper(&PAPER_SMC), digits),
+            num(o_smc, digits),
+            num(paper(&PAPER_ASMC), digits),
+            num(o_asmc, digits),
+            improvement(paper(&PAPER_SMC), paper(&PAPER_ASMC)),
+            improvement(o_smc, o_asmc),
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\nImprovement = (SMC − ASMC) / SMC. Metrics as eq. (34)–(36) over the window above; \
+         roll/pitch errors are taken against the attitude reference φ_d, θ_d of the flatness \
+         mapping.\n"
+    );
+
+    let _ = writeln!(md, "## Runs\n");
+    let _ = writeln!(
+        md,
+        "| controller | completed | in control | max ‖e_p‖ [m] | max tilt [deg] | \
+         max ‖τ_φθ‖ [N m] | fault ticks | max QP iterations | saturated steps | \
+         wall time [s] |\n|---|---|---|---|---|---|---|---|---|---|"
+    );
+    for (i, run) in runs.iter().enumerate() {
+        let s = &run.summary;
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            run.controller,
+            if s.completed {
+                "yes".to_string()
+            } else {
+                format!("no, stopped at {:.3} s", s.end_time)
+            },
+            if s.in_control { "yes" } else { "no" },
+            num(s.max_position_error, 3),
+            num(s.max_tilt_deg, 2),
+            num(s.max_roll_pitch_torque, 3),
+            s.fault_ticks,
+            s.max_qp_iterations,
+            s.saturated_steps,
+            wall_times.get(i).map_or("–".into(), |t| format!("{t:.3}")),
+        );
+        if let Some(f) = &s.failure {
+            let _ = writeln!(md, "\n{}: {f}\n", run.controller);
+        }
+    }
+    let _ = writeln!(
+        md,
+        "\nIn control: position error under 1 m and tilt under 60° throughout. Wall time: \
+         the simulation alone (no file output), release build.\n"
+    );
+
+    if !figures.is_empty() {
+        let _ = writeln!(md, "## Figures\n");
+        for (file, caption) in figures {
+            let _ = writeln!(md, "![{caption}]({file})\n\n*{caption}*\n");
+        }
+    }
+    let _ = writeln!(
+        md,
+        "## Files\n\n- `results.json`: the numbers above\n- `scenario.toml`: the scenario as run \
+         (every value resolved)"
+    );
+    for run in runs {
+        let _ = writeln!(
+            md,
+            "- `{}`: every logged signal of {} (columns in the header, units in the names)",
+            csv_name(run.controller),
+            run.controller
+        );
+    }
+    md
+}
+
+/// Paths of what [`write_outputs`] wrote.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct WrittenFiles {
+    /// The output folder.
+    pub dir: PathBuf,
+    /// Every file written, in order.
+    pub files: Vec<PathBuf>,
+}
+
+/// Writes `scenario.toml`, one CSV per run, `results.json` and `report.md` into `dir`
+/// (created if needed). Figures are separate ([`crate::plots::write_figures`]); pass their
+/// names and captions in `figures` so the report links them.
+pub fn write_outputs(
+    dir: &Path,
+    scenario: &Scenario,
+    runs: &[RunResult],
+    wall_times: &[f64],
+    command: &str,
+    figures: &[(String, String)],
+) -> io::Result<WrittenFiles> {
+    std::fs::create_dir_all(dir)?;
+    let mut files = Vec::new();
+
+    let path = dir.join("scenario.toml");
+    let text = scenario
+        .to_toml_string()
+        .map_err(|e| io::Error::other(e.to_string()))?;
+    std::fs::write(&path, text)?;
+    files.push(path);
+
+    for run in runs {
+        let path = dir.join(csv_name(run.controller));
+        let file = std::fs::File::create(&path)?;
+        write_csv(io::BufWriter::new(file), &run.samples)?;
+        files.push(path);
+    }
+
+    let path = dir.join("results.json");
+    let json = serde_json::to_string_pretty(&results_file(scenario, runs, wall_times))
+        .map_err(io::Error::other)?;
+    std::fs::write(&path, json + "\n")?;
+    files.push(path);
+
+    let path = dir.join("report.md");
+    std::fs::write(
+        &path,
+        report_markdown(scenario, runs, wall_times, command, figures),
+    )?;
+    files.push(path);
+
+    Ok(WrittenFiles {
+        dir: dir.to_path_buf(),
+        files,
+    })
+}
+
+#[cfg(test)]
+#[allow(clippy::field_reassign_with_default)]
+mod tests {
+    use super::*;
+    use crate::run::simulate;
+    use crate::run::tests::pd_law;
+
+    fn short_runs() -> (Scenario, Vec<RunResult>) {
+        let mut s = Scenario::default();
+        s.duration = 3.0;
+        s.reference.start_time = 1.0;
+        s.reference.duration = 1.5;
+        s.disturbances[0].onset = 1.5;
+        let runs = ControllerKind::BOTH
+            .iter()
+            .map(|&k| simulate(&s, k, pd_law(&s)).unwrap())
+            .collect();
+        (s, runs)
+    }
+
+    #[test]
+    fn csv_has_header_and_one_row_per_sample_that_reads_back() {
+        let (_, runs) = short_runs();
+        let mut buf = Vec::new();
+        write_csv(&mut buf, &runs[0].samples).unwrap();
+        let text = String::from_utf8(buf).unwrap();
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        assert_eq!(header, CSV_COLUMNS);
+        let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+        assert_eq!(rows.len(), runs[0].samples.len());
+        let col = |name: &str| CSV_COLUMNS.iter().position(|c| *c == name).unwrap();
+        for (row, s) in rows.iter().zip(&runs[0].samples) {
+            assert_eq!(row.len(), CSV_COLUMNS.len());
+            assert_eq!(row[col("t_s")].parse::<f64>().unwrap(), s.time);
+            assert_eq!(row[col("z_m")].parse::<f64>().unwrap(), s.position[2]);
+            assert_eq!(
+                row[col("uz_dist_n")].parse::<f64>().unwrap(),
+                s.disturbance[0]
+            );
+            assert_eq!(row[col("solver")], "pd");
+        }
+        // Metrics recomputed from the CSV text equal the run's.
+        let samples = rows.iter().map(|r| {
+            let f = |name: &str| r[col(name)].parse::<f64>().unwrap();
+            crate::metrics::MetricSample {
+                time: f("t_s"),
+                position: [f("x_m"), f("y_m"), f("z_m")],
+                position_ref: [f("x_ref_m"), f("y_ref_m"), f("z_ref_m")],
+                roll_pitch: [f("roll_rad"), f("pitch_rad")],
+                roll_pitch_ref: [f("roll_ref_rad"), f("pitch_ref_rad")],
+            }
+        });
+        let m = Metrics::compute(samples, 0.0, 3.0);
+        assert_eq!(m, runs[0].metrics);
+    }
+
+    #[test]
+    fn report_and_json_carry_both_controllers_and_paper_values() {
+        let (s, runs) = short_runs();
+        let md = report_markdown(&s, &runs, &[0.5, 0.25], "cargo xtask sim", &[]);
+        assert!(md.contains("| Position RMSE [m] | 0.336 |"), "{md}");
+        assert!(md.contains("0.114"));
+        assert!(md.contains("66.1 %"));
+        assert!(md.contains("[0, 3] s, N_s = 301"));
+        let json = serde_json::to_string(&results_file(&s, &runs, &[0.5, 0.25])).unwrap();
+        let back: ResultsFile = serde_json::from_str(&json).unwrap();
+        assert_eq!(back.runs.len(), 2);
+        assert_eq!(back.runs[0].controller, ControllerKind::Smc);
+        assert_eq!(back.runs[1].paper, PAPER_ASMC);
+        assert_eq!(back.runs[0].metrics, runs[0].metrics);
+        assert_eq!(back.runs[1].wall_time_s, Some(0.25));
+    }
+
+    #[test]
+    fn writes_all_files() {
+        let (s, runs) = short_runs();
+        let dir = std::env::temp_dir().join(format!("kestrel-sim-output-{}", std::process::id()));
+        let written = write_outputs(&dir, &s, &runs, &[], "cmd", &[]).unwrap();
+        let names: Vec<String> = written
+            .files
+            .iter()
+            .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(
+            names,
+            [
+                "scenario.toml",
+                "smc.csv",
+                "asmc.csv",
+                "results.json",
+                "report.md"
+            ]
+        );
+        let again = Scenario::load(&dir.join("scenario.toml")).unwrap();
+        assert_eq!(again, s);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

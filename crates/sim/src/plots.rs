@@ -1,0 +1,531 @@
+//! PNG figures equivalent to the paper's Fig. 1–4, drawn with `plotters`.
+//!
+//! Text is rendered with DejaVu Sans, shipped in `assets/fonts/` and embedded in the binary,
+//! so figures render identically on a machine without system fonts.
+//!
+//! - `fig1_position.png`: (a) 3-D trajectory, (b) x/y/z responses, (c) x/y/z errors,
+//!   (d) position error norm, eq. (34);
+//! - `fig2_attitude.png`: roll and pitch against their references, and their errors;
+//! - `fig3_torque.png`: roll and pitch torque commands and the effort ‖[τ_φ τ_θ]‖;
+//! - `fig4_adaptive.png`: effective switching gains K_eff and sliding surfaces s, roll and
+//!   pitch.
+
+use std::error::Error;
+use std::path::Path;
+use std::sync::OnceLock;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::{FontStyle, register_font};
+
+use crate::run::{ControllerKind, RunResult, Sample};
+
+const FONT: &str = "sans-serif";
+static FONT_BYTES: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+static FONT_REGISTERED: OnceLock<bool> = OnceLock::new();
+
+type PlotResult<T = ()> = Result<T, Box<dyn Error>>;
+
+fn ensure_font() -> PlotResult {
+    let ok =
+        *FONT_REGISTERED.get_or_init(|| register_font(FONT, FontStyle::Normal, FONT_BYTES).is_ok());
+    if ok {
+        Ok(())
+    } else {
+        Err("the embedded DejaVu Sans font could not be loaded".into())
+    }
+}
+
+const REFERENCE: RGBColor = RGBColor(0, 0, 0);
+
+fn color(kind: ControllerKind) -> RGBColor {
+    match kind {
+        ControllerKind::Smc => RGBColor(214, 39, 40),
+        ControllerKind::Asmc => RGBColor(31, 119, 180),
+    }
+}
+
+/// One curve of a panel.
+struct Curve {
+    label: String,
+    color: RGBColor,
+    dashed: bool,
+    points: Vec<(f64, f64)>,
+}
+
+fn range(curves: &[Curve], pick: impl Fn(&(f64, f64)) -> f64) -> (f64, f64) {
+    span(curves.iter().flat_map(|c| c.points.iter().map(&pick)))
+}
+
+/// Finite min..max of `values`, padded by 5 % (or by a fixed amount when flat).
+fn span(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.filter(|v| v.is_finite()) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !(lo.is_finite() && hi.is_finite()) {
+        return (-1.0, 1.0);
+    }
+    if hi - lo < 1e-9 {
+        let pad = if lo.abs() > 1e-9 { lo.abs() * 0.1 } else { 1.0 };
+        return (lo - pad, hi + pad);
+    }
+    let pad = 0.05 * (hi - lo);
+    (lo - pad, hi + pad)
+}
+
+fn panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    curves: &[Curve],
+) -> PlotResult
+where
+    DB::ErrorType: 'static,
+{
+    let (x0, x1) = range(curves, |p| p.0);
+    let (y0, y1) = range(curves, |p| p.1);
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, (FONT, 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    let y_digits = tick_digits(y1 - y0);
+    let x_digits = tick_digits(x1 - x0);
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc(y_label)
+        .x_label_formatter(&|v| tick_label(*v, x_digits))
+        .y_label_formatter(&|v| tick_label(*v, y_digits))
+        .label_style((FONT, 15))
+        .axis_desc_style((FONT, 16))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    for c in curves {
+        let style = c.color.stroke_width(2);
+        let anno = if c.dashed {
+            chart.draw_series(DashedLineSeries::new(c.points.iter().copied(), 8, 5, style))?
+        } else {
+            chart.draw_series(LineSeries::new(c.points.iter().copied(), style))?
+        };
+        let legend_color = c.color;
+        anno.label(c.label.as_str()).legend(move |(x, y)| {
+            PathElement::new(vec![(x, y), (x + 20, y)], legend_color.stroke_width(2))
+        });
+    }
+    chart
+        .configure_series_labels()
+        .position(legend_corner(curves, (x0, x1), (y0, y1)))
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(160, 160, 160))
+        .label_font((FONT, 15))
+        .draw()?;
+    Ok(())
+}
+
+/// Decimals for tick labels over a span (about three significant digits of the span).
+fn tick_digits(span: f64) -> usize {
+    if !(span.is_finite() && span > 0.0) {
+        return 1;
+    }
+    (1.0 - span.log10().floor()).clamp(0.0, 6.0) as usize
+}
+
+/// A tick label without a "-0.0".
+fn tick_label(v: f64, digits: usize) -> String {
+    let text = format!("{v:.digits$}");
+    if text
+        .trim_start_matches('-')
+        .chars()
+        .all(|c| c == '0' || c == '.')
+    {
+        text.trim_start_matches('-').to_string()
+    } else {
+        text
+    }
+}
+
+/// The corner of the panel that the curves cross least, for the legend.
+fn legend_corner(curves: &[Curve], x: (f64, f64), y: (f64, f64)) -> SeriesLabelPosition {
+    let corners = [
+        (SeriesLabelPosition::UpperRight, true, true),
+        (SeriesLabelPosition::UpperLeft, false, true),
+        (SeriesLabelPosition::LowerRight, true, false),
+        (SeriesLabelPosition::LowerLeft, false, false),
+    ];
+    let (w, h) = ((x.1 - x.0).max(1e-12), (y.1 - y.0).max(1e-12));
+    let mut best = (usize::MAX, SeriesLabelPosition::UpperRight);
+    for (pos, right, upper) in corners {
+        let count = curves
+            .iter()
+            .flat_map(|c| c.points.iter())
+            .filter(|p| {
+                let (u, v) = ((p.0 - x.0) / w, (p.1 - y.0) / h);
+                let in_x = if right { u > 0.65 } else { u < 0.35 };
+                let in_y = if upper { v > 0.7 } else { v < 0.3 };
+                in_x && in_y
+            })
+            .count();
+        if count < best.0 {
+            best = (count, pos);
+        }
+    }
+    best.1
+}
+
+fn series(run: &RunResult, f: impl Fn(&Sample) -> f64) -> Vec<(f64, f64)> {
+    run.samples.iter().map(|s| (s.time, f(s))).collect()
+}
+
+fn run_curves(runs: &[RunResult], f: impl Fn(&Sample) -> f64 + Copy) -> Vec<Curve> {
+    runs.iter()
+        .map(|r| Curve {
+            label: r.controller.label().to_string(),
+            color: color(r.controller),
+            dashed: false,
+            points: series(r, f),
+        })
+        .collect()
+}
+
+fn reference_curve(runs: &[RunResult], f: impl Fn(&Sample) -> f64) -> Option<Curve> {
+    runs.first().map(|r| Curve {
+        label: "reference".into(),
+        color: REFERENCE,
+        dashed: true,
+        points: series(r, f),
+    })
+}
+
+/// Figure file names and captions, in order.
+pub const FIGURES: [(&str, &str); 4] = [
+    (
+        "fig1_position.png",
+        "Fig. 1: outer-loop tracking: (a) 3-D trajectory, (b) position responses, (c) position \
+         errors, (d) position error norm",
+    ),
+    (
+        "fig2_attitude.png",
+        "Fig. 2: inner-loop attitude tracking: roll and pitch against φ_d, θ_d, and their errors",
+    ),
+    (
+        "fig3_torque.png",
+        "Fig. 3: torque commands τ_φ, τ_θ and the roll–pitch effort ‖[τ_φ τ_θ]‖",
+    ),
+    (
+        "fig4_adaptive.png",
+        "Fig. 4: effective switching gains K_eff = K_2 + γ̂ and sliding surfaces s, roll and pitch",
+    ),
+];
+
+const AXES: [&str; 3] = ["x", "y", "z"];
+
+fn fig1(path: &Path, runs: &[RunResult]) -> PlotResult {
+    let root = BitMapBackend::new(path, (1800, 1500)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let rows = root.split_evenly((3, 1));
+    let top = rows[0].split_evenly((1, 2));
+
+    // (a) 3-D trajectory. plotters' 3-D y axis is vertical, so altitude z goes there.
+    {
+        let mut curves3 = Vec::new();
+        if let Some(r) = runs.first() {
+            curves3.push((
+                "reference".to_string(),
+                REFERENCE,
+                r.samples
+                    .iter()
+                    .map(|s| (s.position_ref[0], s.position_ref[2], s.position_ref[1]))
+                    .collect::<Vec<_>>(),
+            ));
+        }
+        for r in runs {
+            curves3.push((
+                r.controller.label().to_string(),
+                color(r.controller),
+                r.samples
+                    .iter()
+                    .map(|s| (s.position[0], s.position[2], s.position[1]))
+                    .collect(),
+            ));
+        }
+        let all = || curves3.iter().flat_map(|(_, _, p)| p.iter());
+        let (x0, x1) = span(all().map(|q| q.0));
+        let (z0, z1) = span(all().map(|q| q.1));
+        let (y0, y1) = span(all().map(|q| q.2));
+        let mut chart = ChartBuilder::on(&top[0])
+            .caption("(a) 3-D trajectory", (FONT, 22))
+            .margin(12)
+            .build_cartesian_3d(x0..x1, z0..z1, y0..y1)?;
+        chart.with_projection(|mut p| {
+            p.pitch = 0.5;
+            p.yaw = 0.6;
+            p.scale = 0.85;
+            p.into_matrix()
+        });
+        chart
+            .configure_axes()
+            .label_style((FONT, 14))
+            .light_grid_style(RGBColor(225, 225, 225))
+            .max_light_lines(3)
+            .draw()?;
+        for (label, c, pts) in &curves3 {
+            let c = *c;
+            let anno =
+                chart.draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(2)))?;
+            anno.label(label.as_str()).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+            });
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(160, 160, 160))
+            .label_font((FONT, 15))
+            .draw()?;
+        top[0].draw(&Text::new(
+            "horizontal: x, y [m]; vertical: z [m]",
+            (20, top[0].dim_in_pixel().1 as i32 - 24),
+            (FONT, 15),
+        ))?;
+    }
+
+    // (d) error norm.
+    panel(
+        &top[1],
+        "(d) position error norm ‖p − p_d‖",
+        "t [s]",
+        "e_p [m]",
+        &run_curves(runs, |s| {
+            (0..3)
+                .map(|i| (s.position[i] - s.position_ref[i]).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        }),
+    )?;
+
+    // (b) responses and (c) errors per axis.
+    let responses = rows[1].split_evenly((1, 3));
+    let errors = rows[2].split_evenly((1, 3));
+    for axis in 0..3 {
+        let mut curves = run_curves(runs, |s| s.position[axis]);
+        if let Some(r) = reference_curve(runs, |s| s.position_ref[axis]) {
+            curves.insert(0, r);
+        }
+        panel(
+            &responses[axis],
+            &format!("(b) {} position", AXES[axis]),
+            "t [s]",
+            &format!("{} [m]", AXES[axis]),
+            &curves,
+        )?;
+        panel(
+            &errors[axis],
+            &format!("(c) {} error", AXES[axis]),
+            "t [s]",
+            &format!("{0} − {0}_d [m]", AXES[axis]),
+            &run_curves(runs, |s| s.position[axis] - s.position_ref[axis]),
+        )?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+fn attitude_curves(runs: &[RunResult], axis: usize) -> Vec<Curve> {
+    let mut curves = Vec::new();
+    for r in runs {
+        curves.push(Curve {
+            label: format!("{} reference", r.controller.label()),
+            color: color(r.controller).mix(0.6).to_rgba().into_rgb(),
+            dashed: true,
+            points: series(r, |s| s.control.attitude_ref[axis].to_degrees()),
+        });
+        curves.push(Curve {
+            label: r.controller.label().to_string(),
+            color: color(r.controller),
+            dashed: false,
+            points: series(r, |s| s.attitude[axis].to_degrees()),
+        });
+    }
+    curves
+}
+
+trait IntoRgb {
+    fn into_rgb(self) -> RGBColor;
+}
+
+impl IntoRgb for RGBAColor {
+    fn into_rgb(self) -> RGBColor {
+        // Blend with white by the alpha, as it would appear on the white background.
+        let RGBAColor(r, g, b, a) = self;
+        let mix = |c: u8| {
+            (f64::from(c) * a + 255.0 * (1.0 - a))
+                .round()
+                .clamp(0.0, 255.0) as u8
+        };
+        RGBColor(mix(r), mix(g), mix(b))
+    }
+}
+
+fn fig2(path: &Path, runs: &[RunResult]) -> PlotResult {
+    let root = BitMapBackend::new(path, (1600, 1100)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let p = root.split_evenly((2, 2));
+    panel(
+        &p[0],
+        "(a) roll tracking",
+        "t [s]",
+        "φ [deg]",
+        &attitude_curves(runs, 0),
+    )?;
+    panel(
+        &p[1],
+        "(b) pitch tracking",
+        "t [s]",
+        "θ [deg]",
+        &attitude_curves(runs, 1),
+    )?;
+    panel(
+        &p[2],
+        "(c) roll error",
+        "t [s]",
+        "φ − φ_d [deg]",
+        &run_curves(runs, |s| {
+            (s.attitude[0] - s.control.attitude_ref[0]).to_degrees()
+        }),
+    )?;
+    panel(
+        &p[3],
+        "(d) pitch error",
+        "t [s]",
+        "θ − θ_d [deg]",
+        &run_curves(runs, |s| {
+            (s.attitude[1] - s.control.attitude_ref[1]).to_degrees()
+        }),
+    )?;
+    root.present()?;
+    Ok(())
+}
+
+fn fig3(path: &Path, runs: &[RunResult]) -> PlotResult {
+    let root = BitMapBackend::new(path, (1600, 1300)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let p = root.split_evenly((3, 1));
+    panel(
+        &p[0],
+        "(a) roll torque command",
+        "t [s]",
+        "τ_φ [N m]",
+        &run_curves(runs, |s| s.control.gf[1]),
+    )?;
+    panel(
+        &p[1],
+        "(b) pitch torque command",
+        "t [s]",
+        "τ_θ [N m]",
+        &run_curves(runs, |s| s.control.gf[2]),
+    )?;
+    panel(
+        &p[2],
+        "(c) roll–pitch torque effort",
+        "t [s]",
+        "‖[τ_φ τ_θ]‖ [N m]",
+        &run_curves(runs, |s| s.control.gf[1].hypot(s.control.gf[2])),
+    )?;
+    root.present()?;
+    Ok(())
+}
+
+fn fig4(path: &Path, runs: &[RunResult]) -> PlotResult {
+    let root = BitMapBackend::new(path, (1600, 1100)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let p = root.split_evenly((2, 2));
+    panel(
+        &p[0],
+        "(a) effective gain, roll",
+        "t [s]",
+        "K_eff,φ [rad/s²]",
+        &run_curves(runs, |s| s.control.switching_gain[0]),
+    )?;
+    panel(
+        &p[1],
+        "(b) effective gain, pitch",
+        "t [s]",
+        "K_eff,θ [rad/s²]",
+        &run_curves(runs, |s| s.control.switching_gain[1]),
+    )?;
+    panel(
+        &p[2],
+        "(c) sliding surface, roll",
+        "t [s]",
+        "s_φ [rad/s]",
+        &run_curves(runs, |s| s.control.sliding_surface[0]),
+    )?;
+    panel(
+        &p[3],
+        "(d) sliding surface, pitch",
+        "t [s]",
+        "s_θ [rad/s]",
+        &run_curves(runs, |s| s.control.sliding_surface[1]),
+    )?;
+    root.present()?;
+    Ok(())
+}
+
+/// Draws the four figures into `dir`; returns their file names and captions.
+pub fn write_figures(dir: &Path, runs: &[RunResult]) -> PlotResult<Vec<(String, String)>> {
+    ensure_font()?;
+    std::fs::create_dir_all(dir)?;
+    let draw: [fn(&Path, &[RunResult]) -> PlotResult; 4] = [fig1, fig2, fig3, fig4];
+    let mut out = Vec::new();
+    for ((name, caption), f) in FIGURES.iter().zip(draw) {
+        f(&dir.join(name), runs)?;
+        out.push((name.to_string(), caption.to_string()));
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::run::simulate;
+    use crate::run::tests::pd_law;
+    use crate::scenario::Scenario;
+
+    #[test]
+    fn draws_four_pngs() {
+        let s = Scenario::default();
+        let runs: Vec<RunResult> = ControllerKind::BOTH
+            .iter()
+            .map(|&k| {
+                let mut sk = s.clone();
+                // Make the two curves differ visibly.
+                if k == ControllerKind::Smc {
+                    sk.disturbances.iter_mut().for_each(|d| d.amplitude *= 1.5);
+                }
+                simulate(&sk, k, pd_law(&sk)).unwrap()
+            })
+            .collect();
+        // Set KESTREL_SIM_FIGURE_DIR to keep the figures for a look.
+        let keep = std::env::var_os("KESTREL_SIM_FIGURE_DIR");
+        let dir = keep.clone().map_or_else(
+            || std::env::temp_dir().join(format!("kestrel-sim-figs-{}", std::process::id())),
+            std::path::PathBuf::from,
+        );
+        let written = write_figures(&dir, &runs).unwrap();
+        assert_eq!(written.len(), 4);
+        for (name, _) in &written {
+            let bytes = std::fs::read(dir.join(name)).unwrap();
+            assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{name}");
+            assert!(bytes.len() > 20_000, "{name} is suspiciously small");
+        }
+        if keep.is_none() {
+            std::fs::remove_dir_all(&dir).unwrap();
+        }
+    }
+}

@@ -1,0 +1,902 @@
+//! One closed-loop run: the cascade against the QDrone2 plant. No I/O here.
+//!
+//! Per plant step `dt` (1 ms by default), at `t = k dt`:
+//!
+//! 1. every inner tick (every `dt_inner / dt` plant steps) the controller sees the measured
+//!    state (the true state plus optional seeded noise) and, refreshed on outer ticks, the
+//!    reference preview `p^r, v^r` at `t + Ts, …, t + N Ts`; its generalized input
+//!    `GF_ctrl` is then held constant (zero-order hold) until the next inner tick;
+//! 2. the optional actuator model turns `GF_ctrl` into what the rotors produce;
+//! 3. the Table II pulses are added at the plant input, eq. (33):
+//!    `GF_plant = GF_ctrl + dGF(t)`;
+//! 4. the plant is advanced by one RK4 step with `GF_plant` held over the step.
+//!
+//! Every `log_period` the signals are recorded in a [`Sample`]; the metrics of eq. (34)–(36)
+//! are computed from exactly those samples inside the scenario's window.
+
+use std::fmt;
+
+use kestrel::kestrel_asmc::{Adaptation, AdaptiveEstimates, AsmcSettings, Safeguard};
+use kestrel::kestrel_mpc::{FlatnessSettings, MpcSettings};
+use kestrel::kestrel_qp::{SolverKind, Status};
+use kestrel::{
+    CascadeSettings, PAPER_HORIZON, PaperFlightController, Reference, ReferencePreview, TickOutput,
+};
+use kestrel_plant::{
+    Actuators, DisturbanceSchedule, GeneralizedInput, PlantError, Quadrotor, State, Vehicle,
+};
+use nalgebra::{RealField, Vector3};
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::{Rng, SeedableRng};
+use serde::{Deserialize, Serialize};
+
+use crate::bezier::ReferenceSample;
+use crate::metrics::{MetricSample, Metrics};
+use crate::scenario::{
+    MAX_PULSES, SafeguardConfig, Scalar, Scenario, ScenarioError, SensorNoiseConfig,
+};
+
+/// Position error from which a run counts as a loss of control, m.
+pub const LOSS_OF_CONTROL_POSITION_ERROR: f64 = 1.0;
+/// Tilt from which a run counts as a loss of control, deg.
+pub const LOSS_OF_CONTROL_TILT_DEG: f64 = 60.0;
+
+/// Inner-loop law of the cascade.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ControllerKind {
+    /// MPC–ASMC: adaptive switching gain, eq. (19)–(21).
+    Asmc,
+    /// MPC–SMC: the paper's fixed-gain baseline.
+    Smc,
+}
+
+impl ControllerKind {
+    /// Both, in the order of Table III.
+    pub const BOTH: [Self; 2] = [Self::Smc, Self::Asmc];
+
+    /// Short lowercase name (`asmc`, `smc`), used in file names.
+    pub fn id(self) -> &'static str {
+        match self {
+            Self::Asmc => "asmc",
+            Self::Smc => "smc",
+        }
+    }
+
+    /// The paper's label (`MPC–ASMC`, `MPC–SMC`).
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Asmc => "MPC–ASMC",
+            Self::Smc => "MPC–SMC",
+        }
+    }
+}
+
+impl fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.label())
+    }
+}
+
+/// Why a run could not be carried out. A run that starts but diverges is not an error: it
+/// ends early and says so in [`RunSummary`].
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum SimError {
+    /// The scenario is invalid.
+    Scenario(ScenarioError),
+    /// The plant rejected its parameters.
+    Plant(PlantError),
+    /// The flight controller rejected its configuration.
+    Controller(String),
+    /// The simulator itself failed (thread could not start, or panicked).
+    Internal(String),
+}
+
+impl fmt::Display for SimError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Scenario(e) => write!(f, "{e}"),
+            Self::Plant(e) => write!(f, "plant: {e}"),
+            Self::Controller(e) => write!(f, "flight controller: {e}"),
+            Self::Internal(e) => write!(f, "simulator: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for SimError {}
+
+impl From<ScenarioError> for SimError {
+    fn from(e: ScenarioError) -> Self {
+        Self::Scenario(e)
+    }
+}
+
+/// One logged instant. Angles in rad, rates in rad/s, GF entries in N and N m.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sample {
+    /// Time, s.
+    pub time: f64,
+    /// True position p, m.
+    pub position: [f64; 3],
+    /// True velocity v, m/s.
+    pub velocity: [f64; 3],
+    /// True Euler attitude η = [φ θ ψ], rad.
+    pub attitude: [f64; 3],
+    /// True body rate ω = [p q r], rad/s.
+    pub body_rate: [f64; 3],
+    /// Position reference p^r at this time, m.
+    pub position_ref: [f64; 3],
+    /// Velocity reference v^r at this time, m/s.
+    pub velocity_ref: [f64; 3],
+    /// What the controller last produced (held since its last inner tick).
+    pub control: ControlOutput,
+    /// Generalized-input disturbance dGF of eq. (33).
+    pub disturbance: [f64; 4],
+    /// GF reaching the plant: actuator output plus dGF.
+    pub applied: [f64; 4],
+    /// Rotor saturation bitmask of the actuator model (0 when off).
+    pub rotor_saturation: u8,
+}
+
+/// What the cascade produces in one inner tick, as the simulator records it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlOutput {
+    /// Commanded GF = [U_z τ_φ τ_θ τ_ψ], eq. (7), N and N m.
+    pub gf: [f64; 4],
+    /// MPC acceleration command a_c, m/s² (held between outer ticks).
+    pub acceleration_cmd: [f64; 3],
+    /// Attitude reference [φ_d θ_d ψ_d] of eq. (6), rad.
+    pub attitude_ref: [f64; 3],
+    /// Euler-rate reference [φ̇_d θ̇_d ψ̇_d] of eq. (6), rad/s.
+    pub attitude_rate_ref: [f64; 3],
+    /// Sliding surface s, eq. (16), rad/s.
+    pub sliding_surface: [f64; 3],
+    /// Effective switching gain K_eff,i = K_2,i + γ̂_i, eq. (19), rad/s².
+    pub switching_gain: [f64; 3],
+    /// QP outcome of the last outer tick.
+    pub qp_status: &'static str,
+    /// Iterations of the last QP solve.
+    pub qp_iterations: u32,
+    /// Which solver answered the last QP.
+    pub solver: &'static str,
+    /// Fault reported this tick (`none` when healthy).
+    pub fault: &'static str,
+}
+
+impl Default for ControlOutput {
+    fn default() -> Self {
+        Self {
+            gf: [0.0; 4],
+            acceleration_cmd: [0.0; 3],
+            attitude_ref: [0.0; 3],
+            attitude_rate_ref: [0.0; 3],
+            sliding_surface: [0.0; 3],
+            switching_gain: [0.0; 3],
+            qp_status: "none",
+            qp_iterations: 0,
+            solver: "none",
+            fault: "none",
+        }
+    }
+}
+
+/// What the controller is given at one inner tick.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ControlInput<'a> {
+    /// Time, s.
+    #[allow(dead_code)]
+    pub(crate) time: f64,
+    /// Measured state (true state plus sensor noise).
+    pub(crate) measured: &'a State<f64>,
+    /// Reference at `time + k Ts`, k = 1..=N (refreshed on outer ticks).
+    pub(crate) preview: &'a [ReferenceSample],
+    /// Yaw command ψ_d, rad.
+    #[allow(dead_code)]
+    pub(crate) yaw: f64,
+}
+
+/// How the run went, beyond the windowed metrics.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunSummary {
+    /// The run reached the scenario's duration.
+    pub completed: bool,
+    /// Simulated time reached, s.
+    pub end_time: f64,
+    /// Why the run stopped early (plant error), if it did.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub failure: Option<String>,
+    /// Largest ‖p − p^r‖ over the whole run (logged samples), m.
+    pub max_position_error: f64,
+    /// Largest tilt (angle of the body z axis from vertical) over the whole run, deg.
+    pub max_tilt_deg: f64,
+    /// Position error stayed under [`LOSS_OF_CONTROL_POSITION_ERROR`] and tilt under
+    /// [`LOSS_OF_CONTROL_TILT_DEG`] throughout, and the run completed.
+    pub in_control: bool,
+    /// Largest roll–pitch torque effort ‖[τ_φ τ_θ]‖ commanded, N m.
+    pub max_roll_pitch_torque: f64,
+    /// Inner ticks run.
+    pub inner_ticks: u64,
+    /// Inner ticks whose output reported a fault.
+    pub fault_ticks: u64,
+    /// Largest QP iteration count seen.
+    pub max_qp_iterations: u32,
+    /// Plant steps with at least one rotor at a thrust limit.
+    pub saturated_steps: u64,
+}
+
+/// Everything one run produced.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunResult {
+    /// Inner-loop law.
+    pub controller: ControllerKind,
+    /// Scalar type the cascade ran in.
+    pub scalar: Scalar,
+    /// Logged samples, every `rates.log_period`.
+    pub samples: Vec<Sample>,
+    /// Eq. (34)–(36) over the scenario's window.
+    pub metrics: Metrics,
+    /// Whole-run summary.
+    pub summary: RunSummary,
+}
+
+/// Runs `scenario` with the given inner loop, in the scenario's scalar type.
+///
+/// Deterministic: the same scenario (including its seed) gives the same result.
+///
+/// The run executes on its own thread with a [`RUN_STACK_BYTES`] stack (the cascade holds
+/// its QP matrices inline, which overflows the 2 MiB default of spawned threads in
+/// unoptimised builds), so it may be called from test harness or worker-pool threads.
+pub fn run(scenario: &Scenario, controller: ControllerKind) -> Result<RunResult, SimError> {
+    scenario.validate()?;
+    std::thread::scope(|scope| {
+        let handle = std::thread::Builder::new()
+            .name(format!("kestrel-sim-{}", controller.id()))
+            .stack_size(RUN_STACK_BYTES)
+            .spawn_scoped(scope, || match scenario.scalar {
+                Scalar::F64 => run_cascade::<f64>(scenario, controller),
+                Scalar::F32 => run_cascade::<f32>(scenario, controller),
+            })
+            .map_err(|e| SimError::Internal(format!("cannot start the run thread: {e}")))?;
+        handle
+            .join()
+            .unwrap_or_else(|_| Err(SimError::Internal("the run thread panicked".into())))
+    })
+}
+
+/// Stack size of the thread [`run`] uses, bytes (virtual; only touched pages are used).
+pub const RUN_STACK_BYTES: usize = 64 << 20;
+
+/// The cascade settings a scenario describes, in the cascade's scalar type.
+///
+/// MPC–SMC is the MPC–ASMC configuration with adaptation off and `smc.switching_gain` as
+/// K_2 (same surface, boundary layer and K_1), as in `kestrel_asmc::AsmcSettings::smc`.
+pub fn cascade_settings<T: RealField + Copy>(
+    scenario: &Scenario,
+    controller: ControllerKind,
+) -> CascadeSettings<T> {
+    let c = |x: f64| -> T { nalgebra::convert(x) };
+    let c3 = |v: [f64; 3]| Vector3::new(c(v[0]), c(v[1]), c(v[2]));
+    let ca = |v: [f64; 3]| [c(v[0]), c(v[1]), c(v[2])];
+    let v = &scenario.vehicle;
+    let vehicle = Vehicle {
+        mass: c(v.mass),
+        inertia: c3(v.inertia),
+        roll_arm: c(v.arm_roll),
+        pitch_arm: c(v.arm_pitch),
+        yaw_torque_ratio: c(v.yaw_torque_ratio),
+        gravity: c(v.gravity),
+    };
+    let m = &scenario.mpc;
+    let mpc = MpcSettings {
+        sample_time: c(scenario.rates.outer_period),
+        position_weight: ca(m.position_weight),
+        velocity_weight: ca(m.velocity_weight),
+        acceleration_weight: ca(m.acceleration_weight),
+        acceleration_increment_weight: ca(m.acceleration_increment_weight),
+        acceleration_min: ca(m.acceleration_min),
+        acceleration_max: ca(m.acceleration_max),
+        jerk_max: ca(m.jerk_max),
+    };
+    let f = &scenario.flatness;
+    let hover = v.mass * v.gravity;
+    let flatness = FlatnessSettings {
+        mass: vehicle.mass,
+        gravity: vehicle.gravity,
+        max_tilt: c(f.max_tilt_deg.to_radians()),
+        min_thrust: c(f.min_thrust_ratio * hover),
+        max_thrust: c(f.max_thrust_ratio * hover),
+        min_vertical_acceleration: c(f.min_vertical_acceleration_ratio * v.gravity),
+        sample_time: c(scenario.rates.outer_period),
+        rate_filter_time_constant: c(f.rate_filter_time_constant),
+    };
+    let a = &scenario.asmc;
+    let adaptive = controller == ControllerKind::Asmc;
+    let adaptation = Adaptation {
+        enabled: adaptive,
+        rho0: c3(a.rho0),
+        rho1: c3(a.rho1),
+        rho2: c3(a.rho2),
+        upper_bound: a.upper_bound.map(|b| AdaptiveEstimates {
+            a0: c3(b.a0),
+            a1: c3(b.a1),
+            a2: c3(b.a2),
+        }),
+        safeguard: match a.safeguard {
+            SafeguardConfig::Plain => Safeguard::Plain,
+            SafeguardConfig::Leakage { sigma } => Safeguard::Leakage { sigma: c3(sigma) },
+            SafeguardConfig::DeadZone { width } => Safeguard::DeadZone { width: c3(width) },
+        },
+        ..Adaptation::paper()
+    };
+    let attitude = AsmcSettings {
+        lambda: c3(a.lambda),
+        k1: c3(a.k1),
+        k2: c3(if adaptive {
+            a.k2
+        } else {
+            scenario.smc.switching_gain
+        }),
+        boundary_layer: c3(a.boundary_layer),
+        adaptation,
+        torque_limit: a.torque_limit.map(c3),
+        ..AsmcSettings::default()
+    };
+    CascadeSettings {
+        vehicle,
+        mpc,
+        flatness,
+        attitude,
+        inner_ticks_per_outer: u32::try_from(scenario.rates.inner_ticks_per_outer())
+            .unwrap_or(u32::MAX),
+    }
+}
+
+/// `kestrel::PaperFlightController<T>` in the loop: the only control law the simulator runs.
+fn run_cascade<T>(scenario: &Scenario, controller: ControllerKind) -> Result<RunResult, SimError>
+where
+    T: RealField + Copy,
+{
+    let settings = cascade_settings::<T>(scenario, controller);
+    // Boxed: the cascade is large (QP matrices inline) and is moved into the closure.
+    let mut cascade = Box::new(
+        PaperFlightController::<T>::new(&settings)
+            .map_err(|e| SimError::Controller(e.to_string()))?,
+    );
+    let c = |x: f64| -> T { nalgebra::convert(x) };
+    let c3 = |v: &Vector3<f64>| v.map(c);
+    let mut reference = Reference::<T, PAPER_HORIZON>::hold(
+        Vector3::zeros(),
+        c(scenario.reference.yaw_deg.to_radians()),
+    );
+    simulate(scenario, controller, move |input| {
+        if cascade.outer_due() {
+            reference.preview = ReferencePreview::from_fn(|i| {
+                let r = input.preview.get(i).copied().unwrap_or_default();
+                (
+                    c3(&Vector3::from(r.position)),
+                    c3(&Vector3::from(r.velocity)),
+                )
+            });
+        }
+        let m = input.measured;
+        let measured = State {
+            position: c3(&m.position),
+            velocity: c3(&m.velocity),
+            attitude: c3(&m.attitude),
+            body_rate: c3(&m.body_rate),
+        };
+        let out = cascade.step(&measured, &reference);
+        control_output(&out)
+    })
+}
+
+/// T → f64 (exact for f32 and f64).
+fn f<T: RealField + Copy>(x: T) -> f64 {
+    nalgebra::try_convert::<T, f64>(x).unwrap_or(f64::NAN)
+}
+
+fn f3<T: RealField + Copy>(v: &Vector3<T>) -> [f64; 3] {
+    [f(v.x), f(v.y), f(v.z)]
+}
+
+/// The record of one tick of the cascade.
+fn control_output<T: RealField + Copy>(out: &TickOutput<T>) -> ControlOutput {
+    let r = &out.outer.reference;
+    let (qp_status, qp_iterations, solver) = match &out.outer.mpc {
+        Some(d) => (
+            match d.status {
+                Status::Optimal => "optimal",
+                Status::MaxIterations => "max_iterations",
+                Status::PrimalInfeasible => "primal_infeasible",
+                Status::NumericalError => "numerical_error",
+                _ => "other",
+            },
+            u32::try_from(d.iterations).unwrap_or(u32::MAX),
+            match d.solver {
+                SolverKind::ActiveSet => "active_set",
+                SolverKind::Admm => "admm",
+                _ => "other",
+            },
+        ),
+        None => ("fault", 0, "none"),
+    };
+    let faults = &out.faults;
+    let fault = match (
+        faults.mpc.is_some(),
+        faults.flatness.is_some(),
+        faults.attitude.is_some(),
+    ) {
+        (false, false, false) => "none",
+        (false, false, true) => "attitude",
+        (false, true, false) => "flatness",
+        (false, true, true) => "flatness+attitude",
+        (true, false, false) => "mpc",
+        (true, false, true) => "mpc+attitude",
+        (true, true, false) => "mpc+flatness",
+        (true, true, true) => "mpc+flatness+attitude",
+    };
+    ControlOutput {
+        gf: [
+            f(out.command.thrust),
+            f(out.command.torque.x),
+            f(out.command.torque.y),
+            f(out.command.torque.z),
+        ],
+        acceleration_cmd: f3(&out.outer.acceleration),
+        attitude_ref: [f(r.roll), f(r.pitch), f(r.yaw)],
+        attitude_rate_ref: [f(r.roll_rate), f(r.pitch_rate), f(r.yaw_rate)],
+        sliding_surface: f3(&out.attitude.sliding_surface),
+        switching_gain: f3(&out.attitude.effective_gain),
+        qp_status,
+        qp_iterations,
+        solver,
+        fault,
+    }
+}
+
+/// Seeded zero-mean Gaussian measurement noise.
+#[derive(Debug)]
+struct SensorNoise {
+    config: SensorNoiseConfig,
+    rng: ChaCha8Rng,
+}
+
+impl SensorNoise {
+    fn new(config: SensorNoiseConfig, seed: u64) -> Self {
+        Self {
+            config,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        }
+    }
+
+    /// Uniform in (0, 1].
+    fn uniform(&mut self) -> f64 {
+        ((self.rng.next_u64() >> 11) as f64 + 1.0) * (1.0 / (1u64 << 53) as f64)
+    }
+
+    /// Standard normal (Box–Muller).
+    fn normal(&mut self) -> f64 {
+        let (u1, u2) = (self.uniform(), self.uniform());
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    }
+
+    fn vector(&mut self, std: f64) -> Vector3<f64> {
+        Vector3::new(self.normal(), self.normal(), self.normal()) * std
+    }
+
+    fn measure(&mut self, truth: &State<f64>) -> State<f64> {
+        if !self.config.enabled {
+            return *truth;
+        }
+        let c = self.config;
+        State {
+            position: truth.position + self.vector(c.position_std),
+            velocity: truth.velocity + self.vector(c.velocity_std),
+            attitude: truth.attitude + self.vector(c.attitude_std_deg.to_radians()),
+            body_rate: truth.body_rate + self.vector(c.rate_std_deg.to_radians()),
+        }
+    }
+}
+
+fn arr3(v: &Vector3<f64>) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
+/// Tilt of the body z axis from vertical for Z-Y-X Euler angles: acos(cos φ cos θ), deg.
+fn tilt_deg(attitude: &Vector3<f64>) -> f64 {
+    (attitude.x.cos() * attitude.y.cos())
+        .clamp(-1.0, 1.0)
+        .acos()
+        .to_degrees()
+}
+
+/// The closed loop around any per-inner-tick control law.
+pub(crate) fn simulate<F>(
+    scenario: &Scenario,
+    controller: ControllerKind,
+    mut control: F,
+) -> Result<RunResult, SimError>
+where
+    F: FnMut(&ControlInput<'_>) -> ControlOutput,
+{
+    scenario.validate()?;
+    let trajectory = scenario.reference.trajectory()?;
+    let plant =
+        Quadrotor::new(scenario.vehicle.to_plant(&scenario.plant)).map_err(SimError::Plant)?;
+    let mut actuators =
+        Actuators::new(plant.vehicle(), scenario.actuator.to_plant()).map_err(SimError::Plant)?;
+    let mut schedule = DisturbanceSchedule::<f64, MAX_PULSES>::new();
+    for pulse in &scenario.disturbances {
+        schedule.push(pulse.to_plant()).map_err(SimError::Plant)?;
+    }
+    let mut noise = SensorNoise::new(scenario.sensor_noise, scenario.seed);
+
+    let rates = &scenario.rates;
+    let dt = rates.plant_step;
+    let steps = scenario.plant_steps();
+    let per_inner = rates.plant_steps_per_inner();
+    let per_outer = rates.inner_ticks_per_outer();
+    let per_log = rates.plant_steps_per_log();
+    let yaw = scenario.reference.yaw_deg.to_radians();
+
+    let start = trajectory.sample(0.0);
+    let mut state = State::hover_at(Vector3::from(start.position));
+    let mut preview = vec![ReferenceSample::default(); scenario.mpc.horizon];
+    let mut output = ControlOutput::default();
+    let mut samples = Vec::with_capacity(steps / per_log + 1);
+    let mut summary = RunSummary {
+        completed: false,
+        end_time: 0.0,
+        failure: None,
+        max_position_error: 0.0,
+        max_tilt_deg: 0.0,
+        in_control: false,
+        max_roll_pitch_torque: 0.0,
+        inner_ticks: 0,
+        fault_ticks: 0,
+        max_qp_iterations: 0,
+        saturated_steps: 0,
+    };
+
+    for k in 0..=steps {
+        let t = k as f64 * dt;
+        if k.is_multiple_of(per_inner) {
+            if (k / per_inner).is_multiple_of(per_outer) {
+                trajectory.preview_into(t, rates.outer_period, &mut preview);
+            }
+            let measured = noise.measure(&state);
+            output = control(&ControlInput {
+                time: t,
+                measured: &measured,
+                preview: &preview,
+                yaw,
+            });
+            summary.inner_ticks += 1;
+            if output.fault != "none" {
+                summary.fault_ticks += 1;
+            }
+            summary.max_qp_iterations = summary.max_qp_iterations.max(output.qp_iterations);
+            let [_, roll, pitch, _] = output.gf;
+            summary.max_roll_pitch_torque = summary.max_roll_pitch_torque.max(roll.hypot(pitch));
+        }
+        let disturbance = schedule.at(t);
+        let actuated = match actuators.step(&GeneralizedInput::from_array(output.gf), dt) {
+            Ok(a) => a,
+            Err(e) => {
+                summary.failure = Some(format!("actuators at t = {t:.3} s: {e}"));
+                break;
+            }
+        };
+        if !actuated.saturation.is_empty() {
+            summary.saturated_steps += 1;
+        }
+        let applied = actuated.applied + disturbance;
+        summary.end_time = t;
+        if k.is_multiple_of(per_log) {
+            let reference = trajectory.sample(t);
+            let error = (state.position - Vector3::from(reference.position)).norm();
+            summary.max_position_error = summary.max_position_error.max(error);
+            summary.max_tilt_deg = summary.max_tilt_deg.max(tilt_deg(&state.attitude));
+            samples.push(Sample {
+                time: t,
+                position: arr3(&state.position),
+                velocity: arr3(&state.velocity),
+                attitude: arr3(&state.attitude),
+                body_rate: arr3(&state.body_rate),
+                position_ref: reference.position,
+                velocity_ref: reference.velocity,
+                control: output,
+                disturbance: disturbance.to_array(),
+                applied: applied.to_array(),
+                rotor_saturation: actuated.saturation.bits(),
+            });
+        }
+        if k == steps {
+            summary.completed = true;
+            break;
+        }
+        if let Err(e) = plant.step(&mut state, &applied, dt) {
+            summary.failure = Some(format!("plant at t = {t:.3} s: {e}"));
+            break;
+        }
+    }
+    summary.in_control = summary.completed
+        && summary.max_position_error < LOSS_OF_CONTROL_POSITION_ERROR
+        && summary.max_tilt_deg < LOSS_OF_CONTROL_TILT_DEG;
+
+    let (window_start, window_end) = scenario.metric_window();
+    let metrics = Metrics::compute(
+        samples.iter().map(Sample::metric_sample),
+        window_start,
+        window_end,
+    );
+    Ok(RunResult {
+        controller,
+        scalar: scenario.scalar,
+        samples,
+        metrics,
+        summary,
+    })
+}
+
+impl Sample {
+    /// The part of the sample the metrics use: roll/pitch against the attitude reference
+    /// φ_d, θ_d the flatness mapping produced (what the inner loop tracks, Fig. 2).
+    pub fn metric_sample(&self) -> MetricSample {
+        MetricSample {
+            time: self.time,
+            position: self.position,
+            position_ref: self.position_ref,
+            roll_pitch: [self.attitude[0], self.attitude[1]],
+            roll_pitch_ref: [self.control.attitude_ref[0], self.control.attitude_ref[1]],
+        }
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::field_reassign_with_default, clippy::needless_range_loop)]
+pub(crate) mod tests {
+    use super::*;
+
+    /// A plain cascaded PD law, only to exercise the loop in tests (the simulator's real
+    /// control law is the flight controller).
+    pub(crate) fn pd_law(scenario: &Scenario) -> impl FnMut(&ControlInput<'_>) -> ControlOutput {
+        let v = scenario.vehicle;
+        move |input: &ControlInput<'_>| {
+            let s = input.measured;
+            let r = input.preview[0];
+            let mut a = [0.0; 3];
+            for i in 0..3 {
+                a[i] =
+                    4.0 * (r.position[i] - s.position[i]) + 4.0 * (r.velocity[i] - s.velocity[i]);
+            }
+            let thrust = v.mass * (v.gravity + a[2]) - v.mass * v.gravity;
+            let pitch_ref = (a[0] / v.gravity).clamp(-0.3, 0.3);
+            let roll_ref = (-a[1] / v.gravity).clamp(-0.3, 0.3);
+            let att_ref = [roll_ref, pitch_ref, 0.0];
+            let mut torque = [0.0; 3];
+            for i in 0..3 {
+                torque[i] =
+                    v.inertia[i] * (1000.0 * (att_ref[i] - s.attitude[i]) - 60.0 * s.body_rate[i]);
+            }
+            ControlOutput {
+                gf: [thrust, torque[0], torque[1], torque[2]],
+                acceleration_cmd: a,
+                attitude_ref: att_ref,
+                qp_status: "test",
+                solver: "pd",
+                ..ControlOutput::default()
+            }
+        }
+    }
+
+    fn quick_scenario() -> Scenario {
+        let mut s = Scenario::default();
+        s.duration = 40.0;
+        s.reference.start_time = 5.0;
+        s.reference.duration = 30.0;
+        s.disturbances = vec![];
+        s
+    }
+
+    #[test]
+    fn hover_without_disturbance_stays_put() {
+        let mut s = quick_scenario();
+        s.duration = 2.0;
+        s.reference.start_time = 10.0;
+        let r = simulate(&s, ControllerKind::Asmc, |_| ControlOutput::default()).unwrap();
+        assert!(r.summary.completed);
+        assert_eq!(r.samples.len(), 201);
+        assert_eq!(r.summary.inner_ticks, 2001);
+        let last = r.samples.last().unwrap();
+        assert_eq!(last.time, 2.0);
+        assert_eq!(last.position, [0.0; 3]);
+        assert_eq!(r.metrics.position_max, 0.0);
+    }
+
+    #[test]
+    fn disturbance_reaches_plant_input() {
+        // Open loop (GF_ctrl = 0) under a thrust pulse: dGF is logged and applied as is,
+        // and the vehicle climbs by the doubly integrated pulse.
+        let mut s = quick_scenario();
+        s.duration = 3.0;
+        s.reference.start_time = 10.0;
+        s.disturbances = vec![crate::scenario::DisturbancePulse {
+            channel: crate::scenario::Channel::Thrust,
+            onset: 1.0,
+            duration: 1.0,
+            amplitude: 1.504,
+        }];
+        let r = simulate(&s, ControllerKind::Smc, |_| ControlOutput::default()).unwrap();
+        let mid = r
+            .samples
+            .iter()
+            .find(|x| (x.time - 1.5).abs() < 1e-9)
+            .unwrap();
+        assert!((mid.disturbance[0] - 1.504).abs() < 1e-12);
+        assert_eq!(mid.applied, mid.disturbance);
+        // ∫∫ sin(π τ) dτ over the pulse and then 1 s of coasting: z(3) = 2/π · 1 + 1/π.
+        let z_end = r.samples.last().unwrap().position[2];
+        let expected = 2.0 / std::f64::consts::PI + 1.0 / std::f64::consts::PI;
+        assert!((z_end - expected).abs() < 1e-3, "{z_end} vs {expected}");
+    }
+
+    #[test]
+    fn zero_order_hold_between_inner_ticks() {
+        let mut s = quick_scenario();
+        s.duration = 0.1;
+        s.rates.inner_rate = 100.0;
+        s.rates.outer_period = 0.02;
+        s.rates.log_period = 0.001;
+        let mut calls = 0u32;
+        let r = simulate(&s, ControllerKind::Asmc, |_| {
+            calls += 1;
+            ControlOutput {
+                gf: [f64::from(calls), 0.0, 0.0, 0.0],
+                ..ControlOutput::default()
+            }
+        })
+        .unwrap();
+        assert_eq!(calls, 11);
+        for x in &r.samples {
+            let tick = (x.time * 100.0 + 1e-9).floor() + 1.0;
+            assert_eq!(x.control.gf[0], tick, "t = {}", x.time);
+        }
+    }
+
+    #[test]
+    fn preview_refreshes_on_outer_ticks_only() {
+        let s = quick_scenario();
+        let mut seen = Vec::new();
+        let mut s2 = s.clone();
+        s2.duration = 6.0;
+        simulate(&s2, ControllerKind::Asmc, |input| {
+            seen.push(input.preview[0].position[0]);
+            ControlOutput::default()
+        })
+        .unwrap();
+        // Within an outer period (20 inner ticks) the preview is the same.
+        let traj = s.reference.trajectory().unwrap();
+        for (i, x) in seen.iter().enumerate() {
+            let outer_start = (i / 20) as f64 * 0.02;
+            let expected = traj.sample(outer_start + 0.02).position[0];
+            assert!((x - expected).abs() < 1e-12, "tick {i}");
+        }
+    }
+
+    #[test]
+    fn tracks_with_a_simple_law_and_is_deterministic() {
+        let mut s = quick_scenario();
+        s.disturbances = crate::scenario::DisturbancePulse::table2()
+            .into_iter()
+            .map(|mut p| {
+                p.onset -= 15.0;
+                p
+            })
+            .collect();
+        s.sensor_noise.enabled = true;
+        let a = simulate(&s, ControllerKind::Asmc, pd_law(&s)).unwrap();
+        let b = simulate(&s, ControllerKind::Asmc, pd_law(&s)).unwrap();
+        assert_eq!(a, b);
+        assert!(
+            a.summary.completed && a.summary.in_control,
+            "{:?}",
+            a.summary
+        );
+        assert!(a.metrics.position_rmse < 0.2, "{:?}", a.metrics);
+        assert_eq!(a.metrics.samples, 4001);
+        let mut s3 = s.clone();
+        s3.seed = 2;
+        let c = simulate(&s3, ControllerKind::Asmc, pd_law(&s3)).unwrap();
+        assert_ne!(a.metrics, c.metrics);
+    }
+
+    #[test]
+    fn divergence_ends_the_run_without_error() {
+        let mut s = quick_scenario();
+        s.duration = 10.0;
+        // A huge roll torque spins the vehicle into the Euler singularity or overflow.
+        let r = simulate(&s, ControllerKind::Asmc, |_| ControlOutput {
+            gf: [0.0, 0.0, 50.0, 0.0],
+            ..ControlOutput::default()
+        })
+        .unwrap();
+        assert!(!r.summary.completed);
+        assert!(!r.summary.in_control);
+        assert!(r.summary.failure.is_some());
+        assert!(r.summary.end_time < 10.0);
+    }
+
+    #[test]
+    fn noise_is_zero_mean_with_the_given_spread() {
+        let config = SensorNoiseConfig {
+            enabled: true,
+            position_std: 0.5,
+            ..SensorNoiseConfig::default()
+        };
+        let mut n = SensorNoise::new(config, 7);
+        let truth = State::hover_at(Vector3::new(1.0, 2.0, 3.0));
+        let count = 20_000;
+        let (mut sum, mut sq) = (0.0, 0.0);
+        for _ in 0..count {
+            let e = n.measure(&truth).position.x - 1.0;
+            sum += e;
+            sq += e * e;
+        }
+        let mean = sum / count as f64;
+        let std = (sq / count as f64 - mean * mean).sqrt();
+        assert!(mean.abs() < 0.02, "{mean}");
+        assert!((std - 0.5).abs() < 0.02, "{std}");
+    }
+
+    #[test]
+    fn cascade_holds_hover_and_is_deterministic() {
+        let mut s = quick_scenario();
+        s.duration = 1.0;
+        s.reference.start_time = 10.0;
+        for kind in ControllerKind::BOTH {
+            let a = run(&s, kind).unwrap();
+            assert!(a.summary.completed && a.summary.in_control);
+            assert!(a.metrics.position_max < 1e-9, "{:?}", a.metrics);
+            assert_eq!(a.summary.fault_ticks, 0);
+            assert_eq!(a.samples[0].control.qp_status, "optimal");
+            assert_eq!(a, run(&s, kind).unwrap());
+        }
+    }
+
+    #[test]
+    fn smc_uses_the_fixed_gain_and_asmc_adapts() {
+        let mut s = quick_scenario();
+        s.duration = 12.0;
+        s.disturbances = crate::scenario::DisturbancePulse::table2()
+            .into_iter()
+            .map(|mut p| {
+                p.onset -= 20.0;
+                p
+            })
+            .collect();
+        s.disturbances.retain(|p| p.onset >= 0.0);
+        let smc = run(&s, ControllerKind::Smc).unwrap();
+        let asmc = run(&s, ControllerKind::Asmc).unwrap();
+        let k_smc: Vec<f64> = smc
+            .samples
+            .iter()
+            .map(|x| x.control.switching_gain[0])
+            .collect();
+        assert!(k_smc.iter().all(|&k| k == s.smc.switching_gain[0]));
+        let last = asmc.samples.last().unwrap().control.switching_gain[0];
+        assert!(last > s.asmc.k2[0], "K_eff grew: {last}");
+        assert!(smc.summary.in_control && asmc.summary.in_control);
+    }
+
+    #[test]
+    fn f32_cascade_runs() {
+        let mut s = quick_scenario();
+        s.duration = 2.0;
+        s.scalar = Scalar::F32;
+        let r = run(&s, ControllerKind::Asmc).unwrap();
+        assert_eq!(r.scalar, Scalar::F32);
+        assert!(r.summary.completed && r.summary.in_control);
+    }
+}
