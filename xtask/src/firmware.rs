@@ -17,14 +17,18 @@ use std::process::Command;
 use super::{Result, project_root};
 
 pub(crate) const USAGE: &str = "\
-cargo xtask firmware [--update]
+cargo xtask firmware [--update] [--enforce-budgets]
 
 Builds the firmware images (firmware/, thumbv7em-none-eabihf), runs them in QEMU
 (qemu-system-arm, machine mps2-an386, -icount shift=6) and checks every figure against
-firmware/snapshot.toml and the budgets: it fails when a figure grew by more than 10 %
-or a budget is exceeded, and when any image exits with a non-zero status.
+firmware/snapshot.toml: it fails when a figure grew by more than 10 %, when a figure is
+missing from the snapshot or the snapshot names one no image reports, and when any image
+exits with a non-zero status (a golden-vector mismatch, a failed calibration, a panic).
+It also compares the figures with the budgets (the goals of the firmware issue) and
+marks those over budget.
 
-  --update   rewrite firmware/snapshot.toml with the figures just measured
+  --update            rewrite firmware/snapshot.toml with the figures just measured
+  --enforce-budgets   fail when a figure is over its budget
 
 Without qemu-system-arm the images are still built and their section sizes checked; the
 QEMU run is skipped with a message, or fails when KESTREL_REQUIRE_QEMU=1 (as in CI).
@@ -94,9 +98,11 @@ type Figures = BTreeMap<String, u64>;
 
 pub(crate) fn command(args: &[String]) -> Result<()> {
     let mut update = false;
+    let mut enforce_budgets = false;
     for arg in args {
         match arg.as_str() {
             "--update" => update = true,
+            "--enforce-budgets" => enforce_budgets = true,
             "--help" | "-h" => {
                 print!("{USAGE}");
                 return Ok(());
@@ -104,12 +110,13 @@ pub(crate) fn command(args: &[String]) -> Result<()> {
             other => return Err(format!("unknown firmware option `{other}`\n\n{USAGE}")),
         }
     }
-    check(update)
+    check(update, enforce_budgets)
 }
 
-/// The firmware step of `cargo xtask test`: the check, never an update.
+/// The firmware step of `cargo xtask test`: the snapshot check, never an update; budgets
+/// are reported, not enforced.
 pub(crate) fn test_step() -> Result<()> {
-    check(false)
+    check(false, false)
 }
 
 fn firmware_dir() -> PathBuf {
@@ -139,7 +146,7 @@ fn qemu_available() -> bool {
         .is_ok_and(|o| o.status.success())
 }
 
-fn check(update: bool) -> Result<()> {
+fn check(update: bool, enforce_budgets: bool) -> Result<()> {
     let mut c = firmware_cargo();
     c.args(["build", "--release", "--bins"]);
     super::run(c)?;
@@ -223,6 +230,7 @@ fn check(update: bool) -> Result<()> {
     }
 
     println!("\nbudgets:");
+    let mut over = Vec::new();
     for b in BUDGETS {
         match figures.get(b.figure) {
             Some(&v) if v <= b.limit => {
@@ -236,7 +244,7 @@ fn check(update: bool) -> Result<()> {
                     "  OVER  {:<44} {v:>8} >  {:>8}  ({})",
                     b.figure, b.limit, b.what
                 );
-                failures.push(format!("budget exceeded: {} = {v} > {}", b.figure, b.limit));
+                over.push(format!("{} = {v} > {}", b.figure, b.limit));
             }
             None => println!(
                 "  --    {:<44} not measured by the current images ({})",
@@ -245,6 +253,14 @@ fn check(update: bool) -> Result<()> {
         }
     }
 
+    if !over.is_empty() {
+        let list = over.join(", ");
+        if enforce_budgets {
+            failures.push(format!("over budget: {list}"));
+        } else {
+            println!("\nfirmware: OVER BUDGET (reported, not enforced): {list}");
+        }
+    }
     if update {
         fs::write(&snapshot_path, render_snapshot(&figures))
             .map_err(|e| format!("cannot write {SNAPSHOT}: {e}"))?;

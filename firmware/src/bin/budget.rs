@@ -10,15 +10,26 @@
 //!   with adaptation (MPC-ASMC) and without (the MPC-SMC baseline), in closed loop with the
 //!   f32 plant on the target: roll/pitch references sweeping +-0.2 rad and a half-sine roll
 //!   torque pulse of 1.3 N m (Table II's amplitude) that drives the adaptation.
+//! - `inner_tick`, `outer_tick`: one call of `kestrel::FlightController::step` (the paper's
+//!   MPC-ASMC, `N = 20`, 1 kHz inner rate) without and with the outer loop (MPC with its QP
+//!   and the flatness mapping, then the attitude step); `cascade_stack_bytes` is the peak
+//!   stack of either. Closed loop with the f32 plant: an 8 s flight from hover at
+//!   `[0 0 1]` m to `[3 4 1.5]` m (minimum-jerk, 5 s) with the three half-sine pulses of
+//!   Table II (amplitudes and 1.5 s duration as in the paper, onsets at 1, 3 and 5 s).
+//!   Also `outer_tick_qp_iterations_worst` and `outer_tick_fallback_solves` (ADMM answers).
 #![no_std]
 #![no_main]
 
 use cortex_m_rt::entry;
+use kestrel::kestrel_qp::SolverKind;
+use kestrel::{CascadeSettings, ControllerKind, PaperFlightController, Reference, ReferencePreview};
 use kestrel_asmc::{AsmcSettings, AttitudeController, AttitudeReference};
+use kestrel_firmware::stats::TickStats;
+use kestrel_firmware::workload::Meter;
 use kestrel_firmware::clock::InstructionClock;
 use kestrel_firmware::workload::Workload;
 use kestrel_firmware::{EXIT_OK, fail, report};
-use kestrel_plant::{GeneralizedInput, Quadrotor, State};
+use kestrel_plant::{Channel, DisturbanceSchedule, GeneralizedInput, HalfSinePulse, Quadrotor, State};
 use nalgebra::Vector3;
 
 /// Inner-loop and plant step (s): 1 kHz.
@@ -112,9 +123,101 @@ fn attitude_loop(clock: &mut InstructionClock, name: &'static str, settings: Asm
     work.report();
 }
 
+/// Cascade run length: 8 s at 1 kHz.
+const CASCADE_TICKS: usize = 8000;
+/// Start and end of the cascade's flight (m), and its timing (s).
+const START: [f32; 3] = [0.0, 0.0, 1.0];
+const GOAL: [f32; 3] = [3.0, 4.0, 1.5];
+const MOVE_ONSET: f32 = 0.5;
+const MOVE_DURATION: f32 = 5.0;
+
+/// Minimum-jerk move from `START` to `GOAL`: position and velocity at `t`.
+fn flight_reference(t: f32) -> (Vector3<f32>, Vector3<f32>) {
+    let tau = ((t - MOVE_ONSET) / MOVE_DURATION).clamp(0.0, 1.0);
+    let s = tau * tau * tau * (10.0 - 15.0 * tau + 6.0 * tau * tau);
+    let ds = 30.0 * tau * tau * (1.0 - tau) * (1.0 - tau) / MOVE_DURATION;
+    let start = Vector3::from(START);
+    let span = Vector3::from(GOAL) - start;
+    (start + span * s, span * ds)
+}
+
+fn cascade(clock: &mut InstructionClock) {
+    let settings = CascadeSettings::<f32>::paper(ControllerKind::Asmc);
+    let Ok(mut controller) = PaperFlightController::<f32>::new(&settings) else {
+        fail(format_args!("cascade: invalid paper settings"))
+    };
+    let plant = Quadrotor::<f32>::qdrone2();
+    let mut disturbances = DisturbanceSchedule::<f32, 3>::default();
+    for (channel, onset, amplitude) in [
+        (Channel::Thrust, 1.0, 3.25),
+        (Channel::RollTorque, 3.0, 1.30),
+        (Channel::PitchTorque, 5.0, 1.30),
+    ] {
+        let pushed = HalfSinePulse::new(channel, onset, 1.5, amplitude)
+            .and_then(|pulse| disturbances.push(pulse));
+        if pushed.is_err() {
+            fail(format_args!("cascade: invalid disturbance pulse"))
+        }
+    }
+    let sample_time = settings.mpc.sample_time;
+    let dt = controller.inner_period();
+    let mut state = State::hover_at(Vector3::from(START));
+    let mut meter = Meter::new("cascade");
+    let mut inner = TickStats::<CASCADE_TICKS>::new();
+    let mut outer = TickStats::<{ CASCADE_TICKS / 20 + 1 }>::new();
+    let (mut qp_iterations_worst, mut fallback_solves) = (0usize, 0u64);
+    for k in 0..CASCADE_TICKS {
+        let t = k as f32 * dt;
+        let reference = Reference {
+            preview: ReferencePreview::from_fn(|i| {
+                flight_reference(t + (i as f32 + 1.0) * sample_time)
+            }),
+            yaw: 0.0,
+            yaw_rate: 0.0,
+        };
+        // One outer and one inner tick, a second into the flight, go to the call count.
+        let trace = match k {
+            1000 => Some("outer_tick"),
+            1010 => Some("inner_tick"),
+            _ => None,
+        };
+        let measured = state;
+        let (out, instructions) =
+            meter.tick(clock, trace, || controller.step(&measured, &reference));
+        if out.outer_ran {
+            outer.record(instructions);
+            if let Some(mpc) = out.outer.mpc {
+                qp_iterations_worst = qp_iterations_worst.max(mpc.iterations);
+                fallback_solves += u64::from(mpc.solver == SolverKind::Admm);
+            }
+        } else {
+            inner.record(instructions);
+        }
+        if !out.faults.is_empty() {
+            fail(format_args!("cascade tick {k}: fault {:?}", out.faults))
+        }
+        // eq. (33): the disturbance enters at the plant input.
+        let input = out.command + disturbances.at(t);
+        if let Err(e) = plant.step(&mut state, &input, dt) {
+            fail(format_args!("cascade plant step {k}: {e}"))
+        }
+    }
+    // The flight must have reached the goal: a diverged loop would make the figures moot.
+    let miss = (state.position - Vector3::from(GOAL)).norm();
+    if !(miss < 0.25) {
+        fail(format_args!("cascade: ended {} mm from the goal", (miss * 1000.0) as i32))
+    }
+    inner.report("inner_tick");
+    outer.report("outer_tick");
+    report::figure("cascade_stack_bytes", meter.stack_peak() as u64);
+    report::figure("outer_tick_qp_iterations_worst", qp_iterations_worst as u64);
+    report::figure("outer_tick_fallback_solves", fallback_solves);
+}
+
 #[entry]
 fn main() -> ! {
     let mut clock = kestrel_firmware::start();
+    cascade(&mut clock);
     plant_rk4(&mut clock);
     attitude_loop(&mut clock, "asmc_tick", AsmcSettings::asmc());
     attitude_loop(&mut clock, "smc_tick", AsmcSettings::smc());
