@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::metrics::{Metrics, PAPER_ASMC, PAPER_SMC, PaperMetrics};
 use crate::run::{ControllerKind, RunResult, RunSummary, Sample};
-use crate::scenario::{Scalar, Scenario};
+use crate::scenario::{Channel, Scalar, Scenario};
 
 /// Column names of the CSV log, in order. Units are in the names (`_rad`, `_n`, `_nm`, ...).
 ///
@@ -266,9 +266,15 @@ pub fn report_markdown(
         .disturbances
         .iter()
         .map(|d| {
+            let (name, unit) = match d.channel {
+                Channel::Thrust => ("U_z", "N"),
+                Channel::Roll => ("τ_φ", "N m"),
+                Channel::Pitch => ("τ_θ", "N m"),
+                Channel::Yaw => ("τ_ψ", "N m"),
+            };
             format!(
-                "{:?} {} at {} s for {} s",
-                d.channel, d.amplitude, d.onset, d.duration
+                "{name} {} {unit} at {} s for {} s",
+                d.amplitude, d.onset, d.duration
             )
         })
         .collect();

@@ -491,6 +491,7 @@ pub fn write_figures(dir: &Path, runs: &[RunResult]) -> PlotResult<Vec<(String, 
 }
 
 #[cfg(test)]
+#[allow(clippy::field_reassign_with_default)]
 mod tests {
     use super::*;
     use crate::run::simulate;
@@ -499,7 +500,14 @@ mod tests {
 
     #[test]
     fn draws_four_pngs() {
-        let s = Scenario::default();
+        // A shortened paper scenario (12 s, pulses at 3, 5 and 7 s) keeps the test quick.
+        let mut s = Scenario::default();
+        s.duration = 12.0;
+        s.reference.start_time = 2.0;
+        s.reference.duration = 8.0;
+        for (pulse, onset) in s.disturbances.iter_mut().zip([3.0, 5.0, 7.0]) {
+            pulse.onset = onset;
+        }
         let runs: Vec<RunResult> = ControllerKind::BOTH
             .iter()
             .map(|&k| {

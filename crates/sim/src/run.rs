@@ -299,14 +299,14 @@ pub fn cascade_settings<T: RealField + Copy>(
         jerk_max: ca(m.jerk_max),
     };
     let f = &scenario.flatness;
-    let hover = v.mass * v.gravity;
+    // Same operation order as `FlatnessSettings::from_vehicle`, so the defaults agree exactly.
     let flatness = FlatnessSettings {
         mass: vehicle.mass,
         gravity: vehicle.gravity,
         max_tilt: c(f.max_tilt_deg.to_radians()),
-        min_thrust: c(f.min_thrust_ratio * hover),
-        max_thrust: c(f.max_thrust_ratio * hover),
-        min_vertical_acceleration: c(f.min_vertical_acceleration_ratio * v.gravity),
+        min_thrust: c(f.min_thrust_ratio) * vehicle.mass * vehicle.gravity,
+        max_thrust: c(f.max_thrust_ratio) * vehicle.mass * vehicle.gravity,
+        min_vertical_acceleration: c(f.min_vertical_acceleration_ratio) * vehicle.gravity,
         sample_time: c(scenario.rates.outer_period),
         rate_filter_time_constant: c(f.rate_filter_time_constant),
     };
@@ -788,13 +788,13 @@ pub(crate) mod tests {
     #[test]
     fn tracks_with_a_simple_law_and_is_deterministic() {
         let mut s = quick_scenario();
-        s.disturbances = crate::scenario::DisturbancePulse::table2()
-            .into_iter()
-            .map(|mut p| {
-                p.onset -= 15.0;
-                p
-            })
-            .collect();
+        s.duration = 15.0;
+        s.reference.start_time = 2.0;
+        s.reference.duration = 10.0;
+        s.disturbances = crate::scenario::DisturbancePulse::table2();
+        for (pulse, onset) in s.disturbances.iter_mut().zip([3.0, 6.0, 9.0]) {
+            pulse.onset = onset;
+        }
         s.sensor_noise.enabled = true;
         let a = simulate(&s, ControllerKind::Asmc, pd_law(&s)).unwrap();
         let b = simulate(&s, ControllerKind::Asmc, pd_law(&s)).unwrap();
@@ -805,7 +805,7 @@ pub(crate) mod tests {
             a.summary
         );
         assert!(a.metrics.position_rmse < 0.2, "{:?}", a.metrics);
-        assert_eq!(a.metrics.samples, 4001);
+        assert_eq!(a.metrics.samples, 1501);
         let mut s3 = s.clone();
         s3.seed = 2;
         let c = simulate(&s3, ControllerKind::Asmc, pd_law(&s3)).unwrap();
@@ -848,6 +848,40 @@ pub(crate) mod tests {
         let std = (sq / count as f64 - mean * mean).sqrt();
         assert!(mean.abs() < 0.02, "{mean}");
         assert!((std - 0.5).abs() < 0.02, "{std}");
+    }
+
+    #[test]
+    fn paper_scenario_is_the_cascade_paper_configuration() {
+        let s = Scenario::paper().unwrap();
+        for kind in ControllerKind::BOTH {
+            let k = match kind {
+                ControllerKind::Asmc => kestrel::ControllerKind::Asmc,
+                ControllerKind::Smc => kestrel::ControllerKind::Smc,
+            };
+            assert_eq!(
+                cascade_settings::<f64>(&s, kind),
+                CascadeSettings::<f64>::paper(k),
+                "{kind}"
+            );
+            assert_eq!(
+                cascade_settings::<f32>(&s, kind),
+                CascadeSettings::<f32>::paper(k),
+                "{kind}"
+            );
+        }
+    }
+
+    #[test]
+    fn smc_takes_its_switching_gain_and_no_adaptation() {
+        let mut s = Scenario::default();
+        s.smc.switching_gain = [7.0, 8.0, 9.0];
+        let smc = cascade_settings::<f64>(&s, ControllerKind::Smc);
+        assert!(!smc.attitude.adaptation.enabled);
+        assert_eq!(smc.attitude.k2, Vector3::new(7.0, 8.0, 9.0));
+        let asmc = cascade_settings::<f64>(&s, ControllerKind::Asmc);
+        assert!(asmc.attitude.adaptation.enabled);
+        assert_eq!(asmc.attitude.k2, Vector3::from(s.asmc.k2));
+        assert_eq!(asmc.inner_ticks_per_outer, 20);
     }
 
     #[test]

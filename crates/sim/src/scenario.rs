@@ -755,7 +755,10 @@ impl Scenario {
             path: path.display().to_string(),
             reason: e.to_string(),
         })?;
-        Self::from_toml_str(&text)
+        Self::from_toml_str(&text).map_err(|e| match e {
+            ScenarioError::Parse(msg) => ScenarioError::Parse(format!("{}: {msg}", path.display())),
+            other => other,
+        })
     }
 
     /// The scenario as TOML (what `results.json` and the report refer to).
