@@ -133,7 +133,8 @@ pub struct Sample {
     pub control: ControlOutput,
     /// Generalized-input disturbance dGF of eq. (33).
     pub disturbance: [f64; 4],
-    /// GF reaching the plant: actuator output plus dGF.
+    /// GF reaching the plant: actuator output plus dGF (U_z relative to the controller's
+    /// hover thrust, like the command).
     pub applied: [f64; 4],
     /// Rotor saturation bitmask of the actuator model (0 when off).
     pub rotor_saturation: u8,
@@ -531,6 +532,16 @@ where
         schedule.push(pulse.to_plant()).map_err(SimError::Plant)?;
     }
     let mut noise = SensorNoise::new(scenario.sensor_noise, scenario.seed);
+    // GF's thrust is relative to hover, U_T = m g + U_z (eq. 5), and the controller's m may
+    // differ from the plant's (`plant.mass_scale`). The physical total thrust is what
+    // carries over, so U_z is re-referenced to the plant's hover at the plant boundary;
+    // everything logged stays relative to the controller's hover.
+    let hover_offset = GeneralizedInput::from_array([
+        (scenario.vehicle.mass - plant.vehicle().mass) * scenario.vehicle.gravity,
+        0.0,
+        0.0,
+        0.0,
+    ]);
 
     let rates = &scenario.rates;
     let dt = rates.plant_step;
@@ -581,7 +592,8 @@ where
             summary.max_roll_pitch_torque = summary.max_roll_pitch_torque.max(roll.hypot(pitch));
         }
         let disturbance = schedule.at(t);
-        let actuated = match actuators.step(&GeneralizedInput::from_array(output.gf), dt) {
+        let command = GeneralizedInput::from_array(output.gf) + hover_offset;
+        let actuated = match actuators.step(&command, dt) {
             Ok(a) => a,
             Err(e) => {
                 summary.failure = Some(format!("actuators at t = {t:.3} s: {e}"));
@@ -592,6 +604,7 @@ where
             summary.saturated_steps += 1;
         }
         let applied = actuated.applied + disturbance;
+        let applied_logged = applied - hover_offset;
         summary.end_time = t;
         if k.is_multiple_of(per_log) {
             let reference = trajectory.sample(t);
@@ -608,7 +621,7 @@ where
                 velocity_ref: reference.velocity,
                 control: output,
                 disturbance: disturbance.to_array(),
-                applied: applied.to_array(),
+                applied: applied_logged.to_array(),
                 rotor_saturation: actuated.saturation.bits(),
             });
         }
@@ -740,6 +753,41 @@ pub(crate) mod tests {
         let z_end = r.samples.last().unwrap().position[2];
         let expected = 2.0 / std::f64::consts::PI + 1.0 / std::f64::consts::PI;
         assert!((z_end - expected).abs() < 1e-3, "{z_end} vs {expected}");
+    }
+
+    #[test]
+    fn mass_mismatch_keeps_the_physical_thrust() {
+        // The controller thinks m = 1.504 kg and commands hover (U_z = 0, U_T = m g); the
+        // plant is 20 % heavier, so it sinks at g (1/1.2 − 1).
+        let mut s = quick_scenario();
+        s.duration = 1.0;
+        s.plant.mass_scale = 1.2;
+        let r = simulate(&s, ControllerKind::Asmc, |_| ControlOutput::default()).unwrap();
+        let z = r.samples.last().unwrap().position[2];
+        let expected = 0.5 * 9.81 * (1.0 / 1.2 - 1.0);
+        assert!((z - expected).abs() < 1e-6, "{z} vs {expected}");
+        assert_eq!(r.samples[10].applied, [0.0; 4]);
+    }
+
+    #[test]
+    fn actuator_limits_saturate_and_are_reported() {
+        // Rotor limit just above the hover share (m g / 4 = 3.69 N): the cascade's climb and
+        // the Table II thrust pulse push rotors into the limit.
+        let mut s = quick_scenario();
+        s.duration = 8.0;
+        s.reference.start_time = 1.0;
+        s.reference.duration = 5.0;
+        s.disturbances = crate::scenario::DisturbancePulse::table2();
+        s.disturbances.truncate(1);
+        s.disturbances[0].onset = 2.0;
+        s.actuator.enabled = true;
+        s.actuator.rotor_thrust_max = 3.9;
+        let r = run(&s, ControllerKind::Asmc).unwrap();
+        assert!(r.summary.completed);
+        assert!(r.summary.saturated_steps > 0);
+        let saturated = r.samples.iter().find(|x| x.rotor_saturation != 0).unwrap();
+        let total_max = 4.0 * 3.9 - s.vehicle.mass * s.vehicle.gravity;
+        assert!(saturated.applied[0] - saturated.disturbance[0] <= total_max + 1e-9);
     }
 
     #[test]
