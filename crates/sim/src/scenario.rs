@@ -1056,6 +1056,14 @@ mod tests {
     }
 
     #[test]
+    fn shipped_scenarios_are_valid() {
+        let tuned = Scenario::from_toml_str(include_str!("../../../scenarios/tuned.toml")).unwrap();
+        assert_eq!(tuned.name, "tuned");
+        assert_eq!(tuned.disturbances, Scenario::default().disturbances);
+        assert_eq!(tuned.reference, Scenario::default().reference);
+    }
+
+    #[test]
     fn empty_file_is_the_paper_scenario() {
         assert_eq!(Scenario::from_toml_str("").unwrap(), Scenario::default());
     }
