@@ -185,16 +185,10 @@ impl Default for ControlOutput {
 /// What the controller is given at one inner tick.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct ControlInput<'a> {
-    /// Time, s.
-    #[allow(dead_code)]
-    pub(crate) time: f64,
     /// Measured state (true state plus sensor noise).
     pub(crate) measured: &'a State<f64>,
-    /// Reference at `time + k Ts`, k = 1..=N (refreshed on outer ticks).
+    /// Reference at `t + k Ts`, k = 1..=N, with `t` the last outer tick.
     pub(crate) preview: &'a [ReferenceSample],
-    /// Yaw command ψ_d, rad.
-    #[allow(dead_code)]
-    pub(crate) yaw: f64,
 }
 
 /// How the run went, beyond the windowed metrics.
@@ -549,7 +543,6 @@ where
     let per_inner = rates.plant_steps_per_inner();
     let per_outer = rates.inner_ticks_per_outer();
     let per_log = rates.plant_steps_per_log();
-    let yaw = scenario.reference.yaw_deg.to_radians();
 
     let start = trajectory.sample(0.0);
     let mut state = State::hover_at(Vector3::from(start.position));
@@ -578,10 +571,8 @@ where
             }
             let measured = noise.measure(&state);
             output = control(&ControlInput {
-                time: t,
                 measured: &measured,
                 preview: &preview,
-                yaw,
             });
             summary.inner_ticks += 1;
             if output.fault != "none" {
