@@ -148,6 +148,12 @@ pub enum CascadeError {
     Attitude(AsmcError),
     /// `inner_ticks_per_outer` is zero.
     ZeroInnerTicks,
+    /// The MPC's acceleration box and the flatness thrust range contradict: the box must
+    /// contain hover (zero acceleration) on every axis and the thrust range must contain
+    /// `m g`, or the MPC would plan accelerations the vehicle cannot fly.
+    InconsistentLimits,
+    /// An [`InputBounds`] field is not finite and positive.
+    InvalidInputBounds,
 }
 
 impl fmt::Display for CascadeError {
@@ -157,6 +163,11 @@ impl fmt::Display for CascadeError {
             Self::Flatness(e) => write!(f, "flatness mapping: {e}"),
             Self::Attitude(e) => write!(f, "attitude controller: {e}"),
             Self::ZeroInnerTicks => f.write_str("inner_ticks_per_outer must be at least 1"),
+            Self::InconsistentLimits => f.write_str(
+                "the MPC acceleration box must contain 0 on every axis and the thrust range \
+                 must contain m g",
+            ),
+            Self::InvalidInputBounds => f.write_str("input bounds must be finite and positive"),
         }
     }
 }
@@ -185,11 +196,120 @@ impl<T: RealField + Copy, const HORIZON: usize> Reference<T, HORIZON> {
     }
 }
 
+/// Plausibility bounds on the cascade's input: a finite value beyond them is no measurement
+/// of a flying vehicle (a glitched sensor, a corrupted estimator), and acting on it would
+/// only feed absurd numbers into the MPC and the adaptation law.
+///
+/// Non-finite values are not this check's business: each stage rejects them itself with
+/// its own typed error. These bounds are deliberately loose (orders of magnitude beyond any
+/// flight); tighten them to the sensor ranges of a real vehicle with
+/// [`FlightController::set_input_bounds`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InputBounds<T> {
+    /// Largest |position| component, measured or referenced, m. Default 1e4.
+    pub position: T,
+    /// Largest |velocity| component, measured or referenced, m/s. Default 100.
+    pub velocity: T,
+    /// Largest |Euler angle| (φ, θ, ψ, and ψ_d), rad. Default 1e3 (angles are wrapped
+    /// downstream, so unwrapped yaw is fine).
+    pub angle: T,
+    /// Largest |body rate| component and |ψ̇_d|, rad/s. Default 100 (about 5700 °/s, beyond
+    /// common gyro full scales).
+    pub rate: T,
+}
+
+impl<T: RealField + Copy> Default for InputBounds<T> {
+    fn default() -> Self {
+        Self {
+            position: nalgebra::convert(1.0e4),
+            velocity: nalgebra::convert(100.0),
+            angle: nalgebra::convert(1.0e3),
+            rate: nalgebra::convert(100.0),
+        }
+    }
+}
+
+impl<T: RealField + Copy> InputBounds<T> {
+    /// Each bound must be finite and positive.
+    pub fn validate(&self) -> Result<(), CascadeError> {
+        let ok = |x: T| x.is_finite() && x > T::zero();
+        if ok(self.position) && ok(self.velocity) && ok(self.angle) && ok(self.rate) {
+            Ok(())
+        } else {
+            Err(CascadeError::InvalidInputBounds)
+        }
+    }
+
+    /// The first measured signal that is finite but beyond the bounds.
+    fn check_measurement(&self, state: &State<T>) -> Option<InputFault> {
+        if beyond(&state.attitude, self.angle) {
+            Some(InputFault::Attitude)
+        } else if beyond(&state.body_rate, self.rate) {
+            Some(InputFault::BodyRate)
+        } else if beyond(&state.position, self.position) {
+            Some(InputFault::Position)
+        } else if beyond(&state.velocity, self.velocity) {
+            Some(InputFault::Velocity)
+        } else {
+            None
+        }
+    }
+
+    /// Whether any part of the reference is finite but beyond the bounds.
+    fn reference_beyond<const HORIZON: usize>(&self, reference: &Reference<T, HORIZON>) -> bool {
+        let preview = &reference.preview;
+        preview.position.iter().any(|p| beyond(p, self.position))
+            || preview.velocity.iter().any(|v| beyond(v, self.velocity))
+            || beyond_scalar(reference.yaw, self.angle)
+            || beyond_scalar(reference.yaw_rate, self.rate)
+    }
+}
+
+fn beyond_scalar<T: RealField + Copy>(x: T, bound: T) -> bool {
+    x.is_finite() && x.abs() > bound
+}
+
+fn beyond<T: RealField + Copy>(v: &Vector3<T>, bound: T) -> bool {
+    v.iter().any(|&x| beyond_scalar(x, bound))
+}
+
+/// Which input was finite but beyond [`InputBounds`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum InputFault {
+    /// Measured position: the outer loop applied the MPC's safe acceleration.
+    Position,
+    /// Measured velocity: the outer loop applied the MPC's safe acceleration.
+    Velocity,
+    /// Measured Euler attitude: zero torque, adaptation frozen.
+    Attitude,
+    /// Measured body rate: zero torque, adaptation frozen.
+    BodyRate,
+    /// Reference preview, yaw or yaw rate: the outer loop applied the MPC's safe
+    /// acceleration at the previous yaw reference.
+    Reference,
+}
+
+impl fmt::Display for InputFault {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::Position => "measured position beyond its plausibility bound",
+            Self::Velocity => "measured velocity beyond its plausibility bound",
+            Self::Attitude => "measured attitude beyond its plausibility bound",
+            Self::BodyRate => "measured body rate beyond its plausibility bound",
+            Self::Reference => "reference beyond its plausibility bounds",
+        })
+    }
+}
+
 /// Faults seen on one tick. Empty when everything was nominal.
 ///
 /// Each field is the error of one stage; the stage still produced its defined output.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Faults {
+    /// A finite measurement or reference beyond [`InputBounds`]: see
+    /// [`FlightController::step`] for what was applied instead.
+    pub input: Option<InputFault>,
     /// The outer loop could not use the measurement or reference, or its QP failed: the
     /// MPC's safe acceleration was used (and the warm start dropped).
     pub mpc: Option<MpcError>,
@@ -202,7 +322,10 @@ pub struct Faults {
 impl Faults {
     /// No fault on this tick.
     pub fn is_empty(&self) -> bool {
-        self.mpc.is_none() && self.flatness.is_none() && self.attitude.is_none()
+        self.input.is_none()
+            && self.mpc.is_none()
+            && self.flatness.is_none()
+            && self.attitude.is_none()
     }
 }
 
@@ -251,6 +374,7 @@ pub struct FlightController<T: RealField + Copy, const HORIZON: usize, const NV:
     last_acceleration: Vector3<T>,
     outer: OuterDiagnostics<T>,
     outer_faults: Faults,
+    input_bounds: InputBounds<T>,
 }
 
 impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> FlightController<T, HORIZON, NV> {
@@ -267,6 +391,17 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> FlightControlle
             ..settings.flatness
         };
         let flatness = Flatness::new(flatness_settings).map_err(CascadeError::Flatness)?;
+        let hover_thrust = settings.vehicle.mass * settings.vehicle.gravity;
+        let box_holds_hover = (0..3).all(|axis| {
+            settings.mpc.acceleration_min[axis] <= T::zero()
+                && settings.mpc.acceleration_max[axis] >= T::zero()
+        });
+        if !box_holds_hover
+            || flatness_settings.min_thrust > hover_thrust
+            || flatness_settings.max_thrust < hover_thrust
+        {
+            return Err(CascadeError::InconsistentLimits);
+        }
         let attitude = AttitudeController::new(settings.attitude, settings.vehicle.inertia)
             .map_err(CascadeError::Attitude)?;
         let hover = flatness.hover(T::zero());
@@ -284,7 +419,20 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> FlightControlle
                 mpc: None,
             },
             outer_faults: Faults::default(),
+            input_bounds: InputBounds::default(),
         })
+    }
+
+    /// Replaces the plausibility bounds on the input (default [`InputBounds::default`]).
+    pub fn set_input_bounds(&mut self, bounds: InputBounds<T>) -> Result<(), CascadeError> {
+        bounds.validate()?;
+        self.input_bounds = bounds;
+        Ok(())
+    }
+
+    /// The plausibility bounds in use.
+    pub fn input_bounds(&self) -> &InputBounds<T> {
+        &self.input_bounds
     }
 
     /// Forgets all dynamic state: warm start, rate filter, adaptive estimates, phase.
@@ -331,15 +479,25 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> FlightControlle
     ///   mapping turns into a near-hover thrust and attitude reference;
     /// - a non-finite attitude or body rate: the attitude controller's fallback torque (zero
     ///   correction around the gyroscopic term, adaptation frozen);
+    /// - a finite measurement or reference beyond [`InputBounds`] ([`Faults::input`]): an
+    ///   implausible attitude or body rate gives zero torque with adaptation frozen; an
+    ///   implausible position, velocity or reference makes the outer tick apply the MPC's
+    ///   safe acceleration at the previous yaw reference, without running the QP;
     /// - an attitude near the Euler singularity is reported in [`Faults::attitude`].
     pub fn step(
         &mut self,
         measured: &State<T>,
         reference: &Reference<T, HORIZON>,
     ) -> TickOutput<T> {
+        let input_fault = self.input_bounds.check_measurement(measured);
         let outer_ran = self.phase == 0;
         if outer_ran {
-            self.outer_tick(measured, reference);
+            let translational_fault = match input_fault {
+                Some(InputFault::Position | InputFault::Velocity) => input_fault,
+                _ if self.input_bounds.reference_beyond(reference) => Some(InputFault::Reference),
+                _ => None,
+            };
+            self.outer_tick(measured, reference, translational_fault);
         }
         self.phase += 1;
         if self.phase >= self.inner_ticks_per_outer {
@@ -351,14 +509,20 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> FlightControlle
             Vector3::new(r.roll, r.pitch, r.yaw),
             Vector3::new(r.roll_rate, r.pitch_rate, r.yaw_rate),
         );
-        let inner = self.attitude.step(
-            measured.attitude,
-            measured.body_rate,
-            &attitude_reference,
-            self.inner_period,
-        );
+        let inner = match input_fault {
+            Some(InputFault::Attitude | InputFault::BodyRate) => self.attitude.reject(),
+            _ => self.attitude.step(
+                measured.attitude,
+                measured.body_rate,
+                &attitude_reference,
+                self.inner_period,
+            ),
+        };
         let mut faults = self.outer_faults;
         faults.attitude = inner.fault;
+        if input_fault.is_some() {
+            faults.input = input_fault;
+        }
         TickOutput {
             command: GeneralizedInput {
                 thrust: r.hover_relative_thrust,
@@ -371,32 +535,46 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> FlightControlle
         }
     }
 
-    fn outer_tick(&mut self, measured: &State<T>, reference: &Reference<T, HORIZON>) {
-        let mut faults = Faults::default();
-        let translational = TranslationalState::new(measured.position, measured.velocity);
-        let (acceleration, diagnostics) =
-            match self
-                .mpc
-                .step(&translational, &self.last_acceleration, &reference.preview)
-            {
-                Ok(out) => (out.acceleration, Some(out.diagnostics)),
-                Err(fault) => {
-                    faults.mpc = Some(fault.error);
-                    (fault.safe_acceleration, None)
-                }
-            };
+    /// The outer loop: MPC, then flatness. `rejected` names a finite but implausible
+    /// translational measurement or reference, for which the MPC is not run: its safe
+    /// acceleration is applied (warm start dropped), at the previous yaw reference.
+    fn outer_tick(
+        &mut self,
+        measured: &State<T>,
+        reference: &Reference<T, HORIZON>,
+        rejected: Option<InputFault>,
+    ) {
+        let mut faults = Faults {
+            input: rejected,
+            ..Faults::default()
+        };
+        let (acceleration, diagnostics, yaw, yaw_rate) = if rejected.is_some() {
+            self.mpc.reset();
+            let yaw = self.outer.reference.yaw;
+            (self.mpc.safe_acceleration(), None, yaw, T::zero())
+        } else {
+            let translational = TranslationalState::new(measured.position, measured.velocity);
+            let (acceleration, diagnostics) =
+                match self
+                    .mpc
+                    .step(&translational, &self.last_acceleration, &reference.preview)
+                {
+                    Ok(out) => (out.acceleration, Some(out.diagnostics)),
+                    Err(fault) => {
+                        faults.mpc = Some(fault.error);
+                        (fault.safe_acceleration, None)
+                    }
+                };
+            (acceleration, diagnostics, reference.yaw, reference.yaw_rate)
+        };
         self.last_acceleration = acceleration;
-        let thrust_attitude =
-            match self
-                .flatness
-                .map(&acceleration, reference.yaw, reference.yaw_rate)
-            {
-                Ok(r) => r,
-                Err(fault) => {
-                    faults.flatness = Some(fault.error);
-                    fault.safe_reference
-                }
-            };
+        let thrust_attitude = match self.flatness.map(&acceleration, yaw, yaw_rate) {
+            Ok(r) => r,
+            Err(fault) => {
+                faults.flatness = Some(fault.error);
+                fault.safe_reference
+            }
+        };
         self.outer = OuterDiagnostics {
             acceleration,
             reference: thrust_attitude,

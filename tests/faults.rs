@@ -421,8 +421,6 @@ fn huge_measurement_asmc_with_flight_safeguards_recovers() {
 }
 
 #[test]
-#[ignore = "kestrel-asmc: the paper's plain law (no bound) integrates an absurd body rate; \
-            one outer period of ω = 1e30 rad/s leaves K_eff ≈ 1e27 rad/s² for good"]
 fn huge_body_rate_winds_up_the_paper_adaptation() {
     with_large_stack(|| {
         huge_measurement_case(paper(ControllerKind::Asmc), &[Field::BodyRate(0)], 1e30);
@@ -430,9 +428,6 @@ fn huge_body_rate_winds_up_the_paper_adaptation() {
 }
 
 #[test]
-#[ignore = "kestrel / kestrel-asmc: finite but absurd measurements (|η| or |ω| = 1e30) are \
-            used without a fault: τ ≈ 5e29 N m for ω = 1e30 rad/s, η = 1e30 rad silently \
-            wraps to an error near 0"]
 fn huge_measurement_is_reported() {
     with_large_stack(|| {
         // A body rate of 1e30 rad/s or an attitude of 1e30 rad is no measurement of a
@@ -503,8 +498,6 @@ fn huge_reference_asmc_recovers() {
 }
 
 #[test]
-#[ignore = "kestrel-asmc: the paper's plain law integrates an absurd yaw-rate reference; \
-            one outer period of ψ̇_d = 1e30 rad/s leaves K_eff,ψ ≈ 4e28 rad/s² for good"]
 fn huge_yaw_rate_reference_winds_up_the_paper_adaptation() {
     with_large_stack(|| {
         huge_reference_case(paper(ControllerKind::Asmc), &[RefField::YawRate], 1e30);
@@ -519,18 +512,7 @@ fn gyroscopic_term_overflows<T: RealField + Copy>(body_rate: &Vector3<T>) -> boo
     body_rate.iter().all(|x| x.is_finite()) && !c.iter().all(|x| x.is_finite())
 }
 
-/// The input region of the known kestrel-asmc bug (see
-/// `nan_attitude_with_huge_body_rate_gives_a_finite_torque`): a non-finite attitude with a
-/// finite body rate whose gyroscopic term overflows. The property tests skip only the
-/// finiteness assertion of such ticks, so that they keep testing everything else.
-fn known_gyroscopic_overflow<T: RealField + Copy>(state: &State<T>) -> bool {
-    !state.attitude.iter().all(|x| x.is_finite()) && gyroscopic_term_overflows(&state.body_rate)
-}
-
 #[test]
-#[ignore = "kestrel-asmc bug (src/controller.rs, non-finite attitude/reference branch of \
-            AttitudeController::step): the fallback τ = C(ω) is not checked for overflow; \
-            η = NaN with ω = [1e200; 3] returns τ = [NaN, NaN, NaN]"]
 fn nan_attitude_with_huge_body_rate_gives_a_finite_torque() {
     with_large_stack(|| {
         let mut c = controller::<f64>(ControllerKind::Smc);
@@ -539,7 +521,9 @@ fn nan_attitude_with_huge_body_rate_gives_a_finite_torque() {
         bad.body_rate = Vector3::repeat(1e200);
         assert!(gyroscopic_term_overflows(&bad.body_rate));
         let out = c.step(&bad, &Ref64::hold(hover_point(), 0.0));
-        assert_eq!(out.faults.attitude, Some(AsmcError::NonFiniteAttitude));
+        // The cascade rejects the implausible body rate before the attitude law runs.
+        assert_eq!(out.faults.input, Some(kestrel::InputFault::BodyRate));
+        assert_eq!(out.faults.attitude, Some(AsmcError::RejectedInput));
         assert_finite(&out, "η = NaN, ω = 1e200");
     });
 }
@@ -1106,8 +1090,6 @@ fn contradictory_cascade_settings_are_rejected_at_construction() {
 }
 
 #[test]
-#[ignore = "kestrel: FlightController::new validates the MPC and flatness settings \
-            separately; an MPC acceleration box the thrust range cannot fly is accepted"]
 fn mpc_box_that_the_thrust_range_cannot_fly_is_rejected() {
     with_large_stack(|| {
         // A vertical acceleration box entirely above what the thrust range can produce
@@ -1194,7 +1176,7 @@ proptest! {
             let reference = reference_from(&reference);
             for _ in 0..3 {
                 let out = c.step(&state, &reference);
-                assert!(finite(&out) || known_gyroscopic_overflow(&state), "{:?}", out.command);
+                assert!(finite(&out), "{:?}", out.command);
             }
             let good = State::hover_at(hover_point());
             let hold = Ref64::hold(hover_point(), 0.0);
@@ -1223,7 +1205,7 @@ proptest! {
             for (state, reference) in &ticks {
                 let state = state_from(state);
                 let out = c.step(&state, &reference_from(reference));
-                assert!(finite(&out) || known_gyroscopic_overflow(&state), "{:?}", out.command);
+                assert!(finite(&out), "{:?}", out.command);
             }
         });
     }
@@ -1256,11 +1238,7 @@ proptest! {
             };
             for _ in 0..3 {
                 let out = c.step(&measured, &r);
-                assert!(
-                    finite(&out) || known_gyroscopic_overflow(&measured),
-                    "{:?}",
-                    out.command
-                );
+                assert!(finite(&out), "{:?}", out.command);
             }
         });
     }

@@ -125,6 +125,13 @@ impl<T: RealField + Copy> AttitudeController<T> {
         self.estimates
     }
 
+    /// The output for a tick whose input the caller has rejected (for example a finite but
+    /// implausible measurement): zero torque, adaptation frozen, fault
+    /// [`AsmcError::RejectedInput`]. Nothing is evaluated, so nothing can overflow.
+    pub fn reject(&self) -> AttitudeOutput<T> {
+        self.fallback(Vector3::zeros(), AsmcError::RejectedInput)
+    }
+
     /// Restores the estimates to [`Adaptation::initial`](crate::Adaptation::initial).
     pub fn reset(&mut self) {
         self.estimates = self.settings.adaptation.initial;
@@ -154,8 +161,14 @@ impl<T: RealField + Copy> AttitudeController<T> {
                 AsmcError::NonFiniteReference
             };
             // Zero correction around the gyroscopic term; zero torque without a valid ω.
+            // ω × Jω of a finite but huge ω can overflow: then no torque at all.
             let gyro = if rate_ok {
                 gyroscopic_torque(&self.inertia, &body_rate)
+            } else {
+                Vector3::zeros()
+            };
+            let gyro = if finite(&gyro) {
+                gyro
             } else {
                 Vector3::zeros()
             };

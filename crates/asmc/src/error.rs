@@ -94,6 +94,10 @@ pub enum AsmcError {
     /// the Euler-rate map of eq. (3) is singular (Assumption 1 no longer holds). Output: the
     /// normal torque of eq. (18) and normal adaptation; this is a warning.
     NearSingularity,
+    /// The caller rejected this tick's input before the control law ran (see
+    /// [`AttitudeController::reject`](crate::AttitudeController::reject)). Output: zero
+    /// torque; adaptation frozen.
+    RejectedInput,
 }
 
 impl fmt::Display for AsmcError {
@@ -114,6 +118,9 @@ impl fmt::Display for AsmcError {
             }
             AsmcError::NearSingularity => {
                 f.write_str("pitch is near +-pi/2, the Euler-angle singularity")
+            }
+            AsmcError::RejectedInput => {
+                f.write_str("input rejected before the control law ran: zero torque")
             }
         }
     }

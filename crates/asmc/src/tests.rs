@@ -831,3 +831,32 @@ fn lyapunov_check_detects_a_wrong_adaptation_law() {
     assert!(lyapunov_run::<f64>(&case, broken_rate).is_err());
     assert!(lyapunov_run::<f64>(&case, adaptation_rate).is_ok());
 }
+
+/// A non-finite attitude with a finite body rate whose gyroscopic term ω × Jω overflows:
+/// the fallback must not pass the overflow on (it gives zero torque instead).
+#[test]
+fn non_finite_attitude_with_overflowing_gyroscopic_term_gives_zero_torque() {
+    let mut c = controller(AsmcSettings::<f64>::default());
+    let omega = Vector3::repeat(1e200);
+    let gyro: Vector3<f64> = gyroscopic_torque(&qdrone2(), &omega);
+    assert!(!gyro.iter().all(|x| x.is_finite()));
+    let r = AttitudeReference::hold(Vector3::zeros());
+    let out = c.step(Vector3::new(f64::NAN, 0.0, 0.0), omega, &r, 1e-3);
+    assert_eq!(out.fault, Some(AsmcError::NonFiniteAttitude));
+    assert_eq!(out.torque, Vector3::zeros());
+}
+
+/// A caller-rejected tick: zero torque, the estimates untouched.
+#[test]
+fn rejected_input_gives_zero_torque_and_freezes_adaptation() {
+    let mut c = controller(AsmcSettings::<f64>::default());
+    let r = AttitudeReference::hold(Vector3::new(0.2, 0.0, 0.0));
+    for _ in 0..10 {
+        c.step(Vector3::zeros(), Vector3::zeros(), &r, 1e-3);
+    }
+    let before = c.estimates();
+    let out = c.reject();
+    assert_eq!(out.fault, Some(AsmcError::RejectedInput));
+    assert_eq!(out.torque, Vector3::zeros());
+    assert_eq!(estimates_bits(&c.estimates()), estimates_bits(&before));
+}
