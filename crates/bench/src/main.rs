@@ -1,0 +1,197 @@
+//! `kestrel-bench`: generate the QP corpus (`corpus`) or run the timing report (`report`).
+//! `cargo xtask qp-corpus` and `cargo xtask bench-report` forward here.
+
+use std::io::{BufWriter, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use clap::{Args, Parser, Subcommand};
+use kestrel_bench::corpus::{Class, Corpus, CorpusConfig, Weighting};
+use kestrel_bench::harness::{Path, run_corpus, run_ticks};
+use kestrel_bench::report::{self, Machine, ReportInput};
+use kestrel_bench::{BenchError, export};
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "kestrel-bench",
+    about = "Kestrel QP corpus and solver timing report"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Args, Debug, Clone, Copy)]
+struct CorpusArgs {
+    /// Seed of every random draw of classes a-d.
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
+    /// A small corpus (10/10/10/20 instances, 2 s closed loop) for smoke runs.
+    #[arg(long)]
+    small: bool,
+}
+
+impl CorpusArgs {
+    fn config(&self) -> CorpusConfig {
+        if self.small {
+            CorpusConfig::small(self.seed)
+        } else {
+            CorpusConfig {
+                seed: self.seed,
+                ..CorpusConfig::default()
+            }
+        }
+    }
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Generate the corpus (both weightings) and write it as JSON lines.
+    Corpus {
+        #[command(flatten)]
+        corpus: CorpusArgs,
+        /// Output folder; gets `soft.jsonl` and `stiff.jsonl`.
+        #[arg(long, default_value = "target/qp-corpus")]
+        out: PathBuf,
+    },
+    /// Time every path on every instance and write the Markdown report.
+    Report {
+        #[command(flatten)]
+        corpus: CorpusArgs,
+        /// Timed repeats per instance and path (the minimum is kept).
+        #[arg(long, default_value_t = 5)]
+        repeats: usize,
+        /// Report file; hand-written notes after its marker line are kept.
+        #[arg(long, default_value = "docs/benchmarks.md")]
+        out: PathBuf,
+    },
+}
+
+fn main() -> ExitCode {
+    match try_main() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn generate(args: &CorpusArgs) -> Result<Vec<Corpus>, BenchError> {
+    let config = args.config();
+    Weighting::ALL
+        .iter()
+        .map(|w| {
+            eprintln!("generating the {} corpus (seed {})", w.id(), config.seed);
+            Corpus::generate(*w, &config)
+        })
+        .collect()
+}
+
+fn try_main() -> Result<(), BenchError> {
+    match Cli::parse().command {
+        Command::Corpus { corpus, out } => {
+            let corpora = generate(&corpus)?;
+            std::fs::create_dir_all(&out)?;
+            for c in &corpora {
+                let path = out.join(format!("{}.jsonl", c.weighting.id()));
+                let mut file = BufWriter::new(std::fs::File::create(&path)?);
+                let lines = export::write_jsonl(c, &mut file)?;
+                file.flush()?;
+                let counts: Vec<String> = Class::ALL
+                    .iter()
+                    .map(|k| format!("{}={}", k.id(), c.class(*k).len()))
+                    .collect();
+                println!(
+                    "{}: {lines} instances ({}) -> {}",
+                    c.weighting.id(),
+                    counts.join(" "),
+                    path.display()
+                );
+            }
+            Ok(())
+        }
+        Command::Report {
+            corpus,
+            repeats,
+            out,
+        } => {
+            let start = Instant::now();
+            let load_before = report::load_average();
+            let corpora = generate(&corpus)?;
+            let mut results = Vec::new();
+            let mut floor_start = None;
+            for c in &corpora {
+                let r = run_corpus(c, &Path::ALL, repeats, |what| eprintln!("timing {what}"))?;
+                if floor_start.is_none() {
+                    floor_start = floor_median(c, &r);
+                }
+                results.push(r);
+            }
+            eprintln!("timing the control ticks");
+            let ticks = match corpora.first() {
+                Some(c) => run_ticks(c, repeats)?,
+                None => Vec::new(),
+            };
+            // The floor once more at the end: how much the machine's speed drifted.
+            let floor_drift = match corpora.first() {
+                Some(c) => {
+                    let again = run_corpus_floor_only(c, repeats)?;
+                    floor_start.zip(again)
+                }
+                None => None,
+            };
+            let machine = Machine {
+                cpu: report::cpu_model(),
+                cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
+                rustc: report::rustc_version(),
+                load_before,
+                load_after: report::load_average(),
+                date: report::utc_now(),
+                wall_seconds: start.elapsed().as_secs_f64(),
+            };
+            let mut command = String::from("cargo xtask bench-report");
+            if corpus.seed != 7 {
+                command.push_str(&format!(" --seed {}", corpus.seed));
+            }
+            if corpus.small {
+                command.push_str(" --small");
+            }
+            if repeats != 5 {
+                command.push_str(&format!(" --repeats {repeats}"));
+            }
+            let rendered = report::render(&ReportInput {
+                corpora: &corpora,
+                results: &results,
+                ticks: &ticks,
+                machine,
+                repeats,
+                command,
+                floor_drift,
+            });
+            let previous = std::fs::read_to_string(&out).ok();
+            let text = report::with_kept_notes(&rendered, previous.as_deref());
+            if let Some(parent) = out.parent() {
+                std::fs::create_dir_all(parent)?;
+            }
+            std::fs::write(&out, &text)?;
+            print!("{rendered}");
+            println!("\nwritten to {}", out.display());
+            Ok(())
+        }
+    }
+}
+
+fn floor_median(corpus: &Corpus, results: &kestrel_bench::harness::CorpusResults) -> Option<f64> {
+    results
+        .runs
+        .iter()
+        .find(|r| r.path == Path::Floor && r.class == Class::ClosedLoop)
+        .map(|r| report::stats(corpus, results, r).median_ns)
+}
+
+fn run_corpus_floor_only(corpus: &Corpus, repeats: usize) -> Result<Option<f64>, BenchError> {
+    let r = run_corpus(corpus, &[Path::Floor], repeats, |_| {})?;
+    Ok(floor_median(corpus, &r))
+}
