@@ -26,6 +26,13 @@ Commands:
               controllers) into out/paper. Arguments go to kestrel-sim, e.g.
               `cargo xtask sim --scenario FILE --controller asmc|smc|both --out DIR
               --scalar f64|f32 --no-plots`; `cargo xtask sim --help` lists them
+  qp-corpus   generate the seeded MPC QP corpus (classes a-e, soft and stiff
+              weightings) and write it as JSON lines into target/qp-corpus
+              (`--out DIR`, `--seed N`, `--small`); release build of kestrel-bench
+  bench-report
+              time every QP path on every corpus instance, then write the table to
+              docs/benchmarks.md (`--repeats N`, `--seed N`, `--out FILE`, `--small`);
+              takes several minutes: run it on a quiet machine
   help        this text
 ";
 
@@ -48,6 +55,8 @@ fn try_main() -> Result<()> {
         Some("no-std") => no_std_builds(),
         Some("firmware") => firmware::command(&rest),
         Some("sim") => sim(&rest),
+        Some("qp-corpus") => kestrel_bench("corpus", &rest),
+        Some("bench-report") => kestrel_bench("report", &rest),
         Some("help") | Some("--help") | Some("-h") | None => {
             print!("{USAGE}");
             Ok(())
@@ -136,5 +145,23 @@ fn sim(args: &[String]) -> Result<()> {
             "--",
         ])
         .args(args);
+    run(c)
+}
+
+/// Runs `kestrel-bench SUBCOMMAND ARGS...` in release mode from the repository root, so
+/// relative paths (`docs/benchmarks.md`, `target/qp-corpus`) land in the repository.
+fn kestrel_bench(subcommand: &str, args: &[String]) -> Result<()> {
+    let mut c = cargo();
+    c.args([
+        "run",
+        "--release",
+        "-p",
+        "kestrel-bench",
+        "--bin",
+        "kestrel-bench",
+        "--",
+        subcommand,
+    ])
+    .args(args);
     run(c)
 }
