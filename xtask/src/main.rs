@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
 mod firmware;
+mod robustness;
 
 type Result<T> = std::result::Result<T, String>;
 
@@ -26,6 +27,8 @@ Commands:
               controllers) into out/paper. Arguments go to kestrel-sim, e.g.
               `cargo xtask sim --scenario FILE --controller asmc|smc|both --out DIR
               --scalar f64|f32 --no-plots`; `cargo xtask sim --help` lists them
+  fuzz        run each cargo-fuzz target of fuzz/ for a bounded time on nightly
+              (`--seconds N`, default 60; `--target NAME` to pick); needs cargo-fuzz
   qp-corpus   generate the seeded MPC QP corpus (classes a-e, soft and stiff
               weightings) and write it as JSON lines into target/qp-corpus
               (`--out DIR`, `--seed N`, `--small`); release build of kestrel-bench
@@ -55,6 +58,7 @@ fn try_main() -> Result<()> {
         Some("no-std") => no_std_builds(),
         Some("firmware") => firmware::command(&rest),
         Some("sim") => sim(&rest),
+        Some("fuzz") => robustness::fuzz(&rest),
         Some("qp-corpus") => kestrel_bench("corpus", &rest),
         Some("bench-report") => kestrel_bench("report", &rest),
         Some("help") | Some("--help") | Some("-h") | None => {
