@@ -1,10 +1,10 @@
 //! Markers for the library-call count.
 //!
-//! `cargo xtask firmware` runs the budget image a second time with QEMU's execution trace
-//! (`-d exec,nochain`), which logs every translation block executed with the symbol it
-//! starts at (`-dfilter` keeps only the `libm`, soft-float and marker functions). Calls
-//! made between [`begin`] and [`end`] are attributed to the bracketed tick: the host counts
-//! the blocks that start at the entry of a `libm` or soft-float function.
+//! `cargo xtask firmware` runs the `golden` image a second time, with the host argument
+//! `trace` (the image then stops after a few ticks) and QEMU's execution trace
+//! (`-d exec,nochain`), which logs every translation block executed. Calls made between
+//! [`begin`] and [`end`] are attributed to the bracketed tick: the host counts the blocks
+//! that start at the entry of a `libm` or soft-float function.
 
 use core::ptr::{addr_of_mut, write_volatile};
 

@@ -21,6 +21,24 @@ pub fn figure_parts(prefix: &str, name: &str, value: u64) {
     hprintln!("FIGURE {}_{} {}", prefix, name, value);
 }
 
+/// True when the host command line (semihosting `SYS_GET_CMDLINE`; QEMU builds it from
+/// `-semihosting-config ...,arg=WORD`) contains `word` as a whole word.
+pub fn host_arg(word: &str) -> bool {
+    let mut buf = [0u8; 128];
+    let mut block = [buf.as_mut_ptr() as usize, buf.len()];
+    // SAFETY: SYS_GET_CMDLINE writes at most `block[1]` bytes to `block[0]` and stores the
+    // length back into `block[1]`; both live until the call returns.
+    let status =
+        unsafe { cortex_m_semihosting::syscall1(nr::GET_CMDLINE, block.as_mut_ptr() as usize) };
+    if status != 0 {
+        return false;
+    }
+    let len = block[1].min(buf.len());
+    buf[..len]
+        .split(|&b| b == b' ')
+        .any(|w| w == word.as_bytes())
+}
+
 /// Ends the QEMU run with `status` as the process exit status.
 pub fn exit(status: u32) -> ! {
     let block = [APPLICATION_EXIT, status as usize];

@@ -4,9 +4,9 @@
 //! Figures come from three places:
 //! - `FIGURE <name> <value>` lines the images print (instruction counts, stack use);
 //! - the section headers of the ELF files (`.text`, `.rodata`, `.data`, `.bss`);
-//! - a second run of the budget image with QEMU's execution trace, restricted by
-//!   `-dfilter` to the entry points of `libm`, soft-float and marker functions, which
-//!   counts the calls made inside each bracketed tick (`PROBE <name>` lines name them).
+//! - a second, short run of the golden image with QEMU's execution trace, which counts the
+//!   calls into `libm` and soft-float functions made inside each tick bracketed by the
+//!   probe markers (`PROBE <name>` lines name them).
 
 use std::collections::BTreeMap;
 use std::env;
@@ -18,6 +18,7 @@ use super::{Result, project_root};
 
 pub(crate) const USAGE: &str = "\
 cargo xtask firmware [--update] [--enforce-budgets]
+cargo xtask firmware --record-golden
 
 Builds the firmware images (firmware/, thumbv7em-none-eabihf), runs them in QEMU
 (qemu-system-arm, machine mps2-an386, -icount shift=6) and checks every figure against
@@ -29,19 +30,22 @@ marks those over budget.
 
   --update            rewrite firmware/snapshot.toml with the figures just measured
   --enforce-budgets   fail when a figure is over its budget
+  --record-golden     only rewrite firmware/golden/paper_asmc.bin: run the paper scenario
+                      in the host simulator and replay its windows through the host f32
+                      and f64 cascades (firmware/golden-gen); commit the file afterwards
 
 Without qemu-system-arm the images are still built and their section sizes checked; the
 QEMU run is skipped with a message, or fails when KESTREL_REQUIRE_QEMU=1 (as in CI).
 ";
 
 /// Images in `firmware/src/bin/`, run in this order.
-const IMAGES: &[&str] = &["empty", "footprint", "budget"];
+const IMAGES: &[&str] = &["empty", "footprint", "budget", "golden"];
 /// The image without controller code.
 const EMPTY_IMAGE: &str = "empty";
 /// The `empty` image plus the controller: the difference is `controller_flash_bytes`.
 const FOOTPRINT_IMAGE: &str = "footprint";
-/// The image holding the measured workloads (also the one traced for library calls).
-const BUDGET_IMAGE: &str = "budget";
+/// The image whose ticks are traced for library calls.
+const TRACE_IMAGE: &str = "golden";
 /// Snapshot of the figures, relative to the project root.
 const SNAPSHOT: &str = "firmware/snapshot.toml";
 /// A figure may exceed its snapshot value by at most this much (percent).
@@ -66,6 +70,21 @@ const BUDGETS: &[Budget] = &[
         figure: "inner_tick_instructions_worst",
         limit: 5_000,
         what: "worst inner (attitude) tick, instructions",
+    },
+    Budget {
+        figure: "paper_outer_tick_instructions_worst",
+        limit: 150_000,
+        what: "worst outer tick, paper scenario windows, instructions",
+    },
+    Budget {
+        figure: "paper_inner_tick_instructions_worst",
+        limit: 5_000,
+        what: "worst inner tick, paper scenario windows, instructions",
+    },
+    Budget {
+        figure: "paper_cascade_stack_bytes",
+        limit: 16 * 1024,
+        what: "peak stack of a full tick, paper scenario windows, bytes",
     },
     Budget {
         figure: "asmc_tick_instructions_worst",
@@ -103,6 +122,7 @@ pub(crate) fn command(args: &[String]) -> Result<()> {
         match arg.as_str() {
             "--update" => update = true,
             "--enforce-budgets" => enforce_budgets = true,
+            "--record-golden" => return record_golden(),
             "--help" | "-h" => {
                 print!("{USAGE}");
                 return Ok(());
@@ -117,6 +137,28 @@ pub(crate) fn command(args: &[String]) -> Result<()> {
 /// are reported, not enforced.
 pub(crate) fn test_step() -> Result<()> {
     check(false, false)
+}
+
+/// Golden vectors the `golden` image embeds, relative to the project root.
+const GOLDEN_FILE: &str = "firmware/golden/paper_asmc.bin";
+
+/// Runs the host-side generator (its own workspace under `firmware/golden-gen`), from the
+/// project root so that `firmware/.cargo/config.toml` (a thumbv7em target) does not apply.
+fn record_golden() -> Result<()> {
+    let mut c = super::cargo();
+    c.args([
+        "run",
+        "--release",
+        "--manifest-path",
+        "firmware/golden-gen/Cargo.toml",
+        "--target-dir",
+        "firmware/target/golden-gen",
+        "--",
+        GOLDEN_FILE,
+    ]);
+    super::run(c)?;
+    println!("wrote {GOLDEN_FILE}; run `cargo xtask firmware` to check the image against it");
+    Ok(())
 }
 
 fn firmware_dir() -> PathBuf {
@@ -172,7 +214,7 @@ fn check(update: bool, enforce_budgets: bool) -> Result<()> {
         for image in IMAGES {
             figures.extend(run_image(image)?);
         }
-        figures.extend(trace_calls(BUDGET_IMAGE)?);
+        figures.extend(trace_calls(TRACE_IMAGE)?);
         true
     } else if env::var("KESTREL_REQUIRE_QEMU").is_ok_and(|v| v == "1") {
         return Err(format!(
@@ -391,8 +433,14 @@ fn call_kind(name: &str) -> Option<CallKind> {
     }
 }
 
-/// Runs `image` again under `-d exec,nochain` and counts, for every `PROBE` region, the
-/// entries into libm and soft-double functions.
+/// Runs `image` again with the host argument `trace` (it then replays only a few ticks,
+/// bracketing some with the probe markers) under QEMU's `-d exec,nochain` trace, and counts
+/// for every `PROBE` region the entries into libm and soft-double functions.
+///
+/// The trace logs every translation block *before* it runs. Under `-icount` a block can be
+/// abandoned before its first instruction (instruction budget refill) and started again,
+/// which logs the same PC twice in a row; nothing else can run in between, and a function
+/// entry is never its own loop head, so repeated entries of one PC count once.
 fn trace_calls(image: &str) -> Result<Figures> {
     let elf_file = elf_path(image);
     let elf =
@@ -411,22 +459,26 @@ fn trace_calls(image: &str) -> Result<Figures> {
             "{image}: probe marker functions missing from the ELF"
         ));
     }
-    let filter: Vec<String> = entries.keys().map(|a| format!("{a:#x}+0x1")).collect();
     let log = firmware_dir().join("target").join(format!("{image}.trace"));
     let mut words = runner_command()?;
     let program = words.remove(0);
+    let semihosting = words
+        .iter()
+        .position(|w| w == "-semihosting-config")
+        .and_then(|i| words.get_mut(i + 1))
+        .ok_or("the runner has no `-semihosting-config` option")?;
+    semihosting.push_str(",arg=");
+    semihosting.push_str(image);
+    semihosting.push_str(",arg=trace");
     let mut c = Command::new(program);
     // The runner ends with `-kernel`: the ELF comes first, the trace options after it.
     c.args(&words)
         .arg(&elf_file)
-        .args(["-d", "exec,nochain", "-dfilter"])
-        .arg(filter.join(","))
-        .arg("-D")
+        .args(["-d", "exec,nochain", "-D"])
         .arg(&log)
         .current_dir(firmware_dir());
     eprintln!(
-        "$ {QEMU} ... -d exec,nochain -dfilter <{} entry points> {}",
-        filter.len(),
+        "$ {QEMU} ... {} -d exec,nochain (host argument `trace`)",
         elf_file.display()
     );
     let out = c
@@ -445,11 +497,17 @@ fn trace_calls(image: &str) -> Result<Figures> {
 
     let mut regions: Vec<BTreeMap<String, (CallKind, u64)>> = Vec::new();
     let mut open: Option<BTreeMap<String, (CallKind, u64)>> = None;
+    let mut previous_pc = None;
     for line in text.lines() {
         let Some(pc) = trace_pc(line) else { continue };
+        let repeated = previous_pc == Some(pc);
+        previous_pc = Some(pc);
         let Some((kind, name)) = entries.get(&pc) else {
             continue;
         };
+        if repeated {
+            continue;
+        }
         match (kind, open.as_mut()) {
             (CallKind::ProbeBegin, None) => open = Some(BTreeMap::new()),
             (CallKind::ProbeBegin, Some(_)) => {
@@ -461,7 +519,7 @@ fn trace_calls(image: &str) -> Result<Figures> {
             (_, None) => {}
         }
     }
-    if regions.len() != names.len() {
+    if regions.len() != names.len() || regions.is_empty() {
         return Err(format!(
             "{image}: {} PROBE lines but {} traced regions",
             names.len(),

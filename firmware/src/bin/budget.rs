@@ -1,8 +1,8 @@
 //! Instruction and stack budgets of the controller code, ticked in `f32` on the Cortex-M4F.
 //!
 //! Every workload reports `<name>_ticks`, `<name>_instructions_median`,
-//! `<name>_instructions_worst` and `<name>_stack_bytes`; one tick of each is also traced by
-//! the host for its library calls (`<name>_libm_calls`, `<name>_soft_double_calls`).
+//! `<name>_instructions_worst` and `<name>_stack_bytes`. (The library calls of a tick are
+//! counted on the `golden` image.)
 //!
 //! - `plant_rk4`: one RK4 step of the QDrone2 rigid body, eq. (4) (the model the
 //!   controller crates share; the simulator integrates it at 1 kHz).
@@ -16,20 +16,25 @@
 //!   stack of either. Closed loop with the f32 plant: an 8 s flight from hover at
 //!   `[0 0 1]` m to `[3 4 1.5]` m (minimum-jerk, 5 s) with the three half-sine pulses of
 //!   Table II (amplitudes and 1.5 s duration as in the paper, onsets at 1, 3 and 5 s).
-//!   Also `outer_tick_qp_iterations_worst` and `outer_tick_fallback_solves` (ADMM answers).
+//!   Also `outer_tick_qp_iterations_worst`, `outer_tick_fallback_solves` (ADMM answers) and
+//!   `cascade_state_bytes`, the size of the `PaperFlightController<f32>` object.
 #![no_std]
 #![no_main]
 
 use cortex_m_rt::entry;
 use kestrel::kestrel_qp::SolverKind;
-use kestrel::{CascadeSettings, ControllerKind, PaperFlightController, Reference, ReferencePreview};
+use kestrel::{
+    CascadeSettings, ControllerKind, PaperFlightController, Reference, ReferencePreview,
+};
 use kestrel_asmc::{AsmcSettings, AttitudeController, AttitudeReference};
+use kestrel_firmware::clock::InstructionClock;
 use kestrel_firmware::stats::TickStats;
 use kestrel_firmware::workload::Meter;
-use kestrel_firmware::clock::InstructionClock;
 use kestrel_firmware::workload::Workload;
 use kestrel_firmware::{EXIT_OK, fail, report};
-use kestrel_plant::{Channel, DisturbanceSchedule, GeneralizedInput, HalfSinePulse, Quadrotor, State};
+use kestrel_plant::{
+    Channel, DisturbanceSchedule, GeneralizedInput, HalfSinePulse, Quadrotor, State,
+};
 use nalgebra::Vector3;
 
 /// Inner-loop and plant step (s): 1 kHz.
@@ -50,9 +55,7 @@ fn plant_rk4(clock: &mut InstructionClock) {
             thrust: 0.5,
             torque: Vector3::new(0.01 * libm::sinf(phase), 0.01 * libm::cosf(phase), 0.001),
         };
-        let step = work.tick(clock, k == PLANT_TICKS / 2, || {
-            plant.step(&mut state, &input, DT)
-        });
+        let step = work.tick(clock, false, || plant.step(&mut state, &input, DT));
         if let Err(e) = step {
             fail(format_args!("plant step {k} failed: {e}"))
         }
@@ -94,7 +97,7 @@ fn attitude_loop(clock: &mut InstructionClock, name: &'static str, settings: Asm
         let t = k as f32 * DT;
         let reference = attitude_reference(t);
         let (attitude, body_rate) = (state.attitude, state.body_rate);
-        let out = work.tick(clock, k == ATTITUDE_TICKS / 2, || {
+        let out = work.tick(clock, false, || {
             controller.step(attitude, body_rate, &reference, DT)
         });
         if let Some(fault) = out.fault {
@@ -112,7 +115,7 @@ fn attitude_loop(clock: &mut InstructionClock, name: &'static str, settings: Asm
     // The loop must have tracked: a controller that diverged would make the figures moot.
     // (Integers only in messages: float formatting would add its code to the flash figure.)
     let error = (state.attitude - attitude_reference(ATTITUDE_TICKS as f32 * DT).attitude).abs();
-    if !(error.x < 0.1 && error.y < 0.1) {
+    if error.x.is_nan() || error.y.is_nan() || error.x >= 0.1 || error.y >= 0.1 {
         let mrad = |x: f32| (x * 1000.0) as i32;
         fail(format_args!(
             "{name}: attitude not tracked, final roll/pitch error {}/{} mrad",
@@ -175,15 +178,9 @@ fn cascade(clock: &mut InstructionClock) {
             yaw: 0.0,
             yaw_rate: 0.0,
         };
-        // One outer and one inner tick, a second into the flight, go to the call count.
-        let trace = match k {
-            1000 => Some("outer_tick"),
-            1010 => Some("inner_tick"),
-            _ => None,
-        };
         let measured = state;
         let (out, instructions) =
-            meter.tick(clock, trace, || controller.step(&measured, &reference));
+            meter.tick(clock, None, || controller.step(&measured, &reference));
         if out.outer_ran {
             outer.record(instructions);
             if let Some(mpc) = out.outer.mpc {
@@ -204,12 +201,18 @@ fn cascade(clock: &mut InstructionClock) {
     }
     // The flight must have reached the goal: a diverged loop would make the figures moot.
     let miss = (state.position - Vector3::from(GOAL)).norm();
-    if !(miss < 0.25) {
-        fail(format_args!("cascade: ended {} mm from the goal", (miss * 1000.0) as i32))
+    if miss.is_nan() || miss >= 0.25 {
+        fail(format_args!(
+            "cascade: ended {} mm from the goal",
+            (miss * 1000.0) as i32
+        ))
     }
     inner.report("inner_tick");
     outer.report("outer_tick");
     report::figure("cascade_stack_bytes", meter.stack_peak() as u64);
+    // RAM the controller object itself occupies (QP matrices, factors, warm start, estimates).
+    let state_bytes = core::mem::size_of::<PaperFlightController<f32>>();
+    report::figure("cascade_state_bytes", state_bytes as u64);
     report::figure("outer_tick_qp_iterations_worst", qp_iterations_worst as u64);
     report::figure("outer_tick_fallback_solves", fallback_solves);
 }

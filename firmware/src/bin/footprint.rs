@@ -62,5 +62,9 @@ fn main() -> ! {
         unsafe { write_volatile(addr_of_mut!(OUTPUT), gf) };
     }
     // All-zero input is the origin at rest, level, with a hold reference: no fault.
-    report::exit(if faults == 0 { EXIT_OK } else { EXIT_CHECK_FAILED })
+    report::exit(if faults == 0 {
+        EXIT_OK
+    } else {
+        EXIT_CHECK_FAILED
+    })
 }

@@ -1,0 +1,277 @@
+//! The cascade in f32 on the Cortex-M4F over the golden vectors recorded by the host
+//! simulator (`firmware/golden/paper_asmc.bin`, written by `cargo xtask firmware
+//! --record-golden`; layout in `firmware/golden-gen/src/main.rs`).
+//!
+//! Each window of the paper scenario (the thrust pulse at 25 s, the roll-torque pulse at
+//! 30 s) is replayed through a fresh `PaperFlightController<f32>`: the measured state and the
+//! reference preview in, `GF` out. Every output is compared with the host's f32 and f64 runs
+//! of the same cascade on the same inputs; any difference beyond the tolerances below, or
+//! any fault, fails the image (exit status 1).
+//!
+//! Tolerances, per `GF` channel, `|mcu − host| ≤ atol + rtol·|host|`:
+//! - against the host **f32** run: `atol = 1e-5` (N, N m), `rtol = 1e-5`. The code and the
+//!   f32 inputs are identical and both FPUs round every operation to nearest, so the only
+//!   source of difference is the transcendental functions (`sinf`, `atan2f`, `asinf`, ... in
+//!   the outer loop): `libm` on the target, the platform math library on the host, which may
+//!   differ in the last bit. Measured differences are printed (`max |mcu − host f32|`).
+//! - against the host **f64** run: `atol = 1e-4`, `rtol = 1e-4`: f32 rounding (unit
+//!   roundoff 6e-8) accumulated through the QP solve and the adaptation. The host's own
+//!   f32-vs-f64 difference on these windows is about 2e-6 (printed by the generator).
+//!
+//! Also measures the paper scenario's ticks: `paper_inner_tick_*`, `paper_outer_tick_*`,
+//! `paper_cascade_stack_bytes`.
+//!
+//! With the host argument `trace` (`-semihosting-config ...,arg=trace`) it stops after
+//! [`TRACE_TICKS`] ticks of the first window, with one outer and one inner tick bracketed
+//! by the probe markers, for the library-call count of `cargo xtask firmware`.
+#![no_std]
+#![no_main]
+
+use cortex_m_rt::entry;
+use kestrel::{
+    CascadeSettings, ControllerKind, PAPER_HORIZON, PaperFlightController, Reference,
+    ReferencePreview, State,
+};
+use kestrel_firmware::stats::TickStats;
+use kestrel_firmware::workload::Meter;
+use kestrel_firmware::{EXIT_CHECK_FAILED, EXIT_OK, fail, report};
+use nalgebra::Vector3;
+
+static GOLDEN: &[u8] = include_bytes!("../../golden/paper_asmc.bin");
+
+const ATOL_F32: f32 = 1.0e-5;
+const RTOL_F32: f32 = 1.0e-5;
+const ATOL_F64: f64 = 1.0e-4;
+const RTOL_F64: f64 = 1.0e-4;
+
+/// Bytes of one tick record: 12 f32 state, 4 f32 host-f32 GF, 4 f64 host-f64 GF.
+const TICK_BYTES: usize = 12 * 4 + 4 * 4 + 4 * 8;
+/// Bytes of one reference sample: position and velocity, 6 f32.
+const REFERENCE_BYTES: usize = 6 * 4;
+/// Ticks of the first window replayed in trace mode, and the two that are traced (the
+/// outer and inner code paths are the same on every tick; only the QP iterations vary).
+const TRACE_TICKS: u32 = 60;
+const TRACED_OUTER_TICK: u32 = 40;
+const TRACED_INNER_TICK: u32 = 50;
+/// Capacity of the per-tick statistics (the file holds a few thousand ticks).
+const MAX_TICKS: usize = 8192;
+
+/// Little-endian reader over the golden file; a read past the end yields `None`.
+struct Reader {
+    at: usize,
+}
+
+impl Reader {
+    fn bytes<const N: usize>(&mut self) -> Option<[u8; N]> {
+        let b = GOLDEN.get(self.at..self.at + N)?.try_into().ok()?;
+        self.at += N;
+        Some(b)
+    }
+    fn u32(&mut self) -> Option<u32> {
+        self.bytes().map(u32::from_le_bytes)
+    }
+    fn f32(&mut self) -> Option<f32> {
+        self.bytes().map(f32::from_le_bytes)
+    }
+    fn f64(&mut self) -> Option<f64> {
+        self.bytes().map(f64::from_le_bytes)
+    }
+    fn vector(&mut self) -> Option<Vector3<f32>> {
+        Some(Vector3::new(self.f32()?, self.f32()?, self.f32()?))
+    }
+}
+
+fn truncated() -> ! {
+    fail(format_args!("golden file truncated"))
+}
+
+/// The worst deviation seen, and where.
+#[derive(Clone, Copy, Default)]
+struct Deviation {
+    worst: f64,
+    window: u32,
+    tick: u32,
+    channel: usize,
+}
+
+impl Deviation {
+    fn update(&mut self, error: f64, window: u32, tick: u32, channel: usize) {
+        if error > self.worst {
+            *self = Deviation {
+                worst: error,
+                window,
+                tick,
+                channel,
+            };
+        }
+    }
+}
+
+#[entry]
+fn main() -> ! {
+    let mut clock = kestrel_firmware::start();
+    let trace_mode = report::host_arg("trace");
+    let mut r = Reader { at: 0 };
+    if r.bytes::<4>() != Some(*b"KGV1") {
+        fail(format_args!("golden file: bad magic"))
+    }
+    let (Some(horizon), Some(per_outer), Some(windows), Some(inner_period), Some(kind)) =
+        (r.u32(), r.u32(), r.u32(), r.f32(), r.u32())
+    else {
+        truncated()
+    };
+    let settings = CascadeSettings::<f32>::paper(ControllerKind::Asmc);
+    if horizon as usize != PAPER_HORIZON
+        || per_outer != settings.inner_ticks_per_outer
+        || (inner_period - settings.inner_period()).abs() > 1e-6 * inner_period
+        || kind != 0
+    {
+        fail(format_args!(
+            "golden file is for another cascade (N = {horizon}, R = {per_outer}, kind {kind})"
+        ))
+    }
+
+    let mut meter = Meter::new("paper_cascade");
+    let mut inner = TickStats::<MAX_TICKS>::new();
+    let mut outer = TickStats::<{ MAX_TICKS / 20 }>::new();
+    let (mut dev32, mut dev64) = (Deviation::default(), Deviation::default());
+    let mut mismatches = 0u32;
+    let mut ticks_total = 0u32;
+    for window in 0..windows {
+        let (Some(ticks), Some(start)) = (r.u32(), r.f32()) else {
+            truncated()
+        };
+        let outer_ticks = ticks.div_ceil(per_outer) as usize;
+        let references = r.at;
+        r.at += (outer_ticks + PAPER_HORIZON - 1) * REFERENCE_BYTES;
+        if GOLDEN.len() < r.at + ticks as usize * TICK_BYTES {
+            truncated()
+        }
+        let Ok(mut controller) = PaperFlightController::<f32>::new(&settings) else {
+            fail(format_args!("the paper cascade settings were rejected"))
+        };
+        let mut reference = Reference::<f32, PAPER_HORIZON>::hold(Vector3::zeros(), 0.0);
+        let ticks = if trace_mode {
+            ticks.min(TRACE_TICKS)
+        } else {
+            ticks
+        };
+        for k in 0..ticks {
+            let outer_due = k % per_outer == 0;
+            if outer_due {
+                let j = (k / per_outer) as usize;
+                reference.preview = ReferencePreview::from_fn(|i| {
+                    let mut at = Reader {
+                        at: references + (j + i) * REFERENCE_BYTES,
+                    };
+                    let nan = Vector3::repeat(f32::NAN);
+                    (at.vector().unwrap_or(nan), at.vector().unwrap_or(nan))
+                });
+            }
+            let (Some(p), Some(v), Some(eta), Some(omega)) =
+                (r.vector(), r.vector(), r.vector(), r.vector())
+            else {
+                truncated()
+            };
+            let measured = State {
+                position: p,
+                velocity: v,
+                attitude: eta,
+                body_rate: omega,
+            };
+            let mut host32 = [0.0f32; 4];
+            for x in &mut host32 {
+                *x = r.f32().unwrap_or_else(|| truncated());
+            }
+            let mut host64 = [0.0f64; 4];
+            for x in &mut host64 {
+                *x = r.f64().unwrap_or_else(|| truncated());
+            }
+
+            let trace = match (trace_mode, k) {
+                (true, TRACED_OUTER_TICK) => Some("paper_outer_tick"),
+                (true, TRACED_INNER_TICK) => Some("paper_inner_tick"),
+                _ => None,
+            };
+            let (out, instructions) =
+                meter.tick(&mut clock, trace, || controller.step(&measured, &reference));
+            if out.outer_ran != outer_due {
+                fail(format_args!(
+                    "window {window} tick {k}: outer loop out of phase"
+                ))
+            }
+            if out.outer_ran {
+                outer.record(instructions);
+            } else {
+                inner.record(instructions);
+            }
+            ticks_total += 1;
+
+            let gf = out.command.to_array();
+            let mut bad = !out.faults.is_empty();
+            for c in 0..4 {
+                let e32 = (gf[c] - host32[c]).abs();
+                let e64 = (f64::from(gf[c]) - host64[c]).abs();
+                dev32.update(f64::from(e32), window, k, c);
+                dev64.update(e64, window, k, c);
+                let ok32 = e32 <= ATOL_F32 + RTOL_F32 * host32[c].abs();
+                let ok64 = e64 <= ATOL_F64 + RTOL_F64 * host64[c].abs();
+                bad |= !(ok32 && ok64);
+            }
+            if bad {
+                if mismatches < 5 {
+                    cortex_m_semihosting::hprintln!(
+                        "MISMATCH window {} (t0 = {} s) tick {}: mcu {:?} host f32 {:?} host f64 {:?} faults {:?}",
+                        window,
+                        start,
+                        k,
+                        gf,
+                        host32,
+                        host64,
+                        out.faults
+                    );
+                }
+                mismatches += 1;
+            }
+        }
+        if trace_mode {
+            report::exit(if mismatches == 0 {
+                EXIT_OK
+            } else {
+                EXIT_CHECK_FAILED
+            })
+        }
+    }
+    if r.at != GOLDEN.len() {
+        fail(format_args!(
+            "golden file: {} trailing bytes",
+            GOLDEN.len() - r.at
+        ))
+    }
+
+    for (label, d) in [("host f32", dev32), ("host f64", dev64)] {
+        cortex_m_semihosting::hprintln!(
+            "max |mcu - {}| = {:e} (GF channel {}, window {}, tick {})",
+            label,
+            d.worst,
+            d.channel,
+            d.window,
+            d.tick
+        );
+    }
+    cortex_m_semihosting::hprintln!(
+        "golden: {} ticks in {} windows, {} outside tolerance",
+        ticks_total,
+        windows,
+        mismatches
+    );
+    report::figure("golden_ticks", u64::from(ticks_total));
+    inner.report("paper_inner_tick");
+    outer.report("paper_outer_tick");
+    report::figure("paper_cascade_stack_bytes", meter.stack_peak() as u64);
+    report::exit(if mismatches == 0 && ticks_total > 0 {
+        EXIT_OK
+    } else {
+        EXIT_CHECK_FAILED
+    })
+}
