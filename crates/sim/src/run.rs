@@ -3,7 +3,8 @@
 //! Per plant step `dt` (1 ms by default), at `t = k dt`:
 //!
 //! 1. every inner tick (every `dt_inner / dt` plant steps) the controller sees the measured
-//!    state (the true state plus optional seeded noise) and, refreshed on outer ticks, the
+//!    state (the true state plus optional seeded noise, optionally delayed by
+//!    `sensor_noise.latency`) and, refreshed on outer ticks, the
 //!    reference preview `p^r, v^r` at `t + Ts, …, t + N Ts`; its generalized input
 //!    `GF_ctrl` is then held constant (zero-order hold) until the next inner tick;
 //! 2. the optional actuator model turns `GF_ctrl` into what the rotors produce;
@@ -14,6 +15,7 @@
 //! Every `log_period` the signals are recorded in a [`Sample`]; the metrics of eq. (34)–(36)
 //! are computed from exactly those samples inside the scenario's window.
 
+use std::collections::VecDeque;
 use std::fmt;
 
 use kestrel::kestrel_asmc::{Adaptation, AdaptiveEstimates, AsmcSettings, Safeguard};
@@ -526,6 +528,11 @@ where
         schedule.push(pulse.to_plant()).map_err(SimError::Plant)?;
     }
     let mut noise = SensorNoise::new(scenario.sensor_noise, scenario.seed);
+    // Measurement latency in whole inner ticks: the controller gets the oldest of the last
+    // `latency_ticks + 1` measurements (the first one until the buffer has filled).
+    let latency_ticks =
+        (scenario.sensor_noise.latency * scenario.rates.inner_rate).round() as usize;
+    let mut delayed: VecDeque<State<f64>> = VecDeque::with_capacity(latency_ticks + 1);
     // GF's thrust is relative to hover, U_T = m g + U_z (eq. 5), and the controller's m may
     // differ from the plant's (`plant.mass_scale`). The physical total thrust is what
     // carries over, so U_z is re-referenced to the plant's hover at the plant boundary;
@@ -569,7 +576,13 @@ where
             if (k / per_inner).is_multiple_of(per_outer) {
                 trajectory.preview_into(t, rates.outer_period, &mut preview);
             }
-            let measured = noise.measure(&state);
+            let fresh = noise.measure(&state);
+            delayed.push_back(fresh);
+            let measured = if delayed.len() > latency_ticks {
+                delayed.pop_front().unwrap_or(fresh)
+            } else {
+                delayed.front().copied().unwrap_or(fresh)
+            };
             output = control(&ControlInput {
                 measured: &measured,
                 preview: &preview,

@@ -598,6 +598,9 @@ pub struct SensorNoiseConfig {
     pub attitude_std_deg: f64,
     /// Standard deviation of each body rate, deg/s. Default 0.5.
     pub rate_std_deg: f64,
+    /// Measurement latency, s, ≥ 0: the controller is given the measurement taken this
+    /// long before, rounded to whole inner periods (independent of `enabled`). Default 0.
+    pub latency: f64,
 }
 
 impl Default for SensorNoiseConfig {
@@ -608,6 +611,7 @@ impl Default for SensorNoiseConfig {
             velocity_std: 0.01,
             attitude_std_deg: 0.1,
             rate_std_deg: 0.5,
+            latency: 0.0,
         }
     }
 }
@@ -991,6 +995,7 @@ impl Scenario {
         non_negative("sensor_noise.velocity_std", n.velocity_std)?;
         non_negative("sensor_noise.attitude_std_deg", n.attitude_std_deg)?;
         non_negative("sensor_noise.rate_std_deg", n.rate_std_deg)?;
+        non_negative("sensor_noise.latency", n.latency)?;
 
         non_negative("metrics.start", self.metrics.start)?;
         let (start, end) = self.metric_window();
