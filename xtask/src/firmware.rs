@@ -30,6 +30,9 @@ marks those over budget.
 
   --update            rewrite firmware/snapshot.toml with the figures just measured
   --enforce-budgets   fail when a figure is over its budget
+  --profile NAME      build and measure with another cargo profile of firmware/Cargo.toml
+                      (e.g. `size`); its figures are printed and compared with the
+                      budgets, not with the snapshot (which holds `release` figures)
   --record-golden     only rewrite firmware/golden/paper_asmc.bin: run the paper scenario
                       in the host simulator and replay its windows through the host f32
                       and f64 cascades (firmware/golden-gen); commit the file afterwards
@@ -115,13 +118,28 @@ const BUDGETS: &[Budget] = &[
 
 type Figures = BTreeMap<String, u64>;
 
+/// What `cargo xtask firmware` was asked to do.
+struct Options {
+    update: bool,
+    enforce_budgets: bool,
+    /// Cargo profile of the images; the snapshot holds `release` figures only.
+    profile: String,
+}
+
 pub(crate) fn command(args: &[String]) -> Result<()> {
-    let mut update = false;
-    let mut enforce_budgets = false;
-    for arg in args {
+    let mut options = Options {
+        update: false,
+        enforce_budgets: false,
+        profile: "release".into(),
+    };
+    let mut args = args.iter();
+    while let Some(arg) = args.next() {
         match arg.as_str() {
-            "--update" => update = true,
-            "--enforce-budgets" => enforce_budgets = true,
+            "--update" => options.update = true,
+            "--enforce-budgets" => options.enforce_budgets = true,
+            "--profile" => {
+                options.profile = args.next().ok_or("--profile needs a name")?.clone();
+            }
             "--record-golden" => return record_golden(),
             "--help" | "-h" => {
                 print!("{USAGE}");
@@ -130,13 +148,20 @@ pub(crate) fn command(args: &[String]) -> Result<()> {
             other => return Err(format!("unknown firmware option `{other}`\n\n{USAGE}")),
         }
     }
-    check(update, enforce_budgets)
+    if options.update && options.profile != "release" {
+        return Err("the snapshot holds release figures: --update takes no --profile".into());
+    }
+    check(&options)
 }
 
 /// The firmware step of `cargo xtask test`: the snapshot check, never an update; budgets
 /// are reported, not enforced.
 pub(crate) fn test_step() -> Result<()> {
-    check(false, false)
+    check(&Options {
+        update: false,
+        enforce_budgets: false,
+        profile: "release".into(),
+    })
 }
 
 /// Golden vectors the `golden` image embeds, relative to the project root.
@@ -165,11 +190,11 @@ fn firmware_dir() -> PathBuf {
     project_root().join("firmware")
 }
 
-fn elf_path(image: &str) -> PathBuf {
+fn elf_path(image: &str, profile: &str) -> PathBuf {
     firmware_dir()
         .join("target")
         .join(TARGET)
-        .join("release")
+        .join(profile)
         .join(image)
 }
 
@@ -188,17 +213,20 @@ fn qemu_available() -> bool {
         .is_ok_and(|o| o.status.success())
 }
 
-fn check(update: bool, enforce_budgets: bool) -> Result<()> {
+fn check(options: &Options) -> Result<()> {
+    let (update, profile) = (options.update, options.profile.as_str());
+    // Other profiles (for example `size`) are measured and compared with the budgets only.
+    let compare = profile == "release";
     let mut c = firmware_cargo();
-    c.args(["build", "--release", "--bins"]);
+    c.args(["build", "--profile", profile, "--bins"]);
     super::run(c)?;
 
     let mut figures = Figures::new();
     for image in IMAGES {
-        let sizes = elf_sizes(
-            &fs::read(elf_path(image))
-                .map_err(|e| format!("cannot read {}: {e}", elf_path(image).display()))?,
-        )?;
+        let sizes =
+            elf_sizes(&fs::read(elf_path(image, profile)).map_err(|e| {
+                format!("cannot read {}: {e}", elf_path(image, profile).display())
+            })?)?;
         for (name, value) in sizes {
             figures.insert(format!("{image}_{name}"), value);
         }
@@ -212,9 +240,9 @@ fn check(update: bool, enforce_budgets: bool) -> Result<()> {
 
     let ran = if qemu_available() {
         for image in IMAGES {
-            figures.extend(run_image(image)?);
+            figures.extend(run_image(image, profile)?);
         }
-        figures.extend(trace_calls(TRACE_IMAGE)?);
+        figures.extend(trace_calls(TRACE_IMAGE, profile)?);
         true
     } else if env::var("KESTREL_REQUIRE_QEMU").is_ok_and(|v| v == "1") {
         return Err(format!(
@@ -232,7 +260,7 @@ fn check(update: bool, enforce_budgets: bool) -> Result<()> {
     }
 
     let snapshot_path = project_root().join(SNAPSHOT);
-    let snapshot = if update {
+    let snapshot = if update || !compare {
         Figures::new()
     } else {
         let text = fs::read_to_string(&snapshot_path).map_err(|e| {
@@ -252,7 +280,7 @@ fn check(update: bool, enforce_budgets: bool) -> Result<()> {
             None => ("-".to_string(), String::new()),
         };
         println!("{name:<44} {value:>10} {old:>10} {change:>8}");
-        if update {
+        if update || !compare {
             continue;
         }
         match snapshot.get(name) {
@@ -262,6 +290,11 @@ fn check(update: bool, enforce_budgets: bool) -> Result<()> {
             )),
             Some(_) => {}
         }
+    }
+    if !compare {
+        println!(
+            "\n(profile `{profile}`: figures not compared with {SNAPSHOT}, which holds `release`)"
+        );
     }
     if !update && ran {
         for name in snapshot.keys() {
@@ -297,7 +330,7 @@ fn check(update: bool, enforce_budgets: bool) -> Result<()> {
 
     if !over.is_empty() {
         let list = over.join(", ");
-        if enforce_budgets {
+        if options.enforce_budgets {
             failures.push(format!("over budget: {list}"));
         } else {
             println!("\nfirmware: OVER BUDGET (reported, not enforced): {list}");
@@ -338,10 +371,10 @@ fn percent_change(old: u64, new: u64) -> String {
 
 /// Runs one image with the QEMU runner of `firmware/.cargo/config.toml`, echoes its
 /// output and returns its `FIGURE` lines.
-fn run_image(image: &str) -> Result<Figures> {
+fn run_image(image: &str, profile: &str) -> Result<Figures> {
     let mut c = firmware_cargo();
-    c.args(["run", "--release", "--quiet", "--bin", image]);
-    eprintln!("$ (firmware) cargo run --release --quiet --bin {image}");
+    c.args(["run", "--profile", profile, "--quiet", "--bin", image]);
+    eprintln!("$ (firmware) cargo run --profile {profile} --quiet --bin {image}");
     let out = c
         .output()
         .map_err(|e| format!("cannot start cargo run for {image}: {e}"))?;
@@ -441,8 +474,8 @@ fn call_kind(name: &str) -> Option<CallKind> {
 /// abandoned before its first instruction (instruction budget refill) and started again,
 /// which logs the same PC twice in a row; nothing else can run in between, and a function
 /// entry is never its own loop head, so repeated entries of one PC count once.
-fn trace_calls(image: &str) -> Result<Figures> {
-    let elf_file = elf_path(image);
+fn trace_calls(image: &str, profile: &str) -> Result<Figures> {
+    let elf_file = elf_path(image, profile);
     let elf =
         fs::read(&elf_file).map_err(|e| format!("cannot read {}: {e}", elf_file.display()))?;
     let mut entries: BTreeMap<u32, (CallKind, String)> = BTreeMap::new();
