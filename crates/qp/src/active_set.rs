@@ -164,7 +164,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         let s = if k < N {
             v[k]
         } else {
-            dot(col(&problem.at, k - N), v.as_slice())
+            problem.row_dot(k - N, v.as_slice())
         };
         if upper { -s } else { s }
     }
@@ -197,9 +197,10 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                 self.d[c] = if upper { -v } else { v };
             }
         } else {
-            let a = col(&problem.at, k - N);
+            let (a, start) = problem.row(k - N);
             for c in 0..N {
-                let v = dot(col(&self.j, c), a);
+                let jc = col(&self.j, c).get(start..).unwrap_or(&[]);
+                let v = dot(jc, a);
                 self.d[c] = if upper { -v } else { v };
             }
         }
@@ -289,6 +290,10 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                 }
                 let (a, b) = two_cols_mut(&mut self.j, c, c + 1);
                 rotate(a, b, cs, sn);
+                // Keep `d = Jᵀ n` of the constraint being added consistent with the new J.
+                let (dc, dn) = (self.d[c], self.d[c + 1]);
+                self.d[c] = cs * dc + sn * dn;
+                self.d[c + 1] = cs * dn - sn * dc;
             }
         }
         self.q = q - 1;
@@ -486,12 +491,13 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             refined = false;
             let b = Self::rhs(bounds, k, upper);
             let mut added_mult = T::zero();
+            // `d = Jᵀ n` is computed once per added constraint; drops rotate it along.
+            self.compute_d(problem, k, upper);
             loop {
                 if iterations >= max_iter {
                     return self.finish(Status::MaxIterations, iterations);
                 }
                 iterations += 1;
-                self.compute_d(problem, k, upper);
                 let q = self.q;
                 let dependent = self.is_dependent(settings);
                 // Dual step r = R⁻¹ d₁.

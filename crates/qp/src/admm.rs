@@ -11,7 +11,7 @@ use nalgebra::{RealField, SMatrix, SVector};
 
 use crate::QpError;
 use crate::active_set::validate_inputs;
-use crate::linalg::{axpy, backward_solve_lower_t, cholesky_in_place, col, forward_solve_lower};
+use crate::linalg::{axpy, backward_solve_lower_t, cholesky_in_place, forward_solve_lower};
 use crate::problem::Problem;
 use crate::types::{Activity, Bounds, QpSolver, Solution, SolverKind, Status, WorkingSet};
 
@@ -218,7 +218,12 @@ impl<T: RealField + Copy, const N: usize, const M: usize> AdmmCore<T, N, M> {
             }
             for j in 0..M {
                 let w = rho * self.za[j] - self.ya[j];
-                axpy(self.xt.as_mut_slice(), w, col(&problem.at, j));
+                let (row, start) = problem.row(j);
+                axpy(
+                    self.xt.as_mut_slice().get_mut(start..).unwrap_or(&mut []),
+                    w,
+                    row,
+                );
             }
             forward_solve_lower(&self.kfac, self.xt.as_mut_slice());
             backward_solve_lower_t(&self.kfac, self.xt.as_mut_slice());

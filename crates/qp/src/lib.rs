@@ -77,9 +77,9 @@
 //!
 //! | type (`N = M = 60`)       | `f32`     | `f64`      |
 //! |---------------------------|-----------|------------|
-//! | [`ActiveSetSolver`]       | 75 728 B  | 150 632 B  |
-//! | [`AdmmSolver`]            | 47 016 B  | 93 864 B   |
-//! | [`FallbackSolver`]        | 92 368 B  | 183 864 B  |
+//! | [`ActiveSetSolver`]       | 76 688 B  | 151 592 B  |
+//! | [`AdmmSolver`]            | 47 976 B  | 94 824 B   |
+//! | [`FallbackSolver`]        | 93 328 B  | 184 824 B  |
 //! | [`WorkingSet`]            | 120 B     | 120 B      |
 //!
 //! - Measured iteration counts (`cargo test -p kestrel-qp --test api warm_start --

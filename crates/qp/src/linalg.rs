@@ -42,6 +42,8 @@ pub(crate) fn two_cols_mut<T, const R: usize, const C: usize>(
 #[inline]
 pub(crate) fn dot<T: RealField + Copy>(a: &[T], b: &[T]) -> T {
     let zero = T::zero();
+    let n = a.len().min(b.len());
+    let (a, b) = (a.get(..n).unwrap_or(&[]), b.get(..n).unwrap_or(&[]));
     let (mut s0, mut s1, mut s2, mut s3) = (zero, zero, zero, zero);
     let mut ca = a.chunks_exact(4);
     let mut cb = b.chunks_exact(4);

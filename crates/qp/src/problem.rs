@@ -15,6 +15,10 @@ pub(crate) struct Problem<T, const N: usize, const M: usize> {
     pub(crate) at: SMatrix<T, N, M>,
     /// `1 / ‖A_j‖` (1 for a zero row).
     pub(crate) row_inv_norm: SVector<T, M>,
+    /// Column range `[start, end)` holding the non-zeros of row `j` (empty for a zero
+    /// row). Banded rows such as the MPC's rate rows `x_i − x_{i−1}` then cost `O(width)`
+    /// per product instead of `O(N)`.
+    pub(crate) span: [(usize, usize); M],
 }
 
 impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
@@ -48,6 +52,15 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
                 at[(i, j)] = a[(j, i)];
             }
         }
+        let mut span = [(0usize, 0usize); M];
+        for (j, slot) in span.iter_mut().enumerate() {
+            let column = col(&at, j);
+            let first = column.iter().position(|v| *v != T::zero());
+            let last = column.iter().rposition(|v| *v != T::zero());
+            if let (Some(first), Some(last)) = (first, last) {
+                *slot = (first, last + 1);
+            }
+        }
         let mut row_inv_norm = SVector::<T, M>::zeros();
         for j in 0..M {
             let column = col(&at, j);
@@ -62,7 +75,22 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
             h: sym,
             at,
             row_inv_norm,
+            span,
         })
+    }
+
+    /// The non-zero part of row `j` of `A` and its first column.
+    #[inline]
+    pub(crate) fn row(&self, j: usize) -> (&[T], usize) {
+        let (start, end) = self.span.get(j).copied().unwrap_or((0, 0));
+        (col(&self.at, j).get(start..end).unwrap_or(&[]), start)
+    }
+
+    /// `A_j v` over the non-zero span of row `j`.
+    #[inline]
+    pub(crate) fn row_dot(&self, j: usize, v: &[T]) -> T {
+        let (row, start) = self.row(j);
+        dot(row, v.get(start..).unwrap_or(&[]))
     }
 
     /// `H x` into `out`.
@@ -76,7 +104,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
     /// `A x` into `out`.
     pub(crate) fn a_mul(&self, x: &SVector<T, N>, out: &mut SVector<T, M>) {
         for j in 0..M {
-            out[j] = dot(col(&self.at, j), x.as_slice());
+            out[j] = self.row_dot(j, x.as_slice());
         }
     }
 
@@ -85,7 +113,9 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
         for j in 0..M {
             let yj = y[j];
             if yj != T::zero() {
-                crate::linalg::axpy(out.as_mut_slice(), yj, col(&self.at, j));
+                let (row, start) = self.row(j);
+                let tail = out.as_mut_slice().get_mut(start..).unwrap_or(&mut []);
+                crate::linalg::axpy(tail, yj, row);
             }
         }
     }

@@ -444,32 +444,32 @@ fn documented_sizes_for_60_variables_and_60_rows() {
         (
             "ActiveSetSolver<f32>",
             size_of::<ActiveSetSolver<f32, 60, 60>>(),
-            75_728,
+            76_688,
         ),
         (
             "ActiveSetSolver<f64>",
             size_of::<ActiveSetSolver<f64, 60, 60>>(),
-            150_632,
+            151_592,
         ),
         (
             "AdmmSolver<f32>",
             size_of::<AdmmSolver<f32, 60, 60>>(),
-            47_016,
+            47_976,
         ),
         (
             "AdmmSolver<f64>",
             size_of::<AdmmSolver<f64, 60, 60>>(),
-            93_864,
+            94_824,
         ),
         (
             "FallbackSolver<f32>",
             size_of::<FallbackSolver<f32, 60, 60>>(),
-            92_368,
+            93_328,
         ),
         (
             "FallbackSolver<f64>",
             size_of::<FallbackSolver<f64, 60, 60>>(),
-            183_864,
+            184_824,
         ),
         (
             "Solution<f64>",
