@@ -271,7 +271,7 @@ fn check(options: &Options) -> Result<()> {
 
     let mut failures = Vec::new();
     println!(
-        "\n{:<44} {:>10} {:>10} {:>8}",
+        "\n{:<52} {:>10} {:>10} {:>8}",
         "figure", "measured", "snapshot", "change"
     );
     for (name, value) in &figures {
@@ -279,7 +279,7 @@ fn check(options: &Options) -> Result<()> {
             Some(&old) => (old.to_string(), percent_change(old, *value)),
             None => ("-".to_string(), String::new()),
         };
-        println!("{name:<44} {value:>10} {old:>10} {change:>8}");
+        println!("{name:<52} {value:>10} {old:>10} {change:>8}");
         if update || !compare {
             continue;
         }
@@ -310,19 +310,19 @@ fn check(options: &Options) -> Result<()> {
         match figures.get(b.figure) {
             Some(&v) if v <= b.limit => {
                 println!(
-                    "  ok    {:<44} {v:>8} <= {:>8}  ({})",
+                    "  ok    {:<52} {v:>8} <= {:>8}  ({})",
                     b.figure, b.limit, b.what
                 )
             }
             Some(&v) => {
                 println!(
-                    "  OVER  {:<44} {v:>8} >  {:>8}  ({})",
+                    "  OVER  {:<52} {v:>8} >  {:>8}  ({})",
                     b.figure, b.limit, b.what
                 );
                 over.push(format!("{} = {v} > {}", b.figure, b.limit));
             }
             None => println!(
-                "  --    {:<44} not measured by the current images ({})",
+                "  --    {:<52} not measured by the current images ({})",
                 b.figure, b.what
             ),
         }

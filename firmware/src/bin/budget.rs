@@ -16,7 +16,8 @@
 //!   stack of either. Closed loop with the f32 plant: an 8 s flight from hover at
 //!   `[0 0 1]` m to `[3 4 1.5]` m (minimum-jerk, 5 s) with the three half-sine pulses of
 //!   Table II (amplitudes and 1.5 s duration as in the paper, onsets at 1, 3 and 5 s).
-//!   Also `outer_tick_qp_iterations_worst`, `outer_tick_fallback_solves` (ADMM answers) and
+//!   Also `outer_tick_qp_iterations_worst`, `outer_tick_fallback_solves` (ADMM answers),
+//!   the worst outer tick without and with active-set iterations, and
 //!   `cascade_state_bytes`, the size of the `PaperFlightController<f32>` object.
 #![no_std]
 #![no_main]
@@ -169,6 +170,8 @@ fn cascade(clock: &mut InstructionClock) {
     let mut inner = TickStats::<CASCADE_TICKS>::new();
     let mut outer = TickStats::<{ CASCADE_TICKS / 20 + 1 }>::new();
     let (mut qp_iterations_worst, mut fallback_solves) = (0usize, 0u64);
+    // Worst outer tick whose QP needed no active-set iteration, and one that needed some.
+    let (mut worst_no_iteration, mut worst_iterating) = (0u32, 0u32);
     for k in 0..CASCADE_TICKS {
         let t = k as f32 * dt;
         let reference = Reference {
@@ -185,6 +188,11 @@ fn cascade(clock: &mut InstructionClock) {
             outer.record(instructions);
             if let Some(mpc) = out.outer.mpc {
                 qp_iterations_worst = qp_iterations_worst.max(mpc.iterations);
+                if mpc.iterations == 0 {
+                    worst_no_iteration = worst_no_iteration.max(instructions);
+                } else {
+                    worst_iterating = worst_iterating.max(instructions);
+                }
                 fallback_solves += u64::from(mpc.solver == SolverKind::Admm);
             }
         } else {
@@ -215,6 +223,14 @@ fn cascade(clock: &mut InstructionClock) {
     report::figure("cascade_state_bytes", state_bytes as u64);
     report::figure("outer_tick_qp_iterations_worst", qp_iterations_worst as u64);
     report::figure("outer_tick_fallback_solves", fallback_solves);
+    report::figure(
+        "outer_tick_instructions_worst_without_qp_iteration",
+        u64::from(worst_no_iteration),
+    );
+    report::figure(
+        "outer_tick_instructions_worst_with_qp_iterations",
+        u64::from(worst_iterating),
+    );
 }
 
 #[entry]

@@ -136,6 +136,7 @@ fn main() -> ! {
     let mut outer = TickStats::<{ MAX_TICKS / 20 }>::new();
     let (mut dev32, mut dev64) = (Deviation::default(), Deviation::default());
     let mut mismatches = 0u32;
+    let mut not_bit_identical = 0u32;
     let mut ticks_total = 0u32;
     for window in 0..windows {
         let (Some(ticks), Some(start)) = (r.u32(), r.f32()) else {
@@ -209,6 +210,7 @@ fn main() -> ! {
 
             let gf = out.command.to_array();
             let mut bad = !out.faults.is_empty();
+            not_bit_identical += u32::from(gf != host32);
             for c in 0..4 {
                 let e32 = (gf[c] - host32[c]).abs();
                 let e64 = (f64::from(gf[c]) - host64[c]).abs();
@@ -260,9 +262,10 @@ fn main() -> ! {
         );
     }
     cortex_m_semihosting::hprintln!(
-        "golden: {} ticks in {} windows, {} outside tolerance",
+        "golden: {} ticks in {} windows, {} not bit-identical to the host f32 run, {} outside tolerance",
         ticks_total,
         windows,
+        not_bit_identical,
         mismatches
     );
     report::figure("golden_ticks", u64::from(ticks_total));
