@@ -807,6 +807,46 @@ mod tests {
         assert!(parse_figures("FIGURE a 1\nFIGURE a 2").is_err());
     }
 
+    /// A little-endian ELF32 with a null section, `.text` (alloc+exec, 100 B), `.rodata`
+    /// (alloc, 20 B), `.data` (alloc+write, 8 B), `.bss` (alloc+write, NOBITS, 64 B) and a
+    /// non-allocated `.comment` (5 B).
+    fn synthetic_elf() -> Vec<u8> {
+        let sections: [(u32, u32, u32); 6] = [
+            (0, 0, 0),
+            (1, SHF_ALLOC | SHF_EXECINSTR, 100),
+            (1, SHF_ALLOC, 20),
+            (1, SHF_ALLOC | SHF_WRITE, 8),
+            (SHT_NOBITS, SHF_ALLOC | SHF_WRITE, 64),
+            (1, 0, 5),
+        ];
+        let mut elf = vec![0u8; 52];
+        elf[..6].copy_from_slice(&[0x7f, b'E', b'L', b'F', 1, 1]);
+        elf[0x20..0x24].copy_from_slice(&52u32.to_le_bytes());
+        elf[0x2e..0x30].copy_from_slice(&40u16.to_le_bytes());
+        elf[0x30..0x32].copy_from_slice(&(sections.len() as u16).to_le_bytes());
+        for (kind, flags, size) in sections {
+            let mut h = [0u8; 40];
+            h[4..8].copy_from_slice(&kind.to_le_bytes());
+            h[8..12].copy_from_slice(&flags.to_le_bytes());
+            h[20..24].copy_from_slice(&size.to_le_bytes());
+            elf.extend_from_slice(&h);
+        }
+        elf
+    }
+
+    #[test]
+    fn elf_sections_are_classified() {
+        let sizes = elf_sizes(&synthetic_elf()).unwrap();
+        assert_eq!(sizes["text_bytes"], 100);
+        assert_eq!(sizes["rodata_bytes"], 20);
+        assert_eq!(sizes["data_bytes"], 8);
+        assert_eq!(sizes["bss_bytes"], 64);
+        assert_eq!(sizes["flash_bytes"], 128);
+        assert!(elf_sizes(b"\x7fELF\x02\x01").is_err());
+        assert!(elf_sizes(&synthetic_elf()[..60]).is_err());
+        assert!(elf_functions(&synthetic_elf()).is_err()); // no symbol table
+    }
+
     #[test]
     fn trace_lines_and_names() {
         let line = "Trace 0: 0x7efb [00800400/000045c4/00000010/ff020200] kestrel_probe_end";
