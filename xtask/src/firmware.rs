@@ -342,7 +342,11 @@ fn check(options: &Options) -> Result<()> {
         println!("\nwrote {SNAPSHOT}");
     }
     if failures.is_empty() {
-        println!("\nfirmware: all checks passed");
+        if ran {
+            println!("\nfirmware: all checks passed");
+        } else {
+            println!("\nfirmware: size checks passed; the QEMU run was SKIPPED");
+        }
         Ok(())
     } else {
         Err(format!(
