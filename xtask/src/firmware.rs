@@ -483,12 +483,21 @@ fn trace_calls(image: &str, profile: &str) -> Result<Figures> {
     let elf =
         fs::read(&elf_file).map_err(|e| format!("cannot read {}: {e}", elf_file.display()))?;
     let mut entries: BTreeMap<u32, (CallKind, String)> = BTreeMap::new();
+    // Every function by start address (Thumb addresses carry bit 0; the trace shows the
+    // even PC), for the per-function instruction profile.
+    let mut functions: BTreeMap<u32, (u32, String)> = BTreeMap::new();
     for sym in elf_functions(&elf)? {
         if let Some(kind) = call_kind(&sym.name) {
-            // Thumb function addresses carry bit 0; the trace shows the even PC.
-            entries.insert(sym.value & !1, (kind, sym.name));
+            entries.insert(sym.value & !1, (kind, sym.name.clone()));
         }
+        functions.insert(sym.value & !1, (sym.size, sym.name));
     }
+    let function_at = |pc: u32| -> String {
+        match functions.range(..=pc).next_back() {
+            Some((start, (size, name))) if pc < start + size.max(&1) => short_name(name),
+            _ => format!("{pc:#x}"),
+        }
+    };
     if !entries.values().any(|(k, _)| *k == CallKind::ProbeBegin)
         || !entries.values().any(|(k, _)| *k == CallKind::ProbeEnd)
     {
@@ -511,7 +520,7 @@ fn trace_calls(image: &str, profile: &str) -> Result<Figures> {
     // The runner ends with `-kernel`: the ELF comes first, the trace options after it.
     c.args(&words)
         .arg(&elf_file)
-        .args(["-d", "exec,nochain", "-D"])
+        .args(["-d", "in_asm,exec,nochain", "-D"])
         .arg(&log)
         .current_dir(firmware_dir());
     eprintln!(
@@ -534,23 +543,54 @@ fn trace_calls(image: &str, profile: &str) -> Result<Figures> {
 
     let mut regions: Vec<BTreeMap<String, (CallKind, u64)>> = Vec::new();
     let mut open: Option<BTreeMap<String, (CallKind, u64)>> = None;
+    // Instructions per function inside each region, from the block sizes of `in_asm`.
+    let mut profiles: Vec<BTreeMap<String, u64>> = Vec::new();
+    let mut profile: BTreeMap<String, u64> = BTreeMap::new();
+    // Host code pointer of a translated block -> its guest instruction count. A block is
+    // logged by `in_asm` when translated, just before its first `Trace` line.
+    let mut block_sizes: BTreeMap<String, u64> = BTreeMap::new();
+    let mut translating: Option<u64> = None;
     let mut previous_pc = None;
     for line in text.lines() {
+        if line.starts_with("IN:") {
+            translating = Some(0);
+            continue;
+        }
+        if line.starts_with("0x") && line.contains(":  ") {
+            if let Some(n) = translating.as_mut() {
+                *n += 1;
+            }
+            continue;
+        }
         let Some(pc) = trace_pc(line) else { continue };
+        let host = line.split_whitespace().nth(2).unwrap_or("").to_string();
+        if let Some(n) = translating.take() {
+            block_sizes.insert(host.clone(), n);
+        }
         let repeated = previous_pc == Some(pc);
         previous_pc = Some(pc);
-        let Some((kind, name)) = entries.get(&pc) else {
-            continue;
-        };
         if repeated {
             continue;
         }
+        if open.is_some() {
+            let n = block_sizes.get(&host).copied().unwrap_or(0);
+            *profile.entry(function_at(pc)).or_insert(0) += n;
+        }
+        let Some((kind, name)) = entries.get(&pc) else {
+            continue;
+        };
         match (kind, open.as_mut()) {
-            (CallKind::ProbeBegin, None) => open = Some(BTreeMap::new()),
+            (CallKind::ProbeBegin, None) => {
+                open = Some(BTreeMap::new());
+                profile.clear();
+            }
             (CallKind::ProbeBegin, Some(_)) => {
                 return Err("nested probe regions in the trace".into());
             }
-            (CallKind::ProbeEnd, Some(_)) => regions.extend(open.take()),
+            (CallKind::ProbeEnd, Some(_)) => {
+                regions.extend(open.take());
+                profiles.push(std::mem::take(&mut profile));
+            }
             (CallKind::ProbeEnd, None) => return Err("probe end without begin in the trace".into()),
             (_, Some(region)) => region.entry(short_name(name)).or_insert((*kind, 0)).1 += 1,
             (_, None) => {}
@@ -583,6 +623,17 @@ fn trace_calls(image: &str, profile: &str) -> Result<Figures> {
         figures.insert(format!("{name}_libm_calls"), libm);
         figures.insert(format!("{name}_soft_double_calls"), soft);
     }
+    for (name, profile) in names.iter().zip(&profiles) {
+        let total: u64 = profile.values().sum();
+        let mut by_cost: Vec<(&String, &u64)> = profile.iter().collect();
+        by_cost.sort_by(|a, b| b.1.cmp(a.1));
+        println!(
+            "  [profile] {name}: {total} instructions traced (the markers' calls included); largest:"
+        );
+        for (func, n) in by_cost.iter().take(8) {
+            println!("  [profile]   {n:>8}  {}", readable(func));
+        }
+    }
     Ok(figures)
 }
 
@@ -591,6 +642,17 @@ fn trace_pc(line: &str) -> Option<u32> {
     let inside = line.split_once('[')?.1.split_once(']')?.0;
     let pc = inside.split('/').nth(1)?;
     u32::from_str_radix(pc, 16).ok()
+}
+
+/// Undoes the `$LT$`-style escapes of legacy mangling, for display.
+fn readable(name: &str) -> String {
+    name.replace("$LT$", "<")
+        .replace("$GT$", ">")
+        .replace("$C$", ",")
+        .replace("$u20$", " ")
+        .replace("$RF$", "&")
+        .replace("$u27$", "'")
+        .replace("..", "::")
 }
 
 /// `_ZN4libm4math4cosf4cosf17h...E` -> `libm::math::cosf::cosf`; other names unchanged.
@@ -644,6 +706,7 @@ struct Section {
 struct Symbol {
     name: String,
     value: u32,
+    size: u32,
 }
 
 fn read_u16(data: &[u8], at: usize) -> Result<u16> {
@@ -742,6 +805,7 @@ fn elf_functions(elf: &[u8]) -> Result<Vec<Symbol>> {
         out.push(Symbol {
             name,
             value: read_u32(elf, at + 4)?,
+            size: read_u32(elf, at + 8)?,
         });
     }
     Ok(out)

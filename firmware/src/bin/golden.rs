@@ -34,7 +34,7 @@ use kestrel::{
 };
 use kestrel_firmware::stats::TickStats;
 use kestrel_firmware::workload::Meter;
-use kestrel_firmware::{EXIT_CHECK_FAILED, EXIT_OK, fail, report};
+use kestrel_firmware::{EXIT_CHECK_FAILED, EXIT_OK, fail, probe, report};
 use nalgebra::Vector3;
 
 static GOLDEN: &[u8] = include_bytes!("../../golden/paper_asmc.bin");
@@ -109,8 +109,10 @@ impl Deviation {
 
 #[entry]
 fn main() -> ! {
-    let mut clock = kestrel_firmware::start();
     let trace_mode = report::host_arg("trace");
+    // In trace mode nothing is timed: no calibration and no stack painting, whose loops
+    // would only lengthen QEMU's execution log.
+    let mut clock = (!trace_mode).then(kestrel_firmware::start);
     let mut r = Reader { at: 0 };
     if r.bytes::<4>() != Some(*b"KGV1") {
         fail(format_args!("golden file: bad magic"))
@@ -189,22 +191,31 @@ fn main() -> ! {
                 *x = r.f64().unwrap_or_else(|| truncated());
             }
 
-            let trace = match (trace_mode, k) {
-                (true, TRACED_OUTER_TICK) => Some("paper_outer_tick"),
-                (true, TRACED_INNER_TICK) => Some("paper_inner_tick"),
-                _ => None,
+            let out = match clock.as_mut() {
+                Some(clock) => {
+                    let (out, instructions) =
+                        meter.tick(clock, None, || controller.step(&measured, &reference));
+                    if out.outer_ran {
+                        outer.record(instructions);
+                    } else {
+                        inner.record(instructions);
+                    }
+                    out
+                }
+                None => match k {
+                    TRACED_OUTER_TICK => probe::traced("paper_outer_tick", || {
+                        controller.step(&measured, &reference)
+                    }),
+                    TRACED_INNER_TICK => probe::traced("paper_inner_tick", || {
+                        controller.step(&measured, &reference)
+                    }),
+                    _ => controller.step(&measured, &reference),
+                },
             };
-            let (out, instructions) =
-                meter.tick(&mut clock, trace, || controller.step(&measured, &reference));
             if out.outer_ran != outer_due {
                 fail(format_args!(
                     "window {window} tick {k}: outer loop out of phase"
                 ))
-            }
-            if out.outer_ran {
-                outer.record(instructions);
-            } else {
-                inner.record(instructions);
             }
             ticks_total += 1;
 
