@@ -220,6 +220,16 @@ pub struct RunSummary {
     pub max_qp_iterations: u32,
     /// Plant steps with at least one rotor at a thrust limit.
     pub saturated_steps: u64,
+    /// Switching activity of the attitude loop: total variation of the commanded roll and
+    /// pitch torques over the inner ticks, Σ_k (|Δτ_φ,k| + |Δτ_θ,k|), per second of
+    /// simulated time, N m/s.
+    #[serde(default)]
+    pub torque_variation_rate: f64,
+    /// Switching activity of the attitude loop: sign changes of sat_φ(s_φ) and sat_φ(s_θ)
+    /// (i.e. of s_φ and s_θ) between consecutive inner ticks, both axes summed, per second of
+    /// simulated time, 1/s.
+    #[serde(default)]
+    pub surface_sign_changes_rate: f64,
 }
 
 /// Everything one run produced.
@@ -568,7 +578,12 @@ where
         fault_ticks: 0,
         max_qp_iterations: 0,
         saturated_steps: 0,
+        torque_variation_rate: 0.0,
+        surface_sign_changes_rate: 0.0,
     };
+    // Switching-activity accumulators (roll and pitch), over the inner ticks.
+    let (mut torque_variation, mut sign_changes) = (0.0_f64, 0u64);
+    let mut previous: Option<ControlOutput> = None;
 
     for k in 0..=steps {
         let t = k as f64 * dt;
@@ -594,6 +609,16 @@ where
             summary.max_qp_iterations = summary.max_qp_iterations.max(output.qp_iterations);
             let [_, roll, pitch, _] = output.gf;
             summary.max_roll_pitch_torque = summary.max_roll_pitch_torque.max(roll.hypot(pitch));
+            if let Some(p) = &previous {
+                torque_variation += (roll - p.gf[1]).abs() + (pitch - p.gf[2]).abs();
+                let roll_pitch = |x: &ControlOutput| [x.sliding_surface[0], x.sliding_surface[1]];
+                for (before, now) in roll_pitch(p).into_iter().zip(roll_pitch(&output)) {
+                    if (before > 0.0 && now < 0.0) || (before < 0.0 && now > 0.0) {
+                        sign_changes += 1;
+                    }
+                }
+            }
+            previous = Some(output);
         }
         let disturbance = schedule.at(t);
         let command = GeneralizedInput::from_array(output.gf) + hover_offset;
@@ -637,6 +662,10 @@ where
             summary.failure = Some(format!("plant at t = {t:.3} s: {e}"));
             break;
         }
+    }
+    if summary.end_time > 0.0 {
+        summary.torque_variation_rate = torque_variation / summary.end_time;
+        summary.surface_sign_changes_rate = sign_changes as f64 / summary.end_time;
     }
     summary.in_control = summary.completed
         && summary.max_position_error < LOSS_OF_CONTROL_POSITION_ERROR
