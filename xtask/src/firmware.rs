@@ -75,6 +75,11 @@ const BUDGETS: &[Budget] = &[
         what: "worst inner (attitude) tick, instructions",
     },
     Budget {
+        figure: "step_outer_tick_instructions_worst",
+        limit: 150_000,
+        what: "worst outer tick, 2 m reference step (stress), instructions",
+    },
+    Budget {
         figure: "paper_outer_tick_instructions_worst",
         limit: 150_000,
         what: "worst outer tick, paper scenario windows, instructions",

@@ -19,6 +19,9 @@
 //!   Also `outer_tick_qp_iterations_worst`, `outer_tick_fallback_solves` (ADMM answers),
 //!   the worst outer tick without and with active-set iterations, and
 //!   `cascade_state_bytes`, the size of the `PaperFlightController<f32>` object.
+//! - `step_...`: the same figures for a 2 m reference step in x at 0.2 s from hover (no
+//!   disturbances, 4 s): the preview jumps, the acceleration saturates over much of the
+//!   horizon, and the active set needs many iterations: the stress case of the outer tick.
 #![no_std]
 #![no_main]
 
@@ -145,18 +148,47 @@ fn flight_reference(t: f32) -> (Vector3<f32>, Vector3<f32>) {
     (start + span * s, span * ds)
 }
 
-fn cascade(clock: &mut InstructionClock) {
+/// A 2 m reference step in x at `STEP_TIME`: the preview jumps, the MPC saturates the
+/// acceleration over much of the horizon and the active set works hardest.
+fn step_reference(t: f32) -> (Vector3<f32>, Vector3<f32>) {
+    let start = Vector3::from(START);
+    let goal = if t >= STEP_TIME {
+        start + Vector3::new(STEP_SIZE, 0.0, 0.0)
+    } else {
+        start
+    };
+    (goal, Vector3::zeros())
+}
+const STEP_TIME: f32 = 0.2;
+const STEP_SIZE: f32 = 2.0;
+/// Step-response run length: 4 s at 1 kHz.
+const STEP_TICKS: usize = 4000;
+
+/// Which closed-loop cascade run.
+struct CascadeRun {
+    /// Prefix of the figures (`""` for the flight, `"step_"` for the step).
+    prefix: &'static str,
+    ticks: usize,
+    reference: fn(f32) -> (Vector3<f32>, Vector3<f32>),
+    /// Table II pulses at 1, 3 and 5 s.
+    disturbed: bool,
+    goal: Vector3<f32>,
+}
+
+fn cascade(clock: &mut InstructionClock, run: &CascadeRun) {
+    let p = run.prefix;
     let settings = CascadeSettings::<f32>::paper(ControllerKind::Asmc);
     let Ok(mut controller) = PaperFlightController::<f32>::new(&settings) else {
         fail(format_args!("cascade: invalid paper settings"))
     };
     let plant = Quadrotor::<f32>::qdrone2();
     let mut disturbances = DisturbanceSchedule::<f32, 3>::default();
-    for (channel, onset, amplitude) in [
+    let pulses = [
         (Channel::Thrust, 1.0, 3.25),
         (Channel::RollTorque, 3.0, 1.30),
         (Channel::PitchTorque, 5.0, 1.30),
-    ] {
+    ];
+    for (channel, onset, amplitude) in pulses.into_iter().filter(|_| run.disturbed) {
         let pushed = HalfSinePulse::new(channel, onset, 1.5, amplitude)
             .and_then(|pulse| disturbances.push(pulse));
         if pushed.is_err() {
@@ -172,11 +204,11 @@ fn cascade(clock: &mut InstructionClock) {
     let (mut qp_iterations_worst, mut fallback_solves) = (0usize, 0u64);
     // Worst outer tick whose QP needed no active-set iteration, and one that needed some.
     let (mut worst_no_iteration, mut worst_iterating) = (0u32, 0u32);
-    for k in 0..CASCADE_TICKS {
+    for k in 0..run.ticks.min(CASCADE_TICKS) {
         let t = k as f32 * dt;
         let reference = Reference {
             preview: ReferencePreview::from_fn(|i| {
-                flight_reference(t + (i as f32 + 1.0) * sample_time)
+                (run.reference)(t + (i as f32 + 1.0) * sample_time)
             }),
             yaw: 0.0,
             yaw_rate: 0.0,
@@ -208,27 +240,33 @@ fn cascade(clock: &mut InstructionClock) {
         }
     }
     // The flight must have reached the goal: a diverged loop would make the figures moot.
-    let miss = (state.position - Vector3::from(GOAL)).norm();
+    let miss = (state.position - run.goal).norm();
     if miss.is_nan() || miss >= 0.25 {
         fail(format_args!(
-            "cascade: ended {} mm from the goal",
+            "{p}cascade: ended {} mm from the goal",
             (miss * 1000.0) as i32
         ))
     }
-    inner.report("inner_tick");
-    outer.report("outer_tick");
-    report::figure("cascade_stack_bytes", meter.stack_peak() as u64);
-    // RAM the controller object itself occupies (QP matrices, factors, warm start, estimates).
-    let state_bytes = core::mem::size_of::<PaperFlightController<f32>>();
-    report::figure("cascade_state_bytes", state_bytes as u64);
-    report::figure("outer_tick_qp_iterations_worst", qp_iterations_worst as u64);
-    report::figure("outer_tick_fallback_solves", fallback_solves);
+    let name = |n: &str| -> heapless::String<64> {
+        let mut s = heapless::String::new();
+        let _ = s.push_str(p);
+        let _ = s.push_str(n);
+        s
+    };
+    inner.report(&name("inner_tick"));
+    outer.report(&name("outer_tick"));
+    report::figure(&name("cascade_stack_bytes"), meter.stack_peak() as u64);
     report::figure(
-        "outer_tick_instructions_worst_without_qp_iteration",
+        &name("outer_tick_qp_iterations_worst"),
+        qp_iterations_worst as u64,
+    );
+    report::figure(&name("outer_tick_fallback_solves"), fallback_solves);
+    report::figure(
+        &name("outer_tick_instructions_worst_without_qp_iteration"),
         u64::from(worst_no_iteration),
     );
     report::figure(
-        "outer_tick_instructions_worst_with_qp_iterations",
+        &name("outer_tick_instructions_worst_with_qp_iterations"),
         u64::from(worst_iterating),
     );
 }
@@ -236,7 +274,25 @@ fn cascade(clock: &mut InstructionClock) {
 #[entry]
 fn main() -> ! {
     let mut clock = kestrel_firmware::start();
-    cascade(&mut clock);
+    let flight = CascadeRun {
+        prefix: "",
+        ticks: CASCADE_TICKS,
+        reference: flight_reference,
+        disturbed: true,
+        goal: Vector3::from(GOAL),
+    };
+    cascade(&mut clock, &flight);
+    let step = CascadeRun {
+        prefix: "step_",
+        ticks: STEP_TICKS,
+        reference: step_reference,
+        disturbed: false,
+        goal: Vector3::from(START) + Vector3::new(STEP_SIZE, 0.0, 0.0),
+    };
+    cascade(&mut clock, &step);
+    // RAM the controller object itself occupies (QP matrices, factors, warm start, estimates).
+    let state_bytes = core::mem::size_of::<PaperFlightController<f32>>();
+    report::figure("cascade_state_bytes", state_bytes as u64);
     plant_rk4(&mut clock);
     attitude_loop(&mut clock, "asmc_tick", AsmcSettings::asmc());
     attitude_loop(&mut clock, "smc_tick", AsmcSettings::smc());
