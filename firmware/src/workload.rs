@@ -80,15 +80,10 @@ impl<const N: usize> Workload<N> {
         }
     }
 
-    /// Runs and measures one tick (traced as `<name>` when `traced`).
+    /// Runs and measures one tick.
     #[inline(always)]
-    pub fn tick<R>(
-        &mut self,
-        clock: &mut InstructionClock,
-        traced: bool,
-        f: impl FnOnce() -> R,
-    ) -> R {
-        let (r, instructions) = self.meter.tick(clock, traced.then_some(self.name), f);
+    pub fn tick<R>(&mut self, clock: &mut InstructionClock, f: impl FnOnce() -> R) -> R {
+        let (r, instructions) = self.meter.tick(clock, None, f);
         self.stats.record(instructions);
         r
     }

@@ -59,7 +59,7 @@ fn plant_rk4(clock: &mut InstructionClock) {
             thrust: 0.5,
             torque: Vector3::new(0.01 * libm::sinf(phase), 0.01 * libm::cosf(phase), 0.001),
         };
-        let step = work.tick(clock, false, || plant.step(&mut state, &input, DT));
+        let step = work.tick(clock, || plant.step(&mut state, &input, DT));
         if let Err(e) = step {
             fail(format_args!("plant step {k} failed: {e}"))
         }
@@ -101,7 +101,7 @@ fn attitude_loop(clock: &mut InstructionClock, name: &'static str, settings: Asm
         let t = k as f32 * DT;
         let reference = attitude_reference(t);
         let (attitude, body_rate) = (state.attitude, state.body_rate);
-        let out = work.tick(clock, false, || {
+        let out = work.tick(clock, || {
             controller.step(attitude, body_rate, &reference, DT)
         });
         if let Some(fault) = out.fault {
