@@ -29,6 +29,11 @@ Commands:
               --scalar f64|f32 --no-plots`; `cargo xtask sim --help` lists them
   fuzz        run each cargo-fuzz target of fuzz/ for a bounded time on nightly
               (`--seconds N`, default 60; `--target NAME` to pick); needs cargo-fuzz
+  sweep       Monte Carlo robustness sweep (release build of kestrel-sweep): both
+              controllers over disturbance scale, sign and timing, mass/inertia
+              mismatch, noise, latency, rotor model and inner rate, into out/sweep
+              (`--runs N`, `--seed N`, `--out DIR`); `--long-flight [--duration S]`
+              flies an hour with noise, plain vs safeguarded adaptation; `--help`
   qp-corpus   generate the seeded MPC QP corpus (classes a-e, soft and stiff
               weightings) and write it as JSON lines into target/qp-corpus
               (`--out DIR`, `--seed N`, `--small`); release build of kestrel-bench
@@ -59,6 +64,7 @@ fn try_main() -> Result<()> {
         Some("firmware") => firmware::command(&rest),
         Some("sim") => sim(&rest),
         Some("fuzz") => robustness::fuzz(&rest),
+        Some("sweep") => robustness::sweep(&rest),
         Some("qp-corpus") => kestrel_bench("corpus", &rest),
         Some("bench-report") => kestrel_bench("report", &rest),
         Some("help") | Some("--help") | Some("-h") | None => {

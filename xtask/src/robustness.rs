@@ -1,9 +1,10 @@
-//! The robustness campaign's commands: `fuzz` (the cargo-fuzz targets in `fuzz/`, nightly).
+//! The robustness campaign's commands: `fuzz` (the cargo-fuzz targets in `fuzz/`, nightly)
+//! and `sweep` (the `kestrel-sweep` binary of kestrel-sim, release).
 
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 
-use crate::{Result, project_root};
+use crate::{Result, cargo, project_root};
 
 /// The fuzz targets of `fuzz/`, in the order they run.
 const FUZZ_TARGETS: &[&str] = &["qp_active_set", "qp_admm", "qp_fallback", "cascade_step"];
@@ -149,4 +150,21 @@ pub(crate) fn fuzz(args: &[String]) -> Result<()> {
             crashed.join(", ")
         ))
     }
+}
+
+/// `cargo xtask sweep ARGS`: `cargo run --release -p kestrel-sim --bin kestrel-sweep --
+/// ARGS`, from the repository root (outputs default to `out/sweep`, `out/long-flight`).
+pub(crate) fn sweep(args: &[String]) -> Result<()> {
+    let mut c = cargo();
+    c.args([
+        "run",
+        "--release",
+        "-p",
+        "kestrel-sim",
+        "--bin",
+        "kestrel-sweep",
+        "--",
+    ])
+    .args(args);
+    crate::run(c)
 }

@@ -14,6 +14,10 @@
 //!   one deterministic closed-loop run, no I/O (reusable by sweeps).
 //! - [`metrics`]: eq. (34)–(36) and the paper's Table III values.
 //! - [`output`]: CSV log, `results.json`, `report.md`; [`plots`]: Fig. 1–4 as PNG.
+//! - [`sweep`]: Monte Carlo robustness sweeps (disturbance scale and sign, pulse timing,
+//!   mass/inertia mismatch, sensor noise and latency, rotor model, inner rate), in parallel;
+//!   [`long_flight`]: an hour of flight with sensor noise, plain vs safeguarded adaptation;
+//!   [`robustness_plots`]: their figures. Binary `kestrel-sweep` (`cargo xtask sweep`).
 //!
 //! The binary `kestrel-sim` (also `cargo xtask sim`) ties them together.
 //!
@@ -50,8 +54,11 @@
 #![deny(missing_docs)]
 
 pub mod bezier;
+pub mod long_flight;
 pub mod metrics;
 pub mod output;
 pub mod plots;
+pub mod robustness_plots;
 pub mod run;
 pub mod scenario;
+pub mod sweep;

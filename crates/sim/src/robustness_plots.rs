@@ -1,0 +1,297 @@
+//! PNG figures of the robustness campaign: position RMSE against the disturbance scale,
+//! success rate by scale, and the adaptive estimates over a long flight.
+//!
+//! Same setup as [`plots`](crate::plots): `plotters` with the bitmap backend and DejaVu Sans
+//! embedded from `assets/fonts/` (registered under the same family name), the same colours
+//! per controller.
+
+use std::error::Error;
+use std::path::Path;
+use std::sync::OnceLock;
+
+use plotters::prelude::*;
+use plotters::style::{FontStyle, register_font};
+
+use crate::long_flight::{Law, LongFlight};
+use crate::run::ControllerKind;
+use crate::sweep::{SweepResult, slot};
+
+const FONT: &str = "sans-serif";
+static FONT_BYTES: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+static FONT_REGISTERED: OnceLock<bool> = OnceLock::new();
+
+type PlotResult<T = ()> = Result<T, Box<dyn Error>>;
+
+fn ensure_font() -> PlotResult {
+    let ok =
+        *FONT_REGISTERED.get_or_init(|| register_font(FONT, FontStyle::Normal, FONT_BYTES).is_ok());
+    if ok {
+        Ok(())
+    } else {
+        Err("the embedded DejaVu Sans font could not be loaded".into())
+    }
+}
+
+fn color(kind: ControllerKind) -> RGBColor {
+    match kind {
+        ControllerKind::Smc => RGBColor(214, 39, 40),
+        ControllerKind::Asmc => RGBColor(31, 119, 180),
+    }
+}
+
+/// `rmse_vs_scale.png`: Monte Carlo position RMSE of the runs in control (dots) and the
+/// scale grid of the base scenario (lines), both controllers, log scale.
+pub fn rmse_vs_scale(path: &Path, result: &SweepResult, max_scale: f64) -> PlotResult {
+    ensure_font()?;
+    let root = BitMapBackend::new(path, (1000, 650)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let values = result
+        .runs
+        .iter()
+        .flat_map(|r| r.outcomes.iter())
+        .filter(|o| o.in_control)
+        .map(|o| o.position_rmse)
+        .chain(
+            result
+                .grid
+                .iter()
+                .flat_map(|g| g.outcomes.iter())
+                .filter(|o| o.in_control)
+                .map(|o| o.position_rmse),
+        )
+        .filter(|v| v.is_finite() && *v > 0.0);
+    let (mut lo, mut hi) = (f64::INFINITY, 0.0_f64);
+    for v in values {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !(lo.is_finite() && hi > lo) {
+        (lo, hi) = (1e-3, 1.0);
+    }
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Position RMSE vs disturbance scale (× Table II)",
+            (FONT, 22),
+        )
+        .margin(14)
+        .x_label_area_size(45)
+        .y_label_area_size(75)
+        .build_cartesian_2d(0.0..max_scale, (lo * 0.8..hi * 1.25).log_scale())?;
+    chart
+        .configure_mesh()
+        .x_desc("disturbance scale")
+        .y_desc("position RMSE [m]")
+        .label_style((FONT, 15))
+        .axis_desc_style((FONT, 16))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    for c in ControllerKind::BOTH {
+        let col = color(c);
+        let dots = result
+            .runs
+            .iter()
+            .map(|r| (r.perturbation.scale, &r.outcomes[slot(c)]))
+            .filter(|(_, o)| o.in_control && o.position_rmse > 0.0)
+            .map(|(s, o)| Circle::new((s, o.position_rmse), 2, col.mix(0.45).filled()));
+        chart
+            .draw_series(dots)?
+            .label(format!("{} Monte Carlo (in control)", c.label()))
+            .legend(move |(x, y)| Circle::new((x + 10, y), 3, col.filled()));
+        for (actuator, dashed) in [(false, false), (true, true)] {
+            let points: Vec<(f64, f64)> = result
+                .grid
+                .iter()
+                .filter(|g| g.actuator == actuator && g.outcomes[slot(c)].in_control)
+                .map(|g| (g.scale, g.outcomes[slot(c)].position_rmse))
+                .filter(|p| p.1 > 0.0)
+                .collect();
+            let style = col.stroke_width(3);
+            let label = format!(
+                "{} base scenario{}",
+                c.label(),
+                if actuator { ", rotor model" } else { "" }
+            );
+            let anno = if dashed {
+                chart.draw_series(DashedLineSeries::new(points, 9, 6, style))?
+            } else {
+                chart.draw_series(LineSeries::new(points, style))?
+            };
+            anno.label(label).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(3))
+            });
+        }
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(160, 160, 160))
+        .label_font((FONT, 14))
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+/// `success_vs_scale.png`: share of Monte Carlo draws kept in control per scale bin.
+pub fn success_vs_scale(path: &Path, result: &SweepResult, max_scale: f64) -> PlotResult {
+    ensure_font()?;
+    let root = BitMapBackend::new(path, (1000, 500)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let width = 0.25;
+    let bins = (max_scale / width).ceil() as usize;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Monte Carlo draws in control, by disturbance scale",
+            (FONT, 22),
+        )
+        .margin(14)
+        .x_label_area_size(45)
+        .y_label_area_size(75)
+        .build_cartesian_2d(0.0..max_scale, 0.0..105.0)?;
+    chart
+        .configure_mesh()
+        .x_desc("disturbance scale (bins of 0.25)")
+        .y_desc("in control [%]")
+        .label_style((FONT, 15))
+        .axis_desc_style((FONT, 16))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    for c in ControllerKind::BOTH {
+        let points: Vec<(f64, f64)> = (0..bins)
+            .filter_map(|b| {
+                let (lo, hi) = (b as f64 * width, (b + 1) as f64 * width);
+                let in_bin: Vec<_> = result
+                    .runs
+                    .iter()
+                    .filter(|r| r.perturbation.scale >= lo && r.perturbation.scale < hi)
+                    .collect();
+                if in_bin.is_empty() {
+                    return None;
+                }
+                let ok = in_bin
+                    .iter()
+                    .filter(|r| r.outcomes[slot(c)].in_control)
+                    .count();
+                Some((0.5 * (lo + hi), 100.0 * ok as f64 / in_bin.len() as f64))
+            })
+            .collect();
+        let col = color(c);
+        chart
+            .draw_series(LineSeries::new(points.clone(), col.stroke_width(3)))?
+            .label(c.label())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(3)));
+        chart.draw_series(points.into_iter().map(|p| Circle::new(p, 4, col.filled())))?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(160, 160, 160))
+        .label_font((FONT, 15))
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+/// `long_flight_gains.png`: â₀ of roll and pitch over the flight for both laws (top), and
+/// the position error (bottom, 10 s maxima).
+pub fn long_flight_gains(path: &Path, flights: &[LongFlight]) -> PlotResult {
+    ensure_font()?;
+    let root = BitMapBackend::new(path, (1000, 800)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (top, bottom) = root.split_vertically(450);
+    let hours = |t: f64| t / 3600.0;
+    let t_max = flights
+        .iter()
+        .map(|f| hours(f.end_time))
+        .fold(1e-6, f64::max);
+    let a_max = flights
+        .iter()
+        .flat_map(|f| f.samples.iter())
+        .map(|s| s.a0[0].max(s.a0[1]))
+        .fold(1e-6, f64::max);
+    let law_color = |law: Law| match law {
+        Law::Plain => RGBColor(214, 39, 40),
+        Law::Safeguarded => RGBColor(44, 160, 44),
+    };
+    let mut chart = ChartBuilder::on(&top)
+        .caption(
+            "Adaptive estimate â₀ (roll solid, pitch dashed)",
+            (FONT, 22),
+        )
+        .margin(14)
+        .x_label_area_size(40)
+        .y_label_area_size(75)
+        .build_cartesian_2d(0.0..t_max, 0.0..a_max * 1.05)?;
+    chart
+        .configure_mesh()
+        .x_desc("time [h]")
+        .y_desc("â₀ [rad/s²]")
+        .label_style((FONT, 15))
+        .axis_desc_style((FONT, 16))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    for f in flights {
+        let col = law_color(f.law);
+        let roll: Vec<(f64, f64)> = f.samples.iter().map(|s| (hours(s.time), s.a0[0])).collect();
+        let pitch: Vec<(f64, f64)> = f.samples.iter().map(|s| (hours(s.time), s.a0[1])).collect();
+        chart
+            .draw_series(LineSeries::new(roll, col.stroke_width(2)))?
+            .label(format!("{} law", f.law.id()))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
+        chart.draw_series(DashedLineSeries::new(pitch, 8, 5, col.stroke_width(2)))?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(160, 160, 160))
+        .label_font((FONT, 15))
+        .draw()?;
+
+    let e_max = flights
+        .iter()
+        .flat_map(|f| f.samples.iter())
+        .map(|s| s.position_error)
+        .filter(|e| e.is_finite())
+        .fold(1e-6, f64::max);
+    let mut chart = ChartBuilder::on(&bottom)
+        .caption("Position error ‖p − pʳ‖ (maximum per 10 s)", (FONT, 20))
+        .margin(14)
+        .x_label_area_size(40)
+        .y_label_area_size(75)
+        .build_cartesian_2d(0.0..t_max, 0.0..e_max * 1.05)?;
+    chart
+        .configure_mesh()
+        .x_desc("time [h]")
+        .y_desc("error [m]")
+        .label_style((FONT, 15))
+        .axis_desc_style((FONT, 16))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    for f in flights {
+        let col = law_color(f.law);
+        let maxima: Vec<(f64, f64)> = f
+            .samples
+            .chunks(10)
+            .filter_map(|c| {
+                let t = c.first()?.time;
+                let m = c.iter().map(|s| s.position_error).fold(0.0, f64::max);
+                Some((hours(t), m))
+            })
+            .collect();
+        chart
+            .draw_series(LineSeries::new(maxima, col.stroke_width(2)))?
+            .label(format!("{} law", f.law.id()))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(160, 160, 160))
+        .label_font((FONT, 15))
+        .draw()?;
+    root.present()?;
+    Ok(())
+}

@@ -1,0 +1,808 @@
+//! Monte Carlo robustness sweeps over the scenario of [`run::run`]: disturbance scale and
+//! sign, pulse onset and duration, controller/plant mass and inertia mismatch, sensor noise
+//! and latency, motor lag and rotor limits, and the inner-loop rate.
+//!
+//! A sweep has three parts, all seeded and reproducible (a run's parameters depend only on
+//! the sweep seed and the run's index, never on scheduling):
+//!
+//! 1. **Monte Carlo**: `runs` parameter sets drawn by [`Perturbation::sample`], each flown
+//!    by MPC–SMC and MPC–ASMC (paired: the same draw for both).
+//! 2. **Scale grid**: the base scenario with every Table II amplitude multiplied by
+//!    `0, step, …, max_scale`, nothing else changed; once with the ideal actuator and once
+//!    with the rotor model on (where the rotors start to saturate).
+//! 3. **Limits**: per controller, the largest scale (base scenario otherwise) that still
+//!    stays in control, found by bisection up to `bisection_max`.
+//!
+//! Success is [`RunSummary::in_control`](crate::run::RunSummary::in_control): the position
+//! error stayed under 1 m and the tilt under 60° for the whole run.
+
+use std::fmt::Write as _;
+
+use rand_chacha::ChaCha8Rng;
+use rand_chacha::rand_core::{Rng, SeedableRng};
+use serde::Serialize;
+
+use crate::run::{self, ControllerKind, SimError};
+use crate::scenario::Scenario;
+
+/// Inner-loop rates a Monte Carlo run may use, Hz (each divides the 50 Hz outer rate and
+/// is a whole number of 1 ms plant steps).
+pub const INNER_RATES: [f64; 4] = [1000.0, 500.0, 250.0, 100.0];
+
+/// What a sweep runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SweepSettings {
+    /// Monte Carlo parameter sets (each flown by both controllers). Default 200.
+    pub runs: usize,
+    /// Seed of the parameter draws. Default 1.
+    pub seed: u64,
+    /// Largest disturbance scale of the Monte Carlo draws and of the grid (× Table II).
+    /// Default 3.
+    pub max_scale: f64,
+    /// Step of the scale grid. Default 0.25.
+    pub grid_step: f64,
+    /// Upper end of the bisection for the largest survivable scale. Default 12.
+    pub bisection_max: f64,
+    /// Bisection steps (the limit is known to `bisection_max / 2^(steps - 1)`). Default 10.
+    pub bisection_steps: usize,
+}
+
+impl Default for SweepSettings {
+    fn default() -> Self {
+        Self {
+            runs: 200,
+            seed: 1,
+            max_scale: 3.0,
+            grid_step: 0.25,
+            bisection_max: 12.0,
+            bisection_steps: 10,
+        }
+    }
+}
+
+/// One pulse's changes: sign, onset shift and duration.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PulsePerturbation {
+    /// +1 or −1, multiplies the amplitude.
+    pub sign: f64,
+    /// Added to the onset, s.
+    pub onset_shift: f64,
+    /// Pulse duration T_d, s (Table II: 1.5 s).
+    pub duration: f64,
+}
+
+/// One Monte Carlo draw: how the base scenario is changed.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Perturbation {
+    /// Run index in the sweep.
+    pub index: usize,
+    /// Every disturbance amplitude is multiplied by this (and by its pulse's sign).
+    pub scale: f64,
+    /// Per pulse of the base scenario, in order.
+    pub pulses: Vec<PulsePerturbation>,
+    /// Plant mass / controller mass.
+    pub mass_scale: f64,
+    /// Plant inertia / controller inertia, per axis.
+    pub inertia_scale: [f64; 3],
+    /// Sensor-noise standard deviations as a multiple of the scenario's (0: no noise).
+    pub noise_level: f64,
+    /// Measurement latency, s.
+    pub latency: f64,
+    /// Whether the rotor model (limits and motor lag) is on.
+    pub actuator: bool,
+    /// Motor time constant, s.
+    pub motor_time_constant: f64,
+    /// Upper rotor-thrust limit, N.
+    pub rotor_thrust_max: f64,
+    /// Inner-loop rate, Hz.
+    pub inner_rate: f64,
+}
+
+/// Uniform in [lo, hi).
+fn uniform(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
+    let u = (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
+    lo + (hi - lo) * u
+}
+
+impl Perturbation {
+    /// The unperturbed base scenario at disturbance `scale` (for the grid and the limits).
+    pub fn nominal(base: &Scenario, scale: f64, actuator: bool) -> Self {
+        Self {
+            index: 0,
+            scale,
+            pulses: base
+                .disturbances
+                .iter()
+                .map(|d| PulsePerturbation {
+                    sign: 1.0,
+                    onset_shift: 0.0,
+                    duration: d.duration,
+                })
+                .collect(),
+            mass_scale: base.plant.mass_scale,
+            inertia_scale: base.plant.inertia_scale,
+            noise_level: if base.sensor_noise.enabled { 1.0 } else { 0.0 },
+            latency: base.sensor_noise.latency,
+            actuator: actuator || base.actuator.enabled,
+            motor_time_constant: base.actuator.motor_time_constant,
+            rotor_thrust_max: base.actuator.rotor_thrust_max,
+            inner_rate: base.rates.inner_rate,
+        }
+    }
+
+    /// Draw `index` of a sweep seeded with `seed`. Ranges: scale U[0, max_scale); each
+    /// pulse's sign ±1, onset shift U[−5, 5) s, duration U[0.5, 3) s; mass and each inertia
+    /// ×U[0.7, 1.3); noise ×U[0, 2); latency 0–30 ms in whole ms; rotor model on in three
+    /// draws of four, with motor lag U[5, 50) ms and rotor limit U[6, 9) N; inner rate one
+    /// of [`INNER_RATES`].
+    pub fn sample(base: &Scenario, seed: u64, index: usize, max_scale: f64) -> Self {
+        // One stream per run: the draw does not depend on the order runs are executed in.
+        let mut rng =
+            ChaCha8Rng::seed_from_u64(seed ^ (index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let scale = uniform(&mut rng, 0.0, max_scale);
+        let pulses = base
+            .disturbances
+            .iter()
+            .map(|_| PulsePerturbation {
+                sign: if rng.next_u32() & 1 == 0 { 1.0 } else { -1.0 },
+                onset_shift: uniform(&mut rng, -5.0, 5.0),
+                duration: uniform(&mut rng, 0.5, 3.0),
+            })
+            .collect();
+        let mass_scale = uniform(&mut rng, 0.7, 1.3);
+        let inertia_scale = [
+            uniform(&mut rng, 0.7, 1.3),
+            uniform(&mut rng, 0.7, 1.3),
+            uniform(&mut rng, 0.7, 1.3),
+        ];
+        let noise_level = uniform(&mut rng, 0.0, 2.0);
+        let latency = f64::from(rng.next_u32() % 31) * 1e-3;
+        let actuator = rng.next_u32() % 4 != 0;
+        let motor_time_constant = uniform(&mut rng, 0.005, 0.05);
+        let rotor_thrust_max = uniform(&mut rng, 6.0, 9.0);
+        let inner_rate = INNER_RATES[(rng.next_u32() % INNER_RATES.len() as u32) as usize];
+        Self {
+            index,
+            scale,
+            pulses,
+            mass_scale,
+            inertia_scale,
+            noise_level,
+            latency,
+            actuator,
+            motor_time_constant,
+            rotor_thrust_max,
+            inner_rate,
+        }
+    }
+
+    /// The base scenario with this perturbation applied. The run's noise seed is the
+    /// base seed plus the run index.
+    pub fn apply(&self, base: &Scenario) -> Scenario {
+        let mut s = base.clone();
+        s.seed = base.seed.wrapping_add(self.index as u64);
+        for (d, p) in s.disturbances.iter_mut().zip(&self.pulses) {
+            d.amplitude *= self.scale * p.sign;
+            d.onset = (d.onset + p.onset_shift).max(0.0);
+            d.duration = p.duration;
+        }
+        s.plant.mass_scale = self.mass_scale;
+        s.plant.inertia_scale = self.inertia_scale;
+        let n = &mut s.sensor_noise;
+        n.enabled = self.noise_level > 0.0;
+        if n.enabled {
+            n.position_std *= self.noise_level;
+            n.velocity_std *= self.noise_level;
+            n.attitude_std_deg *= self.noise_level;
+            n.rate_std_deg *= self.noise_level;
+        }
+        n.latency = self.latency;
+        s.actuator.enabled = self.actuator;
+        s.actuator.motor_time_constant = self.motor_time_constant;
+        s.actuator.rotor_thrust_max = self.rotor_thrust_max;
+        s.rates.inner_rate = self.inner_rate;
+        s
+    }
+}
+
+/// The outcome of one run, flat for the CSV.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Outcome {
+    /// Inner-loop law.
+    pub controller: ControllerKind,
+    /// The run reached its duration.
+    pub completed: bool,
+    /// Position error < 1 m and tilt < 60° throughout (and completed).
+    pub in_control: bool,
+    /// RMSE_p, eq. (35), m.
+    pub position_rmse: f64,
+    /// MAE_p, eq. (35), m.
+    pub position_mae: f64,
+    /// Largest e_p, m.
+    pub position_max: f64,
+    /// RMSE_φθ, eq. (36), deg.
+    pub roll_pitch_rmse_deg: f64,
+    /// Largest tilt, deg.
+    pub max_tilt_deg: f64,
+    /// Plant steps with a rotor at a thrust limit.
+    pub saturated_steps: u64,
+    /// Inner ticks with a reported fault.
+    pub fault_ticks: u64,
+    /// Largest QP iteration count.
+    pub max_qp_iterations: u32,
+}
+
+/// Flies `scenario` with `controller`; a run that cannot start is an error, a run that
+/// diverges is an outcome with `in_control == false`.
+pub fn fly(scenario: &Scenario, controller: ControllerKind) -> Result<Outcome, SimError> {
+    let result = run::run(scenario, controller)?;
+    let (m, s) = (&result.metrics, &result.summary);
+    Ok(Outcome {
+        controller,
+        completed: s.completed,
+        in_control: s.in_control,
+        position_rmse: m.position_rmse,
+        position_mae: m.position_mae,
+        position_max: m.position_max,
+        roll_pitch_rmse_deg: m.roll_pitch_rmse_deg,
+        max_tilt_deg: s.max_tilt_deg,
+        saturated_steps: s.saturated_steps,
+        fault_ticks: s.fault_ticks,
+        max_qp_iterations: s.max_qp_iterations,
+    })
+}
+
+/// One Monte Carlo draw flown by both controllers.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PairedRun {
+    /// The draw.
+    pub perturbation: Perturbation,
+    /// MPC–SMC, then MPC–ASMC.
+    pub outcomes: [Outcome; 2],
+}
+
+/// A point of the scale grid.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GridPoint {
+    /// Disturbance scale (× Table II).
+    pub scale: f64,
+    /// Rotor model on.
+    pub actuator: bool,
+    /// MPC–SMC, then MPC–ASMC.
+    pub outcomes: [Outcome; 2],
+}
+
+/// The largest scale a controller survives with the base scenario otherwise unchanged.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Limit {
+    /// Inner-loop law.
+    pub controller: ControllerKind,
+    /// Rotor model on.
+    pub actuator: bool,
+    /// Largest scale found in control (bisection lower end).
+    pub survives: f64,
+    /// Smallest scale found out of control (bisection upper end); `None` when even
+    /// `bisection_max` stays in control.
+    pub fails: Option<f64>,
+}
+
+/// Everything a sweep produced.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SweepResult {
+    /// Monte Carlo runs, by index.
+    pub runs: Vec<PairedRun>,
+    /// Scale grid, ideal actuator then rotor model.
+    pub grid: Vec<GridPoint>,
+    /// Bisection limits.
+    pub limits: Vec<Limit>,
+}
+
+/// A unit of work: what the pool executes.
+#[derive(Debug, Clone)]
+enum Job {
+    MonteCarlo(Perturbation),
+    Grid(f64, bool),
+}
+
+/// Runs the Monte Carlo draws and the grid in parallel (rayon), then the bisections (two
+/// controllers × two actuator models, in parallel). `progress` is called once per finished
+/// flight with (done, total).
+pub fn sweep(
+    base: &Scenario,
+    settings: &SweepSettings,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Result<SweepResult, SimError> {
+    use rayon::prelude::*;
+    use std::sync::atomic::{AtomicU64, Ordering};
+
+    base.validate()?;
+    let grid_points = (settings.max_scale / settings.grid_step).round() as usize + 1;
+    let mut jobs: Vec<Job> = (0..settings.runs)
+        .map(|i| {
+            Job::MonteCarlo(Perturbation::sample(
+                base,
+                settings.seed,
+                i,
+                settings.max_scale,
+            ))
+        })
+        .collect();
+    for actuator in [false, true] {
+        for k in 0..grid_points {
+            jobs.push(Job::Grid(k as f64 * settings.grid_step, actuator));
+        }
+    }
+    let total = (jobs.len() * 2 + 4 * settings.bisection_steps) as u64;
+    let done = AtomicU64::new(0);
+    let tick = || progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
+    let pair = |scenario: &Scenario| -> Result<[Outcome; 2], SimError> {
+        let smc = fly(scenario, ControllerKind::Smc)?;
+        tick();
+        let asmc = fly(scenario, ControllerKind::Asmc)?;
+        tick();
+        Ok([smc, asmc])
+    };
+    let finished: Vec<Result<(Job, [Outcome; 2]), SimError>> = jobs
+        .into_par_iter()
+        .map(|job| {
+            let scenario = match &job {
+                Job::MonteCarlo(p) => p.apply(base),
+                Job::Grid(scale, actuator) => {
+                    Perturbation::nominal(base, *scale, *actuator).apply(base)
+                }
+            };
+            pair(&scenario).map(|outcomes| (job, outcomes))
+        })
+        .collect();
+    let mut runs = Vec::new();
+    let mut grid = Vec::new();
+    for item in finished {
+        let (job, outcomes) = item?;
+        match job {
+            Job::MonteCarlo(perturbation) => runs.push(PairedRun {
+                perturbation,
+                outcomes,
+            }),
+            Job::Grid(scale, actuator) => grid.push(GridPoint {
+                scale,
+                actuator,
+                outcomes,
+            }),
+        }
+    }
+
+    let searches: Vec<(ControllerKind, bool)> = [false, true]
+        .into_iter()
+        .flat_map(|a| ControllerKind::BOTH.map(|c| (c, a)))
+        .collect();
+    let limits: Vec<Result<Limit, SimError>> = searches
+        .into_par_iter()
+        .map(|(controller, actuator)| {
+            let mut lo = 0.0;
+            let mut hi = settings.bisection_max;
+            let at = |scale: f64| -> Result<bool, SimError> {
+                let s = Perturbation::nominal(base, scale, actuator).apply(base);
+                let out = fly(&s, controller)?;
+                tick();
+                Ok(out.in_control)
+            };
+            if at(hi)? {
+                // Survives the top of the range: no failure found.
+                for _ in 1..settings.bisection_steps {
+                    tick();
+                }
+                return Ok(Limit {
+                    controller,
+                    actuator,
+                    survives: hi,
+                    fails: None,
+                });
+            }
+            let mut fails = Some(hi);
+            for _ in 1..settings.bisection_steps {
+                let mid = 0.5 * (lo + hi);
+                if at(mid)? {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                    fails = Some(mid);
+                }
+            }
+            Ok(Limit {
+                controller,
+                actuator,
+                survives: lo,
+                fails,
+            })
+        })
+        .collect();
+    let limits = limits.into_iter().collect::<Result<Vec<_>, _>>()?;
+    Ok(SweepResult { runs, grid, limits })
+}
+
+/// Summary statistics of a sample.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Distribution {
+    /// Smallest value.
+    pub min: f64,
+    /// 5th percentile.
+    pub p5: f64,
+    /// Median.
+    pub median: f64,
+    /// 95th percentile.
+    pub p95: f64,
+    /// Largest value.
+    pub max: f64,
+    /// Mean.
+    pub mean: f64,
+}
+
+impl Distribution {
+    /// Of the finite values of `values` (`None` when there are none). Percentiles by the
+    /// nearest-rank method.
+    pub fn of(values: impl Iterator<Item = f64>) -> Option<Self> {
+        let mut v: Vec<f64> = values.filter(|x| x.is_finite()).collect();
+        if v.is_empty() {
+            return None;
+        }
+        v.sort_by(f64::total_cmp);
+        let rank = |p: f64| -> f64 {
+            let i = ((p * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1;
+            v[i]
+        };
+        Some(Self {
+            min: v[0],
+            p5: rank(0.05),
+            median: rank(0.5),
+            p95: rank(0.95),
+            max: v[v.len() - 1],
+            mean: v.iter().sum::<f64>() / v.len() as f64,
+        })
+    }
+}
+
+/// Index of a controller in [`PairedRun::outcomes`] and [`GridPoint::outcomes`].
+pub fn slot(controller: ControllerKind) -> usize {
+    match controller {
+        ControllerKind::Smc => 0,
+        ControllerKind::Asmc => 1,
+    }
+}
+
+/// Largest scale below which every Monte Carlo run of `controller` stayed in control: the
+/// smallest scale of a failed run (`None`: no run failed).
+pub fn first_failure_scale(result: &SweepResult, controller: ControllerKind) -> Option<f64> {
+    result
+        .runs
+        .iter()
+        .filter(|r| !r.outcomes[slot(controller)].in_control)
+        .map(|r| r.perturbation.scale)
+        .min_by(f64::total_cmp)
+}
+
+/// The per-run CSV: the draw's parameters and both controllers' metrics, one row per run.
+pub fn runs_csv(result: &SweepResult) -> String {
+    let pulses = result
+        .runs
+        .first()
+        .map_or(0, |r| r.perturbation.pulses.len());
+    let mut out = String::from(
+        "index,scale,mass_scale,inertia_scale_x,inertia_scale_y,inertia_scale_z,noise_level,\
+         latency_s,actuator,motor_time_constant_s,rotor_thrust_max_n,inner_rate_hz",
+    );
+    for i in 0..pulses {
+        let _ = write!(
+            out,
+            ",pulse{i}_sign,pulse{i}_onset_shift_s,pulse{i}_duration_s"
+        );
+    }
+    for c in ControllerKind::BOTH {
+        let id = c.id();
+        let _ = write!(
+            out,
+            ",{id}_in_control,{id}_position_rmse_m,{id}_position_mae_m,{id}_position_max_m,\
+             {id}_roll_pitch_rmse_deg,{id}_max_tilt_deg,{id}_saturated_steps,{id}_fault_ticks,\
+             {id}_max_qp_iterations"
+        );
+    }
+    out.push('\n');
+    for r in &result.runs {
+        let p = &r.perturbation;
+        let _ = write!(
+            out,
+            "{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.3},{},{:.6},{:.6},{}",
+            p.index,
+            p.scale,
+            p.mass_scale,
+            p.inertia_scale[0],
+            p.inertia_scale[1],
+            p.inertia_scale[2],
+            p.noise_level,
+            p.latency,
+            p.actuator,
+            p.motor_time_constant,
+            p.rotor_thrust_max,
+            p.inner_rate
+        );
+        for q in &p.pulses {
+            let _ = write!(out, ",{},{:.6},{:.6}", q.sign, q.onset_shift, q.duration);
+        }
+        for o in &r.outcomes {
+            let _ = write!(
+                out,
+                ",{},{:.6},{:.6},{:.6},{:.6},{:.3},{},{},{}",
+                o.in_control,
+                o.position_rmse,
+                o.position_mae,
+                o.position_max,
+                o.roll_pitch_rmse_deg,
+                o.max_tilt_deg,
+                o.saturated_steps,
+                o.fault_ticks,
+                o.max_qp_iterations
+            );
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// A Table III metric: its label and how to read it from an outcome.
+type MetricColumn = (&'static str, fn(&Outcome) -> f64);
+
+fn fmt_distribution(d: Option<Distribution>) -> String {
+    match d {
+        Some(d) => format!(
+            "{:.3} | {:.3} | {:.3} | {:.3} | {:.3}",
+            d.p5, d.median, d.mean, d.p95, d.max
+        ),
+        None => "– | – | – | – | –".into(),
+    }
+}
+
+/// The Markdown summary: success rates, metric distributions (all runs, and runs in
+/// control), survival by scale bin, grid table, limits, and where the rotors saturate.
+pub fn summary_markdown(result: &SweepResult, settings: &SweepSettings) -> String {
+    let mut md = String::new();
+    let n = result.runs.len();
+    let _ = writeln!(
+        md,
+        "## Monte Carlo: {n} draws (seed {}), each flown by both controllers\n",
+        settings.seed
+    );
+    let _ = writeln!(
+        md,
+        "Success: position error < 1 m and tilt < 60° for the whole run.\n"
+    );
+    let _ = writeln!(md, "| controller | in control | first failure at scale |");
+    let _ = writeln!(md, "|---|---|---|");
+    for c in ControllerKind::BOTH {
+        let ok = result
+            .runs
+            .iter()
+            .filter(|r| r.outcomes[slot(c)].in_control)
+            .count();
+        let first = first_failure_scale(result, c).map_or_else(
+            || format!("none up to {:.2}", settings.max_scale),
+            |s| format!("{s:.3}"),
+        );
+        let _ = writeln!(
+            md,
+            "| {} | {ok}/{n} ({:.1} %) | {first} |",
+            c.label(),
+            100.0 * ok as f64 / n.max(1) as f64
+        );
+    }
+    let metrics: [MetricColumn; 4] = [
+        ("Position RMSE [m]", |o| o.position_rmse),
+        ("Position MAE [m]", |o| o.position_mae),
+        ("Maximum position error [m]", |o| o.position_max),
+        ("Roll–pitch RMSE [deg]", |o| o.roll_pitch_rmse_deg),
+    ];
+    for (title, only_ok) in [
+        ("all draws", false),
+        ("draws both controllers kept in control", true),
+    ] {
+        let _ = writeln!(
+            md,
+            "\n### Table III metrics over {title}: p5 | median | mean | p95 | max\n"
+        );
+        let _ = writeln!(
+            md,
+            "| metric | controller | p5 | median | mean | p95 | max |"
+        );
+        let _ = writeln!(md, "|---|---|---|---|---|---|---|");
+        for (name, pick) in metrics {
+            for c in ControllerKind::BOTH {
+                let d = Distribution::of(
+                    result
+                        .runs
+                        .iter()
+                        .filter(|r| !only_ok || r.outcomes.iter().all(|o| o.in_control))
+                        .map(|r| pick(&r.outcomes[slot(c)])),
+                );
+                let _ = writeln!(md, "| {name} | {} | {} |", c.label(), fmt_distribution(d));
+            }
+        }
+    }
+    let asmc_better = result
+        .runs
+        .iter()
+        .filter(|r| r.outcomes[1].position_rmse < r.outcomes[0].position_rmse)
+        .count();
+    let _ = writeln!(
+        md,
+        "\nPaired: MPC–ASMC has the lower position RMSE in {asmc_better} of {n} draws."
+    );
+
+    let _ = writeln!(md, "\n### In control by disturbance-scale bin\n");
+    let _ = writeln!(
+        md,
+        "| scale | draws | MPC–SMC | MPC–ASMC | rotor saturation (draws with the rotor model) |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|");
+    let bins = (settings.max_scale / 0.5).ceil() as usize;
+    for b in 0..bins {
+        let (lo, hi) = (b as f64 * 0.5, (b + 1) as f64 * 0.5);
+        let in_bin: Vec<&PairedRun> = result
+            .runs
+            .iter()
+            .filter(|r| r.perturbation.scale >= lo && r.perturbation.scale < hi)
+            .collect();
+        let ok = |c: usize| in_bin.iter().filter(|r| r.outcomes[c].in_control).count();
+        let with_rotors: Vec<&&PairedRun> =
+            in_bin.iter().filter(|r| r.perturbation.actuator).collect();
+        let saturated = with_rotors
+            .iter()
+            .filter(|r| r.outcomes.iter().any(|o| o.saturated_steps > 0))
+            .count();
+        let _ = writeln!(
+            md,
+            "| {lo:.1}–{hi:.1} | {} | {} | {} | {saturated}/{} |",
+            in_bin.len(),
+            ok(0),
+            ok(1),
+            with_rotors.len()
+        );
+    }
+
+    let _ = writeln!(
+        md,
+        "\n## Scale grid (base scenario, only the Table II amplitudes scaled)\n"
+    );
+    let _ = writeln!(
+        md,
+        "| scale | rotor model | SMC RMSE [m] | ASMC RMSE [m] | SMC max [m] | ASMC max [m] | SMC in control | ASMC in control | saturated steps SMC / ASMC |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
+    for g in &result.grid {
+        let [s, a] = &g.outcomes;
+        let _ = writeln!(
+            md,
+            "| {:.2} | {} | {:.4} | {:.4} | {:.4} | {:.4} | {} | {} | {} / {} |",
+            g.scale,
+            if g.actuator { "on" } else { "off" },
+            s.position_rmse,
+            a.position_rmse,
+            s.position_max,
+            a.position_max,
+            s.in_control,
+            a.in_control,
+            s.saturated_steps,
+            a.saturated_steps
+        );
+    }
+    for c in ControllerKind::BOTH {
+        let first = result
+            .grid
+            .iter()
+            .filter(|g| g.actuator && g.outcomes[slot(c)].saturated_steps > 0)
+            .map(|g| g.scale)
+            .min_by(f64::total_cmp);
+        let _ = writeln!(
+            md,
+            "\nRotor model on, {}: first saturation at scale {}.",
+            c.label(),
+            first.map_or_else(|| "none on the grid".to_string(), |s| format!("{s:.2}"))
+        );
+    }
+
+    let _ = writeln!(
+        md,
+        "\n## Largest survivable scale (base scenario, bisection on [0, {}], {} steps)\n",
+        settings.bisection_max, settings.bisection_steps
+    );
+    let _ = writeln!(md, "| controller | rotor model | in control at | lost at |");
+    let _ = writeln!(md, "|---|---|---|---|");
+    for l in &result.limits {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:.3} | {} |",
+            l.controller.label(),
+            if l.actuator { "on" } else { "off" },
+            l.survives,
+            l.fails
+                .map_or_else(|| "not lost".to_string(), |f| format!("{f:.3}"))
+        );
+    }
+    md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn draws_are_reproducible_and_in_range() {
+        let base = Scenario::paper().unwrap();
+        for i in 0..50 {
+            let a = Perturbation::sample(&base, 7, i, 3.0);
+            assert_eq!(a, Perturbation::sample(&base, 7, i, 3.0));
+            assert!((0.0..3.0).contains(&a.scale));
+            assert!((0.7..1.3).contains(&a.mass_scale));
+            assert!(a.inertia_scale.iter().all(|s| (0.7..1.3).contains(s)));
+            assert!((0.0..=0.030_000_1).contains(&a.latency));
+            assert!(INNER_RATES.contains(&a.inner_rate));
+            assert_eq!(a.pulses.len(), base.disturbances.len());
+            for p in &a.pulses {
+                assert!(p.sign == 1.0 || p.sign == -1.0);
+                assert!((-5.0..5.0).contains(&p.onset_shift));
+                assert!((0.5..3.0).contains(&p.duration));
+            }
+            a.apply(&base).validate().unwrap();
+        }
+        assert_ne!(
+            Perturbation::sample(&base, 7, 0, 3.0),
+            Perturbation::sample(&base, 8, 0, 3.0)
+        );
+    }
+
+    #[test]
+    fn nominal_perturbation_scales_only_the_amplitudes() {
+        let base = Scenario::paper().unwrap();
+        let same = Perturbation::nominal(&base, 1.0, false).apply(&base);
+        assert_eq!(same, base);
+        let doubled = Perturbation::nominal(&base, 2.0, false).apply(&base);
+        for (d, b) in doubled.disturbances.iter().zip(&base.disturbances) {
+            assert_eq!(d.amplitude, 2.0 * b.amplitude);
+            assert_eq!((d.onset, d.duration), (b.onset, b.duration));
+        }
+        let with_rotors = Perturbation::nominal(&base, 0.0, true).apply(&base);
+        assert!(with_rotors.actuator.enabled);
+        assert!(with_rotors.disturbances.iter().all(|d| d.amplitude == 0.0));
+    }
+
+    #[test]
+    fn latency_reaches_the_controller() {
+        use crate::scenario::{Channel, DisturbancePulse};
+        // 3 s of hover with one roll pulse. 10 ms of latency changes the flight a little;
+        // 80 ms (four times the MPC period) makes the attitude loop lose the vehicle.
+        let mut s = Scenario::paper().unwrap();
+        s.duration = 3.0;
+        s.disturbances = vec![DisturbancePulse {
+            channel: Channel::Roll,
+            onset: 0.5,
+            duration: 1.0,
+            amplitude: 1.3,
+        }];
+        let prompt = fly(&s, ControllerKind::Asmc).unwrap();
+        s.sensor_noise.latency = 0.01;
+        let late = fly(&s, ControllerKind::Asmc).unwrap();
+        s.sensor_noise.latency = 0.08;
+        let very_late = fly(&s, ControllerKind::Asmc).unwrap();
+        assert!(prompt.in_control && late.in_control);
+        assert_ne!(prompt.roll_pitch_rmse_deg, late.roll_pitch_rmse_deg);
+        assert!(!very_late.in_control, "{very_late:?}");
+    }
+
+    #[test]
+    fn percentiles_by_nearest_rank() {
+        let d = Distribution::of((1..=100).map(f64::from)).unwrap();
+        assert_eq!(
+            (d.min, d.p5, d.median, d.p95, d.max),
+            (1.0, 5.0, 50.0, 95.0, 100.0)
+        );
+        assert_eq!(d.mean, 50.5);
+        assert!(Distribution::of([f64::NAN].into_iter()).is_none());
+    }
+}
