@@ -87,6 +87,13 @@ pub(crate) struct ActiveSetCore<T, const N: usize, const M: usize> {
     linv_t: SMatrix<T, N, N>,
     /// `J = L⁻ᵀ Q`.
     j: SMatrix<T, N, N>,
+    /// Row range `[start, end)` outside which column `c` of `J` is exactly zero. With a
+    /// block-diagonal `H` and rows that do not couple the blocks (the MPC's per-axis
+    /// structure) the columns stay block-sparse: rotations between columns of different
+    /// blocks are exact swaps, so products with `J` cost a fraction of `N²`.
+    jspan: [(usize, usize); N],
+    /// The spans of `L⁻ᵀ` (the `jspan` of the empty working set).
+    linv_span: [(usize, usize); N],
     /// Upper-triangular `R` in its leading `q × q` block.
     r: SMatrix<T, N, N>,
     /// Constraint id of each active slot: `< N` a bound, `N + j` row `j`.
@@ -117,6 +124,8 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         let mut core = Self {
             linv_t: SMatrix::zeros(),
             j: problem.h,
+            jspan: [(0, N); N],
+            linv_span: [(0, N); N],
             r: SMatrix::zeros(),
             active: [0; N],
             upper: [false; N],
@@ -145,6 +154,15 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         if !core.linv_t.iter().all(|v| v.is_finite()) {
             return Err(QpError::HessianNotPositiveDefinite);
         }
+        for (c, span) in core.linv_span.iter_mut().enumerate() {
+            let column = col(&core.linv_t, c);
+            let first = column.iter().position(|v| *v != T::zero());
+            let last = column.iter().rposition(|v| *v != T::zero());
+            *span = match (first, last) {
+                (Some(first), Some(last)) => (first, last + 1),
+                _ => (c, c + 1),
+            };
+        }
         core.reset();
         Ok(core)
     }
@@ -152,6 +170,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
     /// Empty working set, `J = L⁻ᵀ`.
     fn reset(&mut self) {
         self.j.copy_from(&self.linv_t);
+        self.jspan = self.linv_span;
         self.q = 0;
         self.set = WorkingSet::empty();
         self.mult.fill(T::zero());
@@ -188,19 +207,78 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         }
     }
 
+    /// The non-zero part of column `c` of `J` and its first row.
+    #[inline]
+    fn jcol(&self, c: usize) -> (&[T], usize) {
+        let (start, end) = self.jspan.get(c).copied().unwrap_or((0, N));
+        (col(&self.j, c).get(start..end).unwrap_or(&[]), start)
+    }
+
+    /// `jcol(c)ᵀ v`.
+    #[inline]
+    fn jcol_dot(&self, c: usize, v: &[T]) -> T {
+        let (column, start) = self.jcol(c);
+        dot(column, v.get(start..).unwrap_or(&[]))
+    }
+
+    /// `v += alpha · J[:, c]` over the span of the column.
+    #[inline]
+    fn jcol_axpy(&self, c: usize, alpha: T, v: &mut SVector<T, N>) {
+        let (column, start) = self.jcol(c);
+        axpy(
+            v.as_mut_slice().get_mut(start..).unwrap_or(&mut []),
+            alpha,
+            column,
+        );
+    }
+
+    /// Applies the Givens rotation `(cs, sn)` to columns `a < b` of `J`, keeping the spans.
+    fn rotate_j(&mut self, a: usize, b: usize, cs: T, sn: T) {
+        if sn == T::zero() {
+            return;
+        }
+        let (Some(&(la, ha)), Some(&(lb, hb))) = (self.jspan.get(a), self.jspan.get(b)) else {
+            return;
+        };
+        let (lo, hi) = (la.min(lb), ha.max(hb));
+        let (ca, cb) = two_cols_mut(&mut self.j, a, b);
+        if let (Some(ra), Some(rb)) = (ca.get_mut(lo..hi), cb.get_mut(lo..hi)) {
+            rotate(ra, rb, cs, sn);
+        }
+        if cs == T::zero() {
+            // An exact swap (with a sign): the supports swap too.
+            self.jspan.swap(a, b);
+        } else {
+            self.jspan[a] = (lo, hi);
+            self.jspan[b] = (lo, hi);
+        }
+    }
+
     /// `d = Jᵀ n`: a row of `J` for a bound, `N` dot products for a row.
     fn compute_d(&mut self, problem: &Problem<T, N, M>, k: usize, upper: bool) {
         let j = self.j.as_slice();
         if k < N {
             for c in 0..N {
-                let v = j.get(k + c * N).copied().unwrap_or_else(T::zero);
+                let (lo, hi) = self.jspan[c];
+                let v = if lo <= k && k < hi {
+                    j.get(k + c * N).copied().unwrap_or_else(T::zero)
+                } else {
+                    T::zero()
+                };
                 self.d[c] = if upper { -v } else { v };
             }
         } else {
             let (a, start) = problem.row(k - N);
+            let end = start + a.len();
             for c in 0..N {
-                let jc = col(&self.j, c).get(start..).unwrap_or(&[]);
-                let v = dot(jc, a);
+                let (lo, hi) = self.jspan[c];
+                let (from, to) = (lo.max(start), hi.min(end));
+                let v = if from < to {
+                    let jc = col(&self.j, c).get(from..to).unwrap_or(&[]);
+                    dot(jc, a.get(from - start..).unwrap_or(&[]))
+                } else {
+                    T::zero()
+                };
                 self.d[c] = if upper { -v } else { v };
             }
         }
@@ -231,10 +309,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         }
         for c in ((q + 1)..N).rev() {
             let (cs, sn, rr) = givens(self.d[c - 1], self.d[c]);
-            if sn != T::zero() {
-                let (a, b) = two_cols_mut(&mut self.j, c - 1, c);
-                rotate(a, b, cs, sn);
-            }
+            self.rotate_j(c - 1, c, cs, sn);
             self.d[c - 1] = rr;
             self.d[c] = T::zero();
         }
@@ -288,8 +363,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                     self.r[(c, k)] = cs * a + sn * b;
                     self.r[(c + 1, k)] = cs * b - sn * a;
                 }
-                let (a, b) = two_cols_mut(&mut self.j, c, c + 1);
-                rotate(a, b, cs, sn);
+                self.rotate_j(c, c + 1, cs, sn);
                 // Keep `d = Jᵀ n` of the constraint being added consistent with the new J.
                 let (dc, dn) = (self.d[c], self.d[c + 1]);
                 self.d[c] = cs * dc + sn * dn;
@@ -346,17 +420,18 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             self.step[a] = (self.step[a] - s) / diag;
         }
         for c in 0..N {
-            self.z[c] = dot(col(&self.j, c), f.as_slice());
+            self.z[c] = self.jcol_dot(c, f.as_slice());
         }
         for a in 0..q {
             self.mult[a] = self.step[a] + self.z[a];
         }
         Self::back_solve_r(&self.r, &mut self.mult, q);
-        self.x.fill(T::zero());
+        let mut x = SVector::<T, N>::zeros();
         for c in 0..N {
             let w = if c < q { self.step[c] } else { -self.z[c] };
-            axpy(self.x.as_mut_slice(), w, col(&self.j, c));
+            self.jcol_axpy(c, w, &mut x);
         }
+        self.x = x;
     }
 
     /// Solves `R v = rhs` in place in the leading `q` entries (column-oriented).
@@ -532,11 +607,14 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                     continue;
                 }
                 // Primal step z = J₂ d₂.
-                self.z.fill(T::zero());
+                let mut z = SVector::<T, N>::zeros();
                 for c in q..N {
                     let dc = self.d[c];
-                    axpy(self.z.as_mut_slice(), dc, col(&self.j, c));
+                    if dc != T::zero() {
+                        self.jcol_axpy(c, dc, &mut z);
+                    }
                 }
+                self.z = z;
                 let (_, tail) = self.d_norms();
                 let slack = Self::normal_dot(problem, k, upper, &self.x) - b;
                 let t2 = (-slack).max(T::zero()) / tail;

@@ -77,9 +77,9 @@
 //!
 //! | type (`N = M = 60`)       | `f32`     | `f64`      |
 //! |---------------------------|-----------|------------|
-//! | [`ActiveSetSolver`]       | 76 688 B  | 151 592 B  |
-//! | [`AdmmSolver`]            | 47 976 B  | 94 824 B   |
-//! | [`FallbackSolver`]        | 93 328 B  | 184 824 B  |
+//! | [`ActiveSetSolver`]       | 79 568 B  | 154 472 B  |
+//! | [`AdmmSolver`]            | 48 936 B  | 95 784 B   |
+//! | [`FallbackSolver`]        | 96 208 B  | 187 704 B  |
 //! | [`WorkingSet`]            | 120 B     | 120 B      |
 //!
 //! - Measured iteration counts (`cargo test -p kestrel-qp --test api warm_start --

@@ -69,11 +69,15 @@ pub(crate) fn axpy<T: RealField + Copy>(y: &mut [T], alpha: T, x: &[T]) {
     }
 }
 
-/// A Givens rotation `(c, s)` with `[c s; -s c] [a; b] = [r; 0]`, and `r = hypot(a, b)`.
+/// A Givens rotation `(c, s)` with `[c s; -s c] [a; b] = [r; 0]`; `|r| = hypot(a, b)`.
 #[inline]
 pub(crate) fn givens<T: RealField + Copy>(a: T, b: T) -> (T, T, T) {
     if b == T::zero() {
         return (T::one(), T::zero(), a);
+    }
+    if a == T::zero() {
+        // An exact swap: keeps exact zeros (and the block structure of `J`) intact.
+        return (T::zero(), T::one(), b);
     }
     let r = a.hypot(b);
     (a / r, b / r, r)

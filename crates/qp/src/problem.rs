@@ -19,6 +19,9 @@ pub(crate) struct Problem<T, const N: usize, const M: usize> {
     /// row). Banded rows such as the MPC's rate rows `x_i − x_{i−1}` then cost `O(width)`
     /// per product instead of `O(N)`.
     pub(crate) span: [(usize, usize); M],
+    /// Row range `[start, end)` of the non-zeros of column `c` of `H` (block-diagonal
+    /// Hessians then cost a fraction of `N²` per product).
+    pub(crate) h_span: [(usize, usize); N],
 }
 
 impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
@@ -52,6 +55,15 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
                 at[(i, j)] = a[(j, i)];
             }
         }
+        let mut h_span = [(0usize, 0usize); N];
+        for (c, slot) in h_span.iter_mut().enumerate() {
+            let column = col(&sym, c);
+            let first = column.iter().position(|v| *v != T::zero());
+            let last = column.iter().rposition(|v| *v != T::zero());
+            if let (Some(first), Some(last)) = (first, last) {
+                *slot = (first, last + 1);
+            }
+        }
         let mut span = [(0usize, 0usize); M];
         for (j, slot) in span.iter_mut().enumerate() {
             let column = col(&at, j);
@@ -76,6 +88,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
             at,
             row_inv_norm,
             span,
+            h_span,
         })
     }
 
@@ -97,7 +110,9 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
     pub(crate) fn h_mul(&self, x: &SVector<T, N>, out: &mut SVector<T, N>) {
         // H is symmetric: (H x)_i = column_i · x, contiguous.
         for i in 0..N {
-            out[i] = dot(col(&self.h, i), x.as_slice());
+            let (start, end) = self.h_span[i];
+            let column = col(&self.h, i).get(start..end).unwrap_or(&[]);
+            out[i] = dot(column, x.as_slice().get(start..).unwrap_or(&[]));
         }
     }
 

@@ -17,11 +17,12 @@ const ADMM_FEASIBILITY_TOL: f64 = 1e-4;
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 
-const CLASSES: [Class; 4] = [
+const CLASSES: [Class; 5] = [
     Class::Dense,
     Class::Degenerate,
     Class::RateLimited,
     Class::Infeasible,
+    Class::Blocks,
 ];
 
 fn rel_err(value: f64, reference: f64) -> f64 {
@@ -266,6 +267,7 @@ fn admm_converges_on_nearly_all_random_problems() {
         rate::<60, 60>(Class::Dense, 10),
         rate::<60, 60>(Class::Degenerate, 10),
         rate::<60, 60>(Class::RateLimited, 10),
+        rate::<60, 60>(Class::Blocks, 10),
     ];
     println!("ADMM solved fractions: {rates:?}");
     for r in rates {

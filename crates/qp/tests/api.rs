@@ -444,32 +444,32 @@ fn documented_sizes_for_60_variables_and_60_rows() {
         (
             "ActiveSetSolver<f32>",
             size_of::<ActiveSetSolver<f32, 60, 60>>(),
-            76_688,
+            79_568,
         ),
         (
             "ActiveSetSolver<f64>",
             size_of::<ActiveSetSolver<f64, 60, 60>>(),
-            151_592,
+            154_472,
         ),
         (
             "AdmmSolver<f32>",
             size_of::<AdmmSolver<f32, 60, 60>>(),
-            47_976,
+            48_936,
         ),
         (
             "AdmmSolver<f64>",
             size_of::<AdmmSolver<f64, 60, 60>>(),
-            94_824,
+            95_784,
         ),
         (
             "FallbackSolver<f32>",
             size_of::<FallbackSolver<f32, 60, 60>>(),
-            93_328,
+            96_208,
         ),
         (
             "FallbackSolver<f64>",
             size_of::<FallbackSolver<f64, 60, 60>>(),
-            184_824,
+            187_704,
         ),
         (
             "Solution<f64>",

@@ -186,6 +186,9 @@ pub(crate) enum Class {
     RateLimited,
     /// Infeasible: a row that cannot be met inside the box (or crossed bounds).
     Infeasible,
+    /// The MPC's per-axis structure: three diagonal blocks of `H` (each rate-limited-like)
+    /// and difference rows that stay inside their block; tight bounds.
+    Blocks,
 }
 
 /// A random strictly convex QP.
@@ -202,7 +205,31 @@ pub(crate) fn random_qp<const N: usize, const M: usize>(seed: u64, class: Class)
     let mut rng = Rng::new(seed);
     let mut h = SMatrix::<f64, N, N>::zeros();
     let mut a = SMatrix::<f64, M, N>::zeros();
-    if class == Class::RateLimited {
+    if class == Class::Blocks {
+        let b = (N / 3).max(1);
+        let block_of = |i: usize| (i / b).min(2);
+        let ridge = rng.range(0.01, 0.5);
+        let weight = rng.range(0.5, 2.0);
+        for k in 0..N {
+            let mut g = SVector::<f64, N>::zeros();
+            for i in 0..=k {
+                if block_of(i) == block_of(k) {
+                    g[i] = ((k - i) as f64 + 1.0) * 0.02 * weight;
+                }
+            }
+            h += g * g.transpose();
+        }
+        for i in 0..N {
+            h[(i, i)] += ridge;
+        }
+        for j in 0..M {
+            let i = j % N;
+            a[(j, i)] = 1.0;
+            if i > 0 && block_of(i - 1) == block_of(i) {
+                a[(j, i - 1)] = -1.0;
+            }
+        }
+    } else if class == Class::RateLimited {
         // Condensed-MPC-like Hessian: a sum of positive semidefinite "prediction" terms
         // (lower-triangular Toeplitz rows) plus a ridge.
         let ridge = rng.range(0.01, 0.5);
@@ -285,7 +312,7 @@ pub(crate) fn random_qp<const N: usize, const M: usize>(seed: u64, class: Class)
     let mut row_upper = SVector::<f64, M>::zeros();
     for j in 0..M {
         let (w_lo, w_hi) = match class {
-            Class::RateLimited => (rng.range(0.05, 0.3), rng.range(0.05, 0.3)),
+            Class::RateLimited | Class::Blocks => (rng.range(0.05, 0.3), rng.range(0.05, 0.3)),
             _ => (rng.range(0.0, 0.5), rng.range(0.0, 0.5)),
         };
         row_lower[j] = ax0[j] - w_lo;
