@@ -42,7 +42,7 @@ QEMU run is skipped with a message, or fails when KESTREL_REQUIRE_QEMU=1 (as in 
 ";
 
 /// Images in `firmware/src/bin/`, run in this order.
-const IMAGES: &[&str] = &["empty", "footprint", "budget", "golden"];
+const IMAGES: &[&str] = &["selftest", "empty", "footprint", "budget", "golden"];
 /// The image without controller code.
 const EMPTY_IMAGE: &str = "empty";
 /// The `empty` image plus the controller: the difference is `controller_flash_bytes`.
