@@ -24,8 +24,19 @@
 //! same number of iterations as the dense problem (the dense method adds and drops the
 //! same constraints, interleaved).
 //!
+//! Unconstrained check: an axis started cold or warm from an empty working set is first
+//! evaluated at its unconstrained optimum `u_a = −H_a⁻¹ f_a` (the inverse is precomputed
+//! by [`Condensing`]); when that point satisfies every bound of the axis (box and
+//! increments `D u_a`, checked exactly) it is the unique solution, and it is returned with
+//! zero iterations and an empty working set without calling the axis solver. This is the
+//! point where the dual active-set method starts and, with nothing violated, stops; the
+//! check costs two `N × N` products per axis (`H_a⁻¹ f_a`, and `H_a u_a + f_a` for the
+//! stationarity residual of the certificate) instead of the solver's full setup and
+//! certification. Hover and most cruise ticks take this path.
+//!
 //! Real-time: no heap, no panics; the per-axis iteration caps bound the time as in
-//! `kestrel-qp` (three solves of at most `max_iterations` iterations each).
+//! `kestrel-qp` (three solves of at most `max_iterations` iterations each). Memory: the
+//! three solvers plus two `N × N` matrices per axis (`H_a`, `H_a⁻¹`) and the answers.
 //!
 //! # Example
 //! ```
@@ -54,7 +65,7 @@ use kestrel_qp::{
     FallbackSettings, FallbackSolver, KktResiduals, QpError, QpSolver, Solution, SolverKind,
     Status, WorkingSet,
 };
-use nalgebra::{RealField, SVector};
+use nalgebra::{RealField, SMatrix, SVector};
 
 use crate::condense::{Axis, Condensing};
 
@@ -68,6 +79,12 @@ use crate::condense::{Axis, Condensing};
 #[derive(Debug, Clone)]
 pub struct StructuredSolver<S, T, const HORIZON: usize, const NV: usize> {
     axes: [S; 3],
+    /// `H_a` of each axis.
+    hessian: [SMatrix<T, HORIZON, HORIZON>; 3],
+    /// `H_a⁻¹` of each axis (for the unconstrained check).
+    hessian_inverse: [SMatrix<T, HORIZON, HORIZON>; 3],
+    /// The answer of each axis in the last solve.
+    axis_solutions: [Solution<T, HORIZON, HORIZON>; 3],
     solution: Solution<T, NV, NV>,
 }
 
@@ -85,7 +102,7 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize>
         let rate = condensing.axis_rate_matrix();
         let [x, y, z] = Axis::ALL
             .map(|axis| ActiveSetSolver::new(condensing.axis_hessian(axis), &rate, settings));
-        Ok(Self::from_axis_solvers([x?, y?, z?]))
+        Ok(Self::from_axis_solvers(condensing, [x?, y?, z?]))
     }
 }
 
@@ -104,7 +121,7 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize>
         let rate = condensing.axis_rate_matrix();
         let [x, y, z] = Axis::ALL
             .map(|axis| FallbackSolver::new(condensing.axis_hessian(axis), &rate, settings));
-        Ok(Self::from_axis_solvers([x?, y?, z?]))
+        Ok(Self::from_axis_solvers(condensing, [x?, y?, z?]))
     }
 }
 
@@ -122,7 +139,28 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize>
         let rate = condensing.axis_rate_matrix();
         let [x, y, z] =
             Axis::ALL.map(|axis| AdmmSolver::new(condensing.axis_hessian(axis), &rate, settings));
-        Ok(Self::from_axis_solvers([x?, y?, z?]))
+        Ok(Self::from_axis_solvers(condensing, [x?, y?, z?]))
+    }
+}
+
+fn empty_solution<T: RealField + Copy, const N: usize>() -> Solution<T, N, N> {
+    let zero = T::zero();
+    Solution {
+        x: SVector::zeros(),
+        bound_duals: SVector::zeros(),
+        row_duals: SVector::zeros(),
+        certificate: Certificate {
+            status: Status::NumericalError,
+            solver: SolverKind::ActiveSet,
+            iterations: 0,
+            objective: zero,
+            residuals: KktResiduals {
+                stationarity: zero,
+                primal: zero,
+                complementarity: zero,
+            },
+            working_set: WorkingSet::empty(),
+        },
     }
 }
 
@@ -130,34 +168,22 @@ impl<S, T: RealField + Copy, const HORIZON: usize, const NV: usize>
     StructuredSolver<S, T, HORIZON, NV>
 {
     /// Wraps three per-axis solvers, in the order x, y, z. Each must have been built with
-    /// the axis' Hessian block ([`Condensing::axis_hessian`]) and the rate block
-    /// ([`Condensing::axis_rate_matrix`]).
-    pub fn from_axis_solvers(axes: [S; 3]) -> Self {
+    /// its axis' Hessian block ([`Condensing::axis_hessian`]) and the rate block
+    /// ([`Condensing::axis_rate_matrix`]) of `condensing`, from which the blocks and their
+    /// inverses for the unconstrained check are copied.
+    pub fn from_axis_solvers(condensing: &Condensing<T, HORIZON>, axes: [S; 3]) -> Self {
         const { assert!(NV == 3 * HORIZON, "NV must equal 3 * HORIZON") };
-        let zero = T::zero();
         Self {
             axes,
-            solution: Solution {
-                x: SVector::zeros(),
-                bound_duals: SVector::zeros(),
-                row_duals: SVector::zeros(),
-                certificate: Certificate {
-                    status: Status::NumericalError,
-                    solver: SolverKind::ActiveSet,
-                    iterations: 0,
-                    objective: zero,
-                    residuals: KktResiduals {
-                        stationarity: zero,
-                        primal: zero,
-                        complementarity: zero,
-                    },
-                    working_set: WorkingSet::empty(),
-                },
-            },
+            hessian: Axis::ALL.map(|axis| *condensing.axis_hessian(axis)),
+            hessian_inverse: Axis::ALL.map(|axis| *condensing.axis_hessian_inverse(axis)),
+            axis_solutions: [empty_solution(); 3],
+            solution: empty_solution(),
         }
     }
 
-    /// The per-axis solvers (x, y, z), e.g. for their own last solutions or outcomes.
+    /// The per-axis solvers (x, y, z), e.g. for their outcomes. An axis answered by the
+    /// unconstrained check did not call its solver.
     pub fn axis_solvers(&self) -> &[S; 3] {
         &self.axes
     }
@@ -165,6 +191,12 @@ impl<S, T: RealField + Copy, const HORIZON: usize, const NV: usize>
     /// The solver of one axis.
     pub fn axis_solver(&self, axis: Axis) -> &S {
         &self.axes[axis as usize]
+    }
+
+    /// The answer of one axis in the last solve (from its solver or the unconstrained
+    /// check).
+    pub fn axis_solution(&self, axis: Axis) -> &Solution<T, HORIZON, HORIZON> {
+        &self.axis_solutions[axis as usize]
     }
 
     /// The combined answer of the last solve (see [`QpSolver::solve`] for its certificate).
@@ -190,6 +222,53 @@ pub fn axis_working_set<const HORIZON: usize, const NV: usize>(
     block
 }
 
+/// The unconstrained check of one axis: if `u = −H⁻¹ f` satisfies the box and the
+/// increment rows `(D u)_0 = u_0`, `(D u)_j = u_j − u_{j−1}` of `bounds` exactly, writes
+/// it with its certificate into `out` and returns `true`. A NaN fails every comparison, so
+/// it is left to the solver.
+fn unconstrained_answer<T: RealField + Copy, const N: usize>(
+    hessian: &SMatrix<T, N, N>,
+    hessian_inverse: &SMatrix<T, N, N>,
+    f: &SVector<T, N>,
+    bounds: &Bounds<T, N, N>,
+    out: &mut Solution<T, N, N>,
+) -> bool {
+    let u = -(hessian_inverse * f);
+    let mut previous: Option<T> = None;
+    let limits = bounds
+        .lower
+        .iter()
+        .zip(bounds.upper.iter())
+        .zip(bounds.row_lower.iter().zip(bounds.row_upper.iter()));
+    for (&ui, ((&lo, &hi), (&row_lo, &row_hi))) in u.iter().zip(limits) {
+        let increment = previous.map_or(ui, |p| ui - p);
+        let inside = ui >= lo && ui <= hi && increment >= row_lo && increment <= row_hi;
+        if !inside {
+            return false;
+        }
+        previous = Some(ui);
+    }
+    let hu = hessian * u;
+    let gradient = hu + f;
+    let half: T = nalgebra::convert(0.5);
+    out.x = u;
+    out.bound_duals.fill(T::zero());
+    out.row_duals.fill(T::zero());
+    out.certificate = Certificate {
+        status: Status::Optimal,
+        solver: SolverKind::ActiveSet,
+        iterations: 0,
+        objective: f.dot(&u) + half * u.dot(&hu),
+        residuals: KktResiduals {
+            stationarity: gradient.amax(),
+            primal: T::zero(),
+            complementarity: T::zero(),
+        },
+        working_set: WorkingSet::empty(),
+    };
+    true
+}
+
 /// The worse of two statuses: infeasible, then numerical error, then iteration cap.
 fn worse(a: Status, b: Status) -> Status {
     let rank = |s: Status| match s {
@@ -209,12 +288,14 @@ where
 {
     /// Solves the full problem axis by axis. `f`, `bounds` and `warm_start` are those of
     /// the full `NV`-variable QP, in the per-axis block ordering of
-    /// [`variable_index`](crate::variable_index); the warm start is split per axis.
+    /// [`variable_index`](crate::variable_index); the warm start is split per axis, and an
+    /// axis with an empty (or no) warm start goes through the unconstrained check of the
+    /// [module docs](self) first.
     ///
     /// The combined [`Certificate`]: `status` is the worst axis status
     /// (`PrimalInfeasible`, then `NumericalError`, then `MaxIterations`, else `Optimal`);
-    /// `solver` is [`SolverKind::ActiveSet`] only when every axis was answered by the active
-    /// set; `iterations` and `objective` are the sums over the axes; the residuals are the
+    /// `solver` is [`SolverKind::ActiveSet`] only when no axis was answered by ADMM;
+    /// `iterations` and `objective` are the sums over the axes; the residuals are the
     /// largest axis residuals (the residuals of the full problem, since the blocks are
     /// disjoint); the working set is the three axis working sets side by side.
     ///
@@ -242,7 +323,13 @@ where
             primal: zero,
             complementarity: zero,
         };
-        for (axis, solver) in Axis::ALL.into_iter().zip(self.axes.iter_mut()) {
+        let matrices = self.hessian.iter().zip(self.hessian_inverse.iter());
+        let axes = Axis::ALL
+            .into_iter()
+            .zip(self.axes.iter_mut())
+            .zip(self.axis_solutions.iter_mut())
+            .zip(matrices);
+        for (((axis, solver), sol), (hessian, hessian_inverse)) in axes {
             let offset = axis as usize * HORIZON;
             let axis_f = f.fixed_rows::<HORIZON>(offset).into_owned();
             let axis_bounds = Bounds::new(
@@ -252,7 +339,12 @@ where
                 bounds.row_upper.fixed_rows::<HORIZON>(offset).into_owned(),
             );
             let axis_warm = warm_start.map(|w| axis_working_set::<HORIZON, NV>(w, axis));
-            let sol = solver.solve(&axis_f, &axis_bounds, axis_warm.as_ref())?;
+            let nothing_active = axis_warm.as_ref().is_none_or(|w| w.is_empty());
+            let checked = nothing_active
+                && unconstrained_answer(hessian, hessian_inverse, &axis_f, &axis_bounds, sol);
+            if !checked {
+                *sol = *solver.solve(&axis_f, &axis_bounds, axis_warm.as_ref())?;
+            }
             out.x.fixed_rows_mut::<HORIZON>(offset).copy_from(&sol.x);
             out.bound_duals
                 .fixed_rows_mut::<HORIZON>(offset)
@@ -283,7 +375,7 @@ where
                 *dst = *src;
             }
             status = worse(status, cert.status);
-            all_active_set &= cert.solver == SolverKind::ActiveSet;
+            all_active_set &= cert.solver != SolverKind::Admm;
             iterations += cert.iterations;
             objective += cert.objective;
             residuals.stationarity = residuals.stationarity.max(cert.residuals.stationarity);
@@ -463,7 +555,7 @@ mod tests {
             let mut iterations = 0;
             let mut objective = 0.0;
             for axis in Axis::ALL {
-                let axis_sol = structured.axis_solver(axis).solution();
+                let axis_sol = structured.axis_solution(axis);
                 iterations += axis_sol.certificate.iterations;
                 objective += axis_sol.certificate.objective;
                 let offset = axis as usize * N;
@@ -624,15 +716,13 @@ mod tests {
                 structured.solve(&bad_f, &bounds, None).err(),
                 Some(QpError::NonFiniteLinearCost)
             );
-            // The x axis solver was not run: its last solution is still the empty one.
-            assert_eq!(
-                structured
-                    .axis_solver(Axis::X)
-                    .solution()
-                    .certificate
-                    .iterations,
-                0
-            );
+            // No axis was solved: the answers are still the initial (empty) ones.
+            for axis in Axis::ALL {
+                assert_eq!(
+                    structured.axis_solution(axis).certificate.status,
+                    Status::NumericalError
+                );
+            }
             let mut bad_bounds = bounds;
             bad_bounds.row_upper[0] = f64::INFINITY;
             assert_eq!(
@@ -664,6 +754,101 @@ mod tests {
                 dense.solve(&f, &bounds, None).unwrap().certificate.status,
                 Status::PrimalInfeasible
             );
+        });
+    }
+
+    /// The unconstrained check answers exactly what the axis solver answers, and only
+    /// when the unconstrained optimum is feasible; a non-empty warm start goes to the
+    /// solver.
+    #[test]
+    fn unconstrained_check_agrees_with_the_axis_solver() {
+        with_large_stack(|| {
+            let mpc = PaperMpc::<f64>::new(settings(10.0)).unwrap();
+            let c = mpc.condensing();
+            let rate = c.axis_rate_matrix();
+            let mut checked = 0;
+            let mut refused = 0;
+            for k in 0..40 {
+                // From hover-like to large errors: some axes feasible, some not.
+                let scale = 0.01 * (1.25_f64).powi(k);
+                let state = TranslationalState::new(
+                    Vector3::new(scale, -0.5 * scale, 0.3 * scale),
+                    Vector3::new(-0.2 * scale, 0.1 * scale, scale),
+                );
+                let (f, bounds) = dense_qp(
+                    &mpc,
+                    &state,
+                    &Vector3::new(0.01, 0.0, -0.01),
+                    &ReferencePreview::hold(Vector3::zeros()),
+                );
+                for axis in Axis::ALL {
+                    let offset = axis as usize * N;
+                    let axis_f = f.fixed_rows::<N>(offset).into_owned();
+                    let axis_bounds = Bounds::new(
+                        bounds.lower.fixed_rows::<N>(offset).into_owned(),
+                        bounds.upper.fixed_rows::<N>(offset).into_owned(),
+                        bounds.row_lower.fixed_rows::<N>(offset).into_owned(),
+                        bounds.row_upper.fixed_rows::<N>(offset).into_owned(),
+                    );
+                    let mut solver = ActiveSetSolver::new(
+                        c.axis_hessian(axis),
+                        &rate,
+                        ActiveSetSettings::default(),
+                    )
+                    .unwrap();
+                    let reference = *solver.solve(&axis_f, &axis_bounds, None).unwrap();
+                    let mut out = empty_solution::<f64, N>();
+                    let answered = unconstrained_answer(
+                        c.axis_hessian(axis),
+                        c.axis_hessian_inverse(axis),
+                        &axis_f,
+                        &axis_bounds,
+                        &mut out,
+                    );
+                    if answered {
+                        checked += 1;
+                        assert!(reference.certificate.working_set.is_empty());
+                        assert!((out.x - reference.x).amax() <= 1e-12 * (1.0 + reference.x.amax()));
+                        assert_same_objective(
+                            out.certificate.objective,
+                            reference.certificate.objective,
+                        );
+                        assert!(out.certificate.residuals.stationarity <= 1e-9);
+                        assert_eq!(out.certificate.status, Status::Optimal);
+                    } else {
+                        refused += 1;
+                        assert!(!reference.certificate.working_set.is_empty());
+                    }
+                }
+            }
+            assert!(
+                checked > 10 && refused > 10,
+                "{checked} checked, {refused} refused"
+            );
+
+            // A non-empty warm start of an axis is given to its solver even when the
+            // unconstrained optimum is feasible: the answer is still the same.
+            let state = TranslationalState::new(Vector3::new(0.01, 0.0, 0.0), Vector3::zeros());
+            let (f, bounds) = dense_qp(
+                &mpc,
+                &state,
+                &Vector3::zeros(),
+                &ReferencePreview::hold(Vector3::zeros()),
+            );
+            let mut warm = WorkingSet::<NV, NV>::empty();
+            warm.bounds[3] = Activity::Upper;
+            let mut structured = active_set_split(&mpc);
+            let split = *structured.solve(&f, &bounds, Some(&warm)).unwrap();
+            assert!(split.certificate.working_set.is_empty());
+            assert!(
+                structured
+                    .axis_solver(Axis::X)
+                    .solution()
+                    .certificate
+                    .iterations
+                    > 0
+            );
+            assert_same_point(&split.x, &c.unconstrained_solution(&f));
         });
     }
 
