@@ -293,3 +293,54 @@ fn cascade_huge_and_nan_position_together_is_an_input_fault() {
         .join()
         .unwrap_or_else(|p| std::panic::resume_unwind(p));
 }
+
+#[test]
+#[ignore = "kestrel-qp active set (most_violated): a row bound of f64::MAX scaled by \
+            1/‖A_j‖ overflows to infinity, the violation test `inf > tol·inf` is false, and \
+            an infeasible problem (A_j x = 1.8e308) is reported Optimal with primal residual \
+            1.8e308"]
+fn qp_active_set_row_bound_near_f64_max_is_not_ignored() {
+    // Found by `qp_active_set` (raw-data mode). Rows 0-5 are equalities at f64::MAX with
+    // ‖A_j‖ ≈ 0.075, which no finite x of this size can meet.
+    let h = from_columns::<3, 3>([
+        [
+            0.09011865042214706,
+            0.008135332564398311,
+            0.008135332564398311,
+        ],
+        [
+            0.008135332564398311,
+            0.0919794731826238,
+            0.009996155324875047,
+        ],
+        [
+            0.008135332564398311,
+            0.009996155324875047,
+            0.09384029594310053,
+        ],
+    ]);
+    let c = -0.04313725490196074;
+    let d = 0.003721645520953472;
+    let a = from_columns::<7, 3>([
+        [c, d, c, c, c, c, 0.0],
+        [c, d, c, c, c, c, 0.0],
+        [c, d, c, c, c, c, 1.0],
+    ]);
+    let f = SVector::<f64, 3>::repeat(-4.313725490196074);
+    let mut row_lower = SVector::<f64, 7>::repeat(f64::MAX);
+    row_lower[6] = -6.862745098039216;
+    let bounds = Bounds::new(
+        SVector::repeat(-0.4313725490196074),
+        SVector::from_column_slice(&[-0.4313725490196074, -0.4313725490196074, f64::MAX]),
+        row_lower,
+        SVector::repeat(f64::MAX),
+    );
+    let mut solver = ActiveSetSolver::new(&h, &a, ActiveSetSettings::default()).unwrap();
+    let sol = solver.solve(&f, &bounds, None).unwrap();
+    let cert = &sol.certificate;
+    assert!(
+        cert.status != Status::Optimal || cert.residuals.primal < 1e-6,
+        "Optimal with primal residual {:e}",
+        cert.residuals.primal
+    );
+}

@@ -64,11 +64,13 @@ fn run<const N: usize, const M: usize>(bytes: &mut Bytes<'_>) {
     ) else {
         return;
     };
+    // A gross disagreement (1 %) means one of them is wrong; ADMM's own tolerance (1e-6
+    // relative on residuals, not on x) allows objective differences of order 1e-3 here.
     if a.is_optimal() && b.is_optimal() {
         let (ja, jb) = (a.certificate.objective, b.certificate.objective);
         let scale = 1.0 + ja.abs().max(jb.abs());
         assert!(
-            (ja - jb).abs() <= 1e-3 * scale,
+            (ja - jb).abs() <= 1e-2 * scale,
             "active set and ADMM disagree: objective {ja} vs {jb}\nx_as = {:?}\nx_admm = {:?}\n{case:#?}",
             a.x.as_slice(),
             b.x.as_slice()
