@@ -527,25 +527,8 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             return (Status::PrimalInfeasible, iterations);
         }
         // Make the starting pair dual feasible (only a warm start can violate this).
-        loop {
-            self.primal_from_factor(f, bounds);
-            let mut worst = None;
-            let mut worst_val = -settings.dual_tolerance;
-            for a in 0..self.q {
-                if self.mult[a] < worst_val {
-                    worst_val = self.mult[a];
-                    worst = Some(a);
-                }
-            }
-            let Some(pos) = worst else { break };
-            if iterations >= max_iter {
-                return (Status::MaxIterations, iterations);
-            }
-            iterations += 1;
-            self.drop_slot(pos);
-        }
-        for a in 0..self.q {
-            self.mult[a] = self.mult[a].max(T::zero());
+        if !self.dual_feasible_from_factor(settings, f, bounds, &mut iterations) {
+            return self.finish(Status::MaxIterations, iterations);
         }
         let eps = T::default_epsilon();
         let mut refined = true;
@@ -555,10 +538,10 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                     return self.finish(Status::Optimal, iterations);
                 }
                 // Recompute x and the multipliers from the factors (removes the drift of
-                // the step updates) and check once more.
-                self.primal_from_factor(f, bounds);
-                for a in 0..self.q {
-                    self.mult[a] = self.mult[a].max(T::zero());
+                // the step updates) and check once more; a multiplier that comes out
+                // negative beyond rounding is dropped as in a warm start.
+                if !self.dual_feasible_from_factor(settings, f, bounds, &mut iterations) {
+                    return self.finish(Status::MaxIterations, iterations);
                 }
                 refined = true;
                 continue;
@@ -640,6 +623,39 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                 }
             }
         }
+    }
+
+    /// Sets `(x, u)` to the equality-constrained optimum of the active set, dropping the
+    /// most negative multiplier (below `−dual_tolerance`) until none is left; the remaining
+    /// multipliers are clamped at zero. Each drop is an iteration; `false` at the cap.
+    fn dual_feasible_from_factor(
+        &mut self,
+        settings: &ActiveSetSettings<T>,
+        f: &SVector<T, N>,
+        bounds: &Bounds<T, N, M>,
+        iterations: &mut usize,
+    ) -> bool {
+        loop {
+            self.primal_from_factor(f, bounds);
+            let mut worst = None;
+            let mut worst_val = -settings.dual_tolerance;
+            for a in 0..self.q {
+                if self.mult[a] < worst_val {
+                    worst_val = self.mult[a];
+                    worst = Some(a);
+                }
+            }
+            let Some(pos) = worst else { break };
+            if *iterations >= settings.max_iterations {
+                return false;
+            }
+            *iterations += 1;
+            self.drop_slot(pos);
+        }
+        for a in 0..self.q {
+            self.mult[a] = self.mult[a].max(T::zero());
+        }
+        true
     }
 
     /// `u ← max(0, u − t r)` on the active slots.
