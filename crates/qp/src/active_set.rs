@@ -772,7 +772,8 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetSolver<T, N, 
         Ok(())
     }
 
-    /// The answer of the last solve.
+    /// The answer of the last solve (before the first solve: zeros with status
+    /// [`Status::NumericalError`]).
     pub fn solution(&self) -> &Solution<T, N, M> {
         &self.solution
     }

@@ -438,7 +438,8 @@ impl<T: RealField + Copy, const N: usize, const M: usize> AdmmSolver<T, N, M> {
         &self.settings
     }
 
-    /// The answer of the last solve.
+    /// The answer of the last solve (before the first solve: zeros with status
+    /// [`Status::NumericalError`]).
     pub fn solution(&self) -> &Solution<T, N, M> {
         &self.solution
     }

@@ -88,7 +88,8 @@ impl<T: RealField + Copy, const N: usize, const M: usize> FallbackSolver<T, N, M
         &self.settings
     }
 
-    /// The answer of the last solve.
+    /// The answer of the last solve (before the first solve: zeros with status
+    /// [`Status::NumericalError`]).
     pub fn solution(&self) -> &Solution<T, N, M> {
         &self.solution
     }

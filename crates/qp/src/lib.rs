@@ -86,7 +86,10 @@
 //!   --nocapture`): on a fixed 60-variable, 60-row rate-limited problem with 59 active
 //!   constraints, a cold solve takes 107 iterations, a warm start from the previous working
 //!   set with the factors still held takes 0, and the same warm start into a fresh solver
-//!   takes 59 (one per loaded constraint).
+//!   takes 59 (one per loaded constraint). Over 20 ticks of a drifting linear cost on a
+//!   block-structured (three-axis) 60-variable problem, warm starts take 98 iterations in
+//!   total against 1 915 cold (`cargo test -p kestrel-qp --test api sequence --
+//!   --nocapture`).
 //!
 //! # Example
 //!

@@ -327,6 +327,39 @@ fn warm_start_takes_fewer_iterations_than_cold() {
 }
 
 #[test]
+fn warm_started_sequence_matches_cold_solves() {
+    // A receding-horizon-like sequence on the MPC's block structure: f drifts every tick,
+    // each solve is warm started from the previous working set.
+    let qp = random_qp::<60, 60>(21, Class::Blocks);
+    let mut warm_solver =
+        Box::new(ActiveSetSolver::new(&qp.h, &qp.a, ActiveSetSettings::default()).unwrap());
+    let mut cold_solver =
+        Box::new(ActiveSetSolver::new(&qp.h, &qp.a, ActiveSetSettings::default()).unwrap());
+    let mut ws: Option<WorkingSet<60, 60>> = None;
+    let (mut warm_total, mut cold_total) = (0, 0);
+    for tick in 0..20 {
+        let mut f = qp.f;
+        for (i, v) in f.iter_mut().enumerate() {
+            *v += 0.3 * ((tick as f64) * 0.2 + i as f64 * 0.1).sin();
+        }
+        let warm = *warm_solver.solve(&f, &qp.bounds, ws.as_ref()).unwrap();
+        let cold = *cold_solver.solve(&f, &qp.bounds, None).unwrap();
+        assert_eq!(warm.certificate.status, Status::Optimal);
+        assert_eq!(cold.certificate.status, Status::Optimal);
+        assert!((warm.x - cold.x).amax() < 1e-9, "tick {tick}");
+        assert!(warm.certificate.residuals.stationarity < 1e-9);
+        warm_total += warm.certificate.iterations;
+        cold_total += cold.certificate.iterations;
+        ws = Some(warm.certificate.working_set);
+    }
+    println!("20 ticks: warm {warm_total} iterations, cold {cold_total}");
+    assert!(
+        warm_total * 2 < cold_total,
+        "warm {warm_total}, cold {cold_total}"
+    );
+}
+
+#[test]
 fn a_wrong_warm_start_still_reaches_the_optimum() {
     let qp = random_qp::<20, 20>(3, Class::Dense);
     let mut solver = ActiveSetSolver::new(&qp.h, &qp.a, ActiveSetSettings::default()).unwrap();
