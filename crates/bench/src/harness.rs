@@ -1,8 +1,10 @@
 //! The per-instance timing harness.
 //!
-//! Every instance is solved `repeats` times by each path and the **minimum** of the
-//! repeats is its time (the least disturbed run on a shared machine); the statistics over
-//! a class are then taken over those per-instance minima. Setup (building solvers, cloning
+//! Every instance is solved several times by each path and the **minimum** is its time
+//! (the least disturbed run on a shared machine); the statistics over a class are then
+//! taken over those per-instance minima. [`run_paths`] repeats back to back; the report
+//! instead runs every path once per round over several rounds and keeps the per-instance
+//! minimum with [`merge_min`], so that all paths see the same mix of machine load. Setup (building solvers, cloning
 //! the warm state, copying answers, computing errors) is outside the timed region, which
 //! holds only the call under test.
 //!
@@ -395,8 +397,8 @@ pub fn reference_answers(corpus: &Corpus) -> Result<Vec<ReferenceAnswer>, BenchE
         .collect()
 }
 
-/// Runs `paths` on every class of `corpus` they apply to, `repeats` times per instance;
-/// `progress` is told what runs next.
+/// Runs `paths` on every class of `corpus` they apply to, `repeats` times per instance
+/// (the minimum is kept), with the accuracy reference; `progress` is told what runs next.
 ///
 /// # Errors
 /// The errors of the solvers and of clarabel.
@@ -415,6 +417,45 @@ pub fn run_corpus(
     } else {
         Vec::new()
     };
+    let runs = run_paths(corpus, paths, repeats, progress)?;
+    Ok(CorpusResults {
+        weighting: corpus.weighting,
+        reference,
+        runs,
+    })
+}
+
+/// Keeps, instance by instance, the faster of two measurements of the same paths: `into`
+/// takes the per-instance minimum of its time and the time in `round`. Used to spread the
+/// repeats of every path over the whole run (rounds), so that all paths see the same mix
+/// of machine load.
+pub fn merge_min(into: &mut Vec<PathRun>, round: Vec<PathRun>) {
+    for run in round {
+        match into
+            .iter_mut()
+            .find(|r| r.path == run.path && r.class == run.class)
+        {
+            Some(kept) => {
+                for (k, s) in kept.samples.iter_mut().zip(&run.samples) {
+                    k.time_ns = k.time_ns.min(s.time_ns);
+                }
+            }
+            None => into.push(run),
+        }
+    }
+}
+
+/// Runs `paths` on every class of `corpus` they apply to, `repeats` times per instance in
+/// a row (the minimum is kept), without the accuracy reference.
+///
+/// # Errors
+/// The errors of the solvers.
+pub fn run_paths(
+    corpus: &Corpus,
+    paths: &[Path],
+    repeats: usize,
+    mut progress: impl FnMut(&str),
+) -> Result<Vec<PathRun>, BenchError> {
     let runner = Runner {
         corpus,
         repeats: repeats.max(1),
@@ -477,11 +518,7 @@ pub fn run_corpus(
             });
         }
     }
-    Ok(CorpusResults {
-        weighting: corpus.weighting,
-        reference,
-        runs,
-    })
+    Ok(runs)
 }
 
 /// Per-tick times of one control tick over the closed-loop sequence.

@@ -8,7 +8,9 @@ use std::time::Instant;
 
 use clap::{Args, Parser, Subcommand};
 use kestrel_bench::corpus::{Class, Corpus, CorpusConfig, Weighting};
-use kestrel_bench::harness::{Path, run_corpus, run_ticks};
+use kestrel_bench::harness::{
+    CorpusResults, Path, PathRun, merge_min, reference_answers, run_paths, run_ticks,
+};
 use kestrel_bench::report::{self, Machine, ReportInput};
 use kestrel_bench::{BenchError, export};
 
@@ -59,7 +61,7 @@ enum Command {
     Report {
         #[command(flatten)]
         corpus: CorpusArgs,
-        /// Timed repeats per instance and path (the minimum is kept).
+        /// Rounds: every path times every instance once per round; the minimum is kept.
         #[arg(long, default_value_t = 5)]
         repeats: usize,
         /// Report file; hand-written notes after its marker line are kept.
@@ -121,27 +123,44 @@ fn try_main() -> Result<(), BenchError> {
             let load_before = report::load_average();
             let corpora = generate(&corpus)?;
             let mut results = Vec::new();
-            let mut floor_start = None;
             for c in &corpora {
-                let r = run_corpus(c, &Path::ALL, repeats, |what| eprintln!("timing {what}"))?;
-                if floor_start.is_none() {
-                    floor_start = floor_median(c, &r);
+                eprintln!(
+                    "{}: clarabel reference (tight tolerances)",
+                    c.weighting.id()
+                );
+                results.push(CorpusResults {
+                    weighting: c.weighting,
+                    reference: reference_answers(c)?,
+                    runs: Vec::new(),
+                });
+            }
+            // Rounds: every path runs every instance once per round and the per-instance
+            // minimum over the rounds is kept, so the repeats of all paths are spread over
+            // the whole run and see the same mix of machine load.
+            let rounds = repeats.max(1);
+            let mut floor_first = None;
+            let mut floor_last = None;
+            for round in 1..=rounds {
+                for (c, r) in corpora.iter().zip(results.iter_mut()) {
+                    let runs = run_paths(c, &Path::ALL, 1, |what| {
+                        eprintln!("round {round}/{rounds}: timing {what}");
+                    })?;
+                    if c.weighting == Weighting::Soft {
+                        let floor = floor_median(c, &runs);
+                        if round == 1 {
+                            floor_first = floor;
+                        }
+                        floor_last = floor;
+                    }
+                    merge_min(&mut r.runs, runs);
                 }
-                results.push(r);
             }
             eprintln!("timing the control ticks");
             let ticks = match corpora.first() {
                 Some(c) => run_ticks(c, repeats)?,
                 None => Vec::new(),
             };
-            // The floor once more at the end: how much the machine's speed drifted.
-            let floor_drift = match corpora.first() {
-                Some(c) => {
-                    let again = run_corpus_floor_only(c, repeats)?;
-                    floor_start.zip(again)
-                }
-                None => None,
-            };
+            let floor_drift = floor_first.zip(floor_last);
             let machine = Machine {
                 cpu: report::cpu_model(),
                 cores: std::thread::available_parallelism().map_or(1, |n| n.get()),
@@ -183,15 +202,14 @@ fn try_main() -> Result<(), BenchError> {
     }
 }
 
-fn floor_median(corpus: &Corpus, results: &kestrel_bench::harness::CorpusResults) -> Option<f64> {
-    results
-        .runs
-        .iter()
+/// The floor's median on class e in one round of runs, ns.
+fn floor_median(corpus: &Corpus, runs: &[PathRun]) -> Option<f64> {
+    let results = CorpusResults {
+        weighting: corpus.weighting,
+        reference: Vec::new(),
+        runs: Vec::new(),
+    };
+    runs.iter()
         .find(|r| r.path == Path::Floor && r.class == Class::ClosedLoop)
-        .map(|r| report::stats(corpus, results, r).median_ns)
-}
-
-fn run_corpus_floor_only(corpus: &Corpus, repeats: usize) -> Result<Option<f64>, BenchError> {
-    let r = run_corpus(corpus, &[Path::Floor], repeats, |_| {})?;
-    Ok(floor_median(corpus, &r))
+        .map(|r| report::stats(corpus, &results, r).median_ns)
 }

@@ -194,11 +194,11 @@ pub struct ReportInput<'a> {
     pub ticks: &'a [TickRun],
     /// The machine.
     pub machine: Machine,
-    /// Repeats per instance.
+    /// Rounds (timed repeats per instance and path).
     pub repeats: usize,
     /// The command that produced the report.
     pub command: String,
-    /// Floor medians (class e, soft) measured at the start and at the end of the run, ns.
+    /// Floor medians (class e, soft) of the first and the last round, ns.
     pub floor_drift: Option<(f64, f64)>,
 }
 
@@ -263,7 +263,7 @@ pub fn render(input: &ReportInput<'_>) -> String {
     if let Some((start, end)) = input.floor_drift {
         let _ = writeln!(
             md,
-            "| noise check | floor median on class e (soft): {} µs at the start, {} µs at the end ({:+.0} %) |",
+            "| noise check | floor median on class e (soft): {} µs in the first round, {} µs in the last ({:+.0} %) |",
             us(start),
             us(end),
             100.0 * (end / start - 1.0)
@@ -273,10 +273,13 @@ pub fn render(input: &ReportInput<'_>) -> String {
     let _ = writeln!(
         md,
         "The machine is shared (2 cores, other builds running), so single runs are noisy. \
-         Every instance is solved {} times per path and its time is the **minimum** of the \
-         repeats; the median and the worst case are then taken over the instances of a class. \
-         The worst case is the statistic most exposed to noise (one preempted instance in \
-         every repeat is enough), so it is an upper bound of what the solver needs.\n",
+         The run is made of {} rounds; in each round every path solves every instance once \
+         (both weightings, all classes, class e in order), and an instance's time is the \
+         **minimum over the rounds**, so the repeats of every path are spread over the whole \
+         run and all paths see the same mix of machine load. The median and the worst case \
+         are then taken over the instances of a class. The worst case is the statistic most \
+         exposed to noise (an instance disturbed in every round is enough), so it is an upper \
+         bound of what the solver needs.\n",
         input.repeats
     );
 
@@ -347,7 +350,7 @@ pub fn render(input: &ReportInput<'_>) -> String {
         ),
         (
             Path::StructuredCold,
-            "`kestrel_mpc::structured::StructuredSolver`: three 20-variable `FallbackSolver`s, cold",
+            "`kestrel_mpc::structured::StructuredSolver`: three 20-variable `FallbackSolver`s behind the per-axis unconstrained check, cold",
         ),
         (
             Path::StructuredWarm,
