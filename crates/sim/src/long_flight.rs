@@ -375,6 +375,25 @@ mod tests {
     }
 
     #[test]
+    fn short_noisy_hover_grows_the_plain_estimates_only() {
+        // 10 s of the hover hold at the start of the paper trajectory, with noise: the
+        // plain law integrates |s| > 0 all the time; leakage holds the estimates near 0.
+        let scenario = Scenario::paper().unwrap();
+        let plain = fly(&scenario, Law::Plain, 10.0, 1.0).unwrap();
+        let guarded = fly(&scenario, Law::Safeguarded, 10.0, 1.0).unwrap();
+        assert!(plain.in_control && guarded.in_control);
+        let (p, g) = (plain.last().unwrap(), guarded.last().unwrap());
+        for axis in 0..3 {
+            assert!(p.a0[axis] > 0.0, "{:?}", p.a0);
+            assert!(g.a0[axis] < p.a0[axis], "{:?} vs {:?}", g.a0, p.a0);
+        }
+        // Monotone: the plain law never decreases an estimate.
+        for w in plain.samples.windows(2) {
+            assert!(w[1].a0.iter().zip(&w[0].a0).all(|(b, a)| b >= a));
+        }
+    }
+
+    #[test]
     fn growth_rate_of_a_ramp() {
         let samples = (0..=100)
             .map(|i| GainSample {

@@ -560,6 +560,71 @@ fn fmt_distribution(d: Option<Distribution>) -> String {
     }
 }
 
+/// A parameter of the draws for the per-parameter table: name, value (None: not
+/// applicable to this draw), bin edges.
+type Factor = (
+    &'static str,
+    fn(&Perturbation) -> Option<f64>,
+    &'static [f64],
+);
+
+fn factors() -> [Factor; 9] {
+    [
+        (
+            "disturbance scale",
+            |p| Some(p.scale),
+            &[0.0, 0.5, 1.0, 1.5, 2.0, 3.0],
+        ),
+        (
+            "mass scale",
+            |p| Some(p.mass_scale),
+            &[0.7, 0.85, 1.0, 1.15, 1.3],
+        ),
+        (
+            "smallest inertia scale",
+            |p| {
+                Some(
+                    p.inertia_scale
+                        .iter()
+                        .copied()
+                        .fold(f64::INFINITY, f64::min),
+                )
+            },
+            &[0.7, 0.85, 1.0, 1.3],
+        ),
+        (
+            "noise level (× scenario σ)",
+            |p| Some(p.noise_level),
+            &[0.0, 0.5, 1.0, 1.5, 2.0],
+        ),
+        (
+            "latency [s]",
+            |p| Some(p.latency),
+            &[0.0, 0.005, 0.01, 0.02, 0.031],
+        ),
+        (
+            "rotor model (0 off, 1 on)",
+            |p| Some(f64::from(u8::from(p.actuator))),
+            &[0.0, 0.5, 1.5],
+        ),
+        (
+            "motor time constant [s] (rotor model on)",
+            |p| p.actuator.then_some(p.motor_time_constant),
+            &[0.005, 0.015, 0.025, 0.035, 0.05],
+        ),
+        (
+            "rotor thrust limit [N] (rotor model on)",
+            |p| p.actuator.then_some(p.rotor_thrust_max),
+            &[6.0, 7.0, 8.0, 9.0],
+        ),
+        (
+            "inner rate [Hz]",
+            |p| Some(p.inner_rate),
+            &[100.0, 200.0, 400.0, 800.0, 1200.0],
+        ),
+    ]
+}
+
 /// The Markdown summary: success rates, metric distributions (all runs, and runs in
 /// control), survival by scale bin, grid table, limits, and where the rotors saturate.
 pub fn summary_markdown(result: &SweepResult, settings: &SweepSettings) -> String {
@@ -634,6 +699,71 @@ pub fn summary_markdown(result: &SweepResult, settings: &SweepSettings) -> Strin
         md,
         "\nPaired: MPC–ASMC has the lower position RMSE in {asmc_better} of {n} draws."
     );
+
+    let _ = writeln!(
+        md,
+        "\n### In control by parameter (each row: the draws in that range)\n"
+    );
+    let _ = writeln!(md, "| parameter | range | draws | MPC–SMC | MPC–ASMC |");
+    let _ = writeln!(md, "|---|---|---|---|---|");
+    for (name, value, edges) in factors() {
+        for w in edges.windows(2) {
+            let (lo, hi) = (w[0], w[1]);
+            let in_bin: Vec<&PairedRun> = result
+                .runs
+                .iter()
+                .filter(|r| value(&r.perturbation).is_some_and(|v| v >= lo && v < hi))
+                .collect();
+            if in_bin.is_empty() {
+                continue;
+            }
+            let share = |c: usize| {
+                let ok = in_bin.iter().filter(|r| r.outcomes[c].in_control).count();
+                format!("{:.0} %", 100.0 * ok as f64 / in_bin.len() as f64)
+            };
+            let _ = writeln!(
+                md,
+                "| {name} | [{lo}, {hi}) | {} | {} | {} |",
+                in_bin.len(),
+                share(0),
+                share(1)
+            );
+        }
+    }
+    for (label, keep) in [
+        (
+            "draws without the rotor model",
+            (|p: &Perturbation| !p.actuator) as fn(&Perturbation) -> bool,
+        ),
+        (
+            "draws without the rotor model, latency < 10 ms, inner rate ≥ 250 Hz",
+            |p: &Perturbation| !p.actuator && p.latency < 0.01 && p.inner_rate >= 250.0,
+        ),
+    ] {
+        for c in ControllerKind::BOTH {
+            let subset: Vec<&PairedRun> = result
+                .runs
+                .iter()
+                .filter(|r| keep(&r.perturbation))
+                .collect();
+            let first = subset
+                .iter()
+                .filter(|r| !r.outcomes[slot(c)].in_control)
+                .map(|r| r.perturbation.scale)
+                .min_by(f64::total_cmp);
+            let ok = subset
+                .iter()
+                .filter(|r| r.outcomes[slot(c)].in_control)
+                .count();
+            let _ = writeln!(
+                md,
+                "\n{}, {label}: {ok}/{} in control; first failure at scale {}.",
+                c.label(),
+                subset.len(),
+                first.map_or_else(|| "none".to_string(), |s| format!("{s:.3}"))
+            );
+        }
+    }
 
     let _ = writeln!(md, "\n### In control by disturbance-scale bin\n");
     let _ = writeln!(
