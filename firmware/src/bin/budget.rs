@@ -19,23 +19,29 @@
 //!   Also `outer_tick_qp_iterations_worst`, `outer_tick_fallback_solves` (ADMM answers),
 //!   the worst outer tick without and with active-set iterations, and
 //!   `cascade_state_bytes`, the size of the `PaperFlightController<f32>` object.
+//! - `construction_instructions`, `construction_stack_bytes`: `PaperFlightController::new`
+//!   (validation, condensing, QP factorizations) building the object in a static.
 //! - `step_...`: the same figures for a 2 m reference step in x at 0.2 s from hover (no
 //!   disturbances, 4 s): the preview jumps, the acceleration saturates over much of the
 //!   horizon, and the active set needs many iterations: the stress case of the outer tick.
 #![no_std]
 #![no_main]
 
+use core::mem::MaybeUninit;
+use core::ptr::addr_of_mut;
 use cortex_m_rt::entry;
 use kestrel::kestrel_qp::SolverKind;
+
 use kestrel::{
-    CascadeSettings, ControllerKind, PaperFlightController, Reference, ReferencePreview,
+    CascadeError, CascadeSettings, ControllerKind, PaperFlightController, Reference,
+    ReferencePreview,
 };
 use kestrel_asmc::{AsmcSettings, AttitudeController, AttitudeReference};
 use kestrel_firmware::clock::InstructionClock;
 use kestrel_firmware::stats::TickStats;
 use kestrel_firmware::workload::Meter;
 use kestrel_firmware::workload::Workload;
-use kestrel_firmware::{EXIT_OK, fail, report};
+use kestrel_firmware::{EXIT_OK, fail, report, stack};
 use kestrel_plant::{
     Channel, DisturbanceSchedule, GeneralizedInput, HalfSinePulse, Quadrotor, State,
 };
@@ -271,9 +277,43 @@ fn cascade(clock: &mut InstructionClock, run: &CascadeRun) {
     );
 }
 
+/// Where [`construction`] builds the cascade: a static, as firmware would keep it.
+static mut SLOT: MaybeUninit<Result<PaperFlightController<f32>, CascadeError>> =
+    MaybeUninit::uninit();
+
+/// `PaperFlightController::new` into a static slot: instructions and peak stack (a larger
+/// window than the ticks': the object itself is about 100 KiB).
+fn construction(clock: &mut InstructionClock) {
+    let settings = CascadeSettings::<f32>::paper(ControllerKind::Asmc);
+    // SAFETY: the only reference to SLOT, taken once, single-threaded.
+    let slot = unsafe { &mut *addr_of_mut!(SLOT) };
+    let painted = stack::Painted::below_sp(CONSTRUCTION_STACK_WINDOW);
+    let measured = clock.measure(|| {
+        slot.write(PaperFlightController::<f32>::new(&settings));
+    });
+    let Some(stack_bytes) = painted.high_water() else {
+        fail(format_args!(
+            "construction overflowed the {CONSTRUCTION_STACK_WINDOW}-byte stack window"
+        ))
+    };
+    let Ok(((), instructions)) = measured else {
+        fail(format_args!("construction: SysTick overflow"))
+    };
+    // SAFETY: written just above.
+    if unsafe { slot.assume_init_ref() }.is_err() {
+        fail(format_args!(
+            "construction: the paper settings were rejected"
+        ))
+    }
+    report::figure("construction_instructions", u64::from(instructions));
+    report::figure("construction_stack_bytes", stack_bytes as u64);
+}
+const CONSTRUCTION_STACK_WINDOW: usize = 512 * 1024;
+
 #[entry]
 fn main() -> ! {
     let mut clock = kestrel_firmware::start();
+    construction(&mut clock);
     let flight = CascadeRun {
         prefix: "",
         ticks: CASCADE_TICKS,
