@@ -10,9 +10,15 @@
 //! # When does adaptation matter: the ASMC advantage over SMC against a scale on ρ and a
 //! # scale on the nominal stiffness (Λ and K₁ multiplied by the scale, so K₁Λ by its square).
 //! cargo run --release -p kestrel-sim --example closed_loop_study -- adaptation
+//!
+//! # Both controllers, Table III metrics and activity, for several noise seeds, here with
+//! # the scenario's sensor noise and actuator model switched on.
+//! cargo run --release -p kestrel-sim --example closed_loop_study -- \
+//!     --scenario scenarios/tuned.toml --sensor-noise --actuator table --seeds 1,2,3,4
 //! ```
 //!
-//! `--scenario FILE` picks another scenario; `--help` lists every option.
+//! `--scenario FILE` picks another scenario, `--sensor-noise` and `--actuator` switch those
+//! models on in every run of a study; `--help` lists every option.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -27,12 +33,30 @@ struct Cli {
     /// Scenario TOML file. Default: the built-in paper scenario.
     #[arg(long, global = true, value_name = "FILE")]
     scenario: Option<PathBuf>,
+    /// Switch the scenario's sensor-noise model on in every run.
+    #[arg(long, global = true)]
+    sensor_noise: bool,
+    /// Switch the scenario's actuator model (rotor limits, motor lag) on in every run.
+    #[arg(long, global = true)]
+    actuator: bool,
+    /// Multiply the scenario's Λ and K₁ (all axes) by this before the study.
+    #[arg(long, global = true, default_value_t = 1.0)]
+    stiffness_scale: f64,
+    /// Multiply the scenario's ρ₀, ρ₁, ρ₂ (all axes) by this before the study.
+    #[arg(long, global = true, default_value_t = 1.0)]
+    rho_scale: f64,
     #[command(subcommand)]
     study: Study,
 }
 
 #[derive(Debug, Subcommand)]
 enum Study {
+    /// Both controllers: Table III metrics, control, torque peak and activity, per seed.
+    Table {
+        /// Seeds of the sensor noise to run (the scenario's own seed by default).
+        #[arg(long, value_delimiter = ',')]
+        seeds: Vec<u64>,
+    },
     /// MPC–SMC with fixed switching gains K₂ (roll and pitch; yaw as in the scenario).
     SmcGain {
         /// Roll/pitch switching gains to try, rad/s².
@@ -69,20 +93,38 @@ fn main() -> ExitCode {
 
 fn try_main() -> Result<(), String> {
     let cli = Cli::parse();
-    let base = match &cli.scenario {
+    let mut base = match &cli.scenario {
         Some(path) => Scenario::load(path),
         None => Scenario::paper(),
     }
     .map_err(|e| e.to_string())?;
+    base.sensor_noise.enabled |= cli.sensor_noise;
+    base.actuator.enabled |= cli.actuator;
+    scale_stiffness(&mut base, cli.stiffness_scale);
+    scale_rho(&mut base, cli.rho_scale);
+    if cli.stiffness_scale != 1.0 || cli.rho_scale != 1.0 {
+        println!(
+            "Λ and K₁ scaled by {}, ρ by {}: Λ = {:?} /s, K₁ = {:?} /s, ρ₀ = {:?}.",
+            cli.stiffness_scale, cli.rho_scale, base.asmc.lambda, base.asmc.k1, base.asmc.rho0
+        );
+    }
     println!(
-        "Scenario `{}` ({}), cascade in {}; metrics over [{}, {}] s.\n",
+        "Scenario `{}` ({}), cascade in {}; metrics over [{}, {}] s; sensor noise {}, \
+         actuator model {}.\n",
         base.name,
         base.description,
         base.scalar,
         base.metric_window().0,
-        base.metric_window().1
+        base.metric_window().1,
+        if base.sensor_noise.enabled {
+            "on"
+        } else {
+            "off"
+        },
+        if base.actuator.enabled { "on" } else { "off" },
     );
     match cli.study {
+        Study::Table { seeds } => table(&base, &seeds),
         Study::SmcGain { gains, noise } => smc_gain(&base, &gains, noise),
         Study::Adaptation {
             rho_scales,
@@ -91,8 +133,56 @@ fn try_main() -> Result<(), String> {
     }
 }
 
+fn scale_stiffness(scenario: &mut Scenario, c: f64) {
+    for i in 0..3 {
+        scenario.asmc.lambda[i] *= c;
+        scenario.asmc.k1[i] *= c;
+    }
+}
+
+fn scale_rho(scenario: &mut Scenario, r: f64) {
+    for i in 0..3 {
+        scenario.asmc.rho0[i] *= r;
+        scenario.asmc.rho1[i] *= r;
+        scenario.asmc.rho2[i] *= r;
+    }
+}
+
 fn simulate(scenario: &Scenario, kind: ControllerKind) -> Result<RunResult, String> {
     run(scenario, kind).map_err(|e| format!("{kind}: {e}"))
+}
+
+fn table(base: &Scenario, seeds: &[u64]) -> Result<(), String> {
+    let seeds = if seeds.is_empty() {
+        vec![base.seed]
+    } else {
+        seeds.to_vec()
+    };
+    println!(
+        "| seed | controller | RMSE [m] | MAE [m] | max [m] | roll–pitch RMSE [deg] | \
+         in control | max ‖τ_φθ‖ [N m] | torque variation [N m/s] | peak K_eff [rad/s²] |\n\
+         |---|---|---|---|---|---|---|---|---|---|"
+    );
+    for seed in seeds {
+        let mut scenario = base.clone();
+        scenario.seed = seed;
+        for kind in ControllerKind::BOTH {
+            let r = simulate(&scenario, kind)?;
+            let (m, s) = (&r.metrics, &r.summary);
+            println!(
+                "| {seed} | {kind} | {:.4} | {:.4} | {:.4} | {:.3} | {} | {:.3} | {:.2} | {:.1} |",
+                m.position_rmse,
+                m.position_mae,
+                m.position_max,
+                m.roll_pitch_rmse_deg,
+                if s.in_control { "yes" } else { "no" },
+                s.max_roll_pitch_torque,
+                s.torque_variation_rate,
+                peak_gain(&r),
+            );
+        }
+    }
+    Ok(())
 }
 
 fn smc_gain(base: &Scenario, gains: &[f64], noise: bool) -> Result<(), String> {
@@ -170,29 +260,23 @@ fn adaptation(base: &Scenario, rho_scales: &[f64], stiffness: &[f64]) -> Result<
     );
     println!(
         "| Λ, K₁ scale | λ_φ K₁,φ [1/s²] | ρ scale | SMC RMSE [m] | ASMC RMSE [m] | RMSE | MAE | \
-         max | roll–pitch RMSE | peak K_eff [rad/s²] | max ‖τ_φθ‖ SMC / ASMC [N m] |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|"
+         max | roll–pitch RMSE | peak K_eff [rad/s²] | max ‖τ_φθ‖ SMC / ASMC [N m] | \
+         torque variation SMC / ASMC [N m/s] |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|"
     );
     for &c in stiffness {
         let mut scenario = base.clone();
-        for i in 0..3 {
-            scenario.asmc.lambda[i] *= c;
-            scenario.asmc.k1[i] *= c;
-        }
+        scale_stiffness(&mut scenario, c);
         let smc = simulate(&scenario, ControllerKind::Smc)?;
         for &r in rho_scales {
             let mut adaptive = scenario.clone();
-            for i in 0..3 {
-                adaptive.asmc.rho0[i] *= r;
-                adaptive.asmc.rho1[i] *= r;
-                adaptive.asmc.rho2[i] *= r;
-            }
+            scale_rho(&mut adaptive, r);
             let asmc = simulate(&adaptive, ControllerKind::Asmc)?;
             let (s, a) = (&smc.metrics, &asmc.metrics);
             let control = |x: &RunResult| if x.summary.in_control { "" } else { " (lost)" };
             println!(
                 "| {c} | {:.0} | {r} | {:.4}{} | {:.4}{} | {:+.1} | {:+.1} | {:+.1} | {:+.1} | \
-                 {:.1} | {:.3} / {:.3} |",
+                 {:.1} | {:.3} / {:.3} | {:.2} / {:.2} |",
                 scenario.asmc.lambda[0] * scenario.asmc.k1[0],
                 s.position_rmse,
                 control(&smc),
@@ -205,6 +289,8 @@ fn adaptation(base: &Scenario, rho_scales: &[f64], stiffness: &[f64]) -> Result<
                 peak_gain(&asmc),
                 smc.summary.max_roll_pitch_torque,
                 asmc.summary.max_roll_pitch_torque,
+                smc.summary.torque_variation_rate,
+                asmc.summary.torque_variation_rate,
             );
         }
     }
