@@ -25,7 +25,7 @@ use nalgebra::{RealField, SMatrix, SVector};
 
 use crate::QpError;
 use crate::linalg::{axpy, col, col_mut, dot, forward_solve_lower, givens, rotate, two_cols_mut};
-use crate::problem::Problem;
+use crate::problem::{Problem, downgrade_non_finite};
 use crate::types::{Activity, Bounds, QpSolver, Solution, SolverKind, Status, WorkingSet};
 
 /// Settings of the dual active-set method.
@@ -374,13 +374,60 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         self.mult[q - 1] = T::zero();
     }
 
-    /// Loads a warm-start working set into freshly reset factors (no steps); returns the
-    /// number of factor updates made (at most `max_iterations`).
+    /// Activity of constraint `k` in a working set.
+    fn activity_in(set: &WorkingSet<N, M>, k: usize) -> Activity {
+        if k < N {
+            set.bounds.get(k).copied().unwrap_or_default()
+        } else {
+            set.rows.get(k - N).copied().unwrap_or_default()
+        }
+    }
+
+    /// Factor updates needed to turn the held set into `warm`: drops plus adds.
+    fn edit_cost(&self, warm: &WorkingSet<N, M>) -> usize {
+        let pairs = self.set.bounds.iter().zip(warm.bounds.iter());
+        let rows = self.set.rows.iter().zip(warm.rows.iter());
+        pairs
+            .chain(rows)
+            .map(|(held, wanted)| match (held, wanted) {
+                (a, b) if a == b => 0,
+                (Activity::Inactive, _) | (_, Activity::Inactive) => 1,
+                _ => 2,
+            })
+            .sum()
+    }
+
+    /// Drops the held constraints that `warm` does not hold on the same side (last slot
+    /// first, the cheapest order); returns the number of drops (at most `max_iterations`).
+    fn drop_outside(&mut self, settings: &ActiveSetSettings<T>, warm: &WorkingSet<N, M>) -> usize {
+        let mut updates = 0usize;
+        for pos in (0..self.q).rev() {
+            if updates >= settings.max_iterations {
+                break;
+            }
+            let (k, upper) = (self.active[pos], self.upper[pos]);
+            let side = if upper {
+                Activity::Upper
+            } else {
+                Activity::Lower
+            };
+            if Self::activity_in(warm, k) != side {
+                self.drop_slot(pos);
+                updates += 1;
+            }
+        }
+        updates
+    }
+
+    /// Adds the constraints of a warm-start working set that the factors do not hold yet
+    /// (no steps; linearly dependent ones are skipped); returns the number of factor updates
+    /// made, stopping when `done + updates` reaches `max_iterations`.
     fn load(
         &mut self,
         problem: &Problem<T, N, M>,
         settings: &ActiveSetSettings<T>,
         warm: &WorkingSet<N, M>,
+        done: usize,
     ) -> usize {
         let mut updates = 0usize;
         let bounds = warm.bounds.iter().enumerate();
@@ -391,8 +438,11 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                 Activity::Lower => false,
                 Activity::Upper => true,
             };
-            if self.q >= N || updates >= settings.max_iterations {
+            if self.q >= N || done + updates >= settings.max_iterations {
                 break;
+            }
+            if Self::activity_in(&self.set, k) == *activity {
+                continue;
             }
             self.compute_d(problem, k, upper);
             if !self.is_dependent(settings) && self.add(k, upper, T::zero()) {
@@ -512,15 +562,20 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
     ) -> (Status, usize) {
         let max_iter = settings.max_iterations;
         let mut iterations = 0usize;
-        let reuse = match warm {
-            Some(w) => self.valid && *w == self.set,
-            None => false,
-        };
-        if !reuse {
-            self.reset();
-            if let Some(w) = warm {
-                iterations = self.load(problem, settings, w);
+        match warm {
+            // Same set as the held factors: nothing to do.
+            Some(w) if self.valid && *w == self.set => {}
+            // A nearby set (e.g. the previous one shifted by a tick): edit the held factors
+            // when that takes fewer updates than loading the whole set afresh.
+            Some(w) if self.valid && self.edit_cost(w) < w.len() => {
+                iterations = self.drop_outside(settings, w);
+                iterations += self.load(problem, settings, w, iterations);
             }
+            Some(w) => {
+                self.reset();
+                iterations = self.load(problem, settings, w, 0);
+            }
+            None => self.reset(),
         }
         if !bounds.is_consistent() {
             self.primal_from_factor(f, bounds);
@@ -798,6 +853,7 @@ pub(crate) fn solve_active_set<T: RealField + Copy, const N: usize, const M: usi
     solution.certificate.solver = SolverKind::ActiveSet;
     solution.certificate.iterations = iterations;
     problem.certify(f, bounds, solution, scratch_n, scratch_m);
+    downgrade_non_finite(solution);
 }
 
 impl<T: RealField + Copy, const N: usize, const M: usize> QpSolver<T, N, M>

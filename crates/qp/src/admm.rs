@@ -12,7 +12,7 @@ use nalgebra::{RealField, SMatrix, SVector};
 use crate::QpError;
 use crate::active_set::validate_inputs;
 use crate::linalg::{axpy, backward_solve_lower_t, cholesky_in_place, forward_solve_lower};
-use crate::problem::Problem;
+use crate::problem::{Problem, downgrade_non_finite};
 use crate::types::{Activity, Bounds, QpSolver, Solution, SolverKind, Status, WorkingSet};
 
 /// Settings of the ADMM solver.
@@ -385,6 +385,7 @@ pub(crate) fn solve_admm<T: RealField + Copy, const N: usize, const M: usize>(
     solution.certificate.solver = SolverKind::Admm;
     solution.certificate.iterations = iterations;
     problem.certify(f, bounds, solution, scratch_n, scratch_m);
+    downgrade_non_finite(solution);
 }
 
 /// OSQP-style ADMM QP solver for fixed `H` and `A` (the fallback of

@@ -190,3 +190,19 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
         };
     }
 }
+
+/// An answer whose objective or residuals overflowed (data scaled far beyond the range of
+/// `T`) cannot be certified: `Optimal` becomes `NumericalError`.
+pub(crate) fn downgrade_non_finite<T: RealField + Copy, const N: usize, const M: usize>(
+    sol: &mut Solution<T, N, M>,
+) {
+    let c = &mut sol.certificate;
+    let r = c.residuals;
+    let finite = c.objective.is_finite()
+        && r.stationarity.is_finite()
+        && r.primal.is_finite()
+        && r.complementarity.is_finite();
+    if c.status == crate::Status::Optimal && !finite {
+        c.status = crate::Status::NumericalError;
+    }
+}

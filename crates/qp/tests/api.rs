@@ -360,6 +360,51 @@ fn warm_started_sequence_matches_cold_solves() {
 }
 
 #[test]
+fn a_nearby_working_set_edits_the_held_factors() {
+    // The previous working set with three constraints taken out, as a controller may pass
+    // it after its own edits; the solver drops them from the held factors instead of
+    // rebuilding the factors of the whole set.
+    let qp = random_qp::<60, 60>(33, Class::Blocks);
+    let mut solver =
+        Box::new(ActiveSetSolver::new(&qp.h, &qp.a, ActiveSetSettings::default()).unwrap());
+    let ws = solver
+        .solve(&qp.f, &qp.bounds, None)
+        .unwrap()
+        .certificate
+        .working_set;
+    let mut shifted = ws;
+    let mut removed = 0;
+    for i in (0..60).step_by(7) {
+        if removed < 3 && shifted.rows[i] != Activity::Inactive {
+            shifted.rows[i] = Activity::Inactive;
+            removed += 1;
+        } else if removed < 3 && shifted.bounds[i] != Activity::Inactive {
+            shifted.bounds[i] = Activity::Inactive;
+            removed += 1;
+        }
+    }
+    assert_eq!(removed, 3);
+    let f = qp.f * 1.02;
+    let edited = *solver.solve(&f, &qp.bounds, Some(&shifted)).unwrap();
+    let mut fresh =
+        Box::new(ActiveSetSolver::new(&qp.h, &qp.a, ActiveSetSettings::default()).unwrap());
+    let loaded = *fresh.solve(&f, &qp.bounds, Some(&shifted)).unwrap();
+    let cold = *fresh.solve(&f, &qp.bounds, None).unwrap();
+    for s in [&edited, &loaded, &cold] {
+        assert_eq!(s.certificate.status, Status::Optimal);
+        assert!((s.x - cold.x).amax() < 1e-9);
+    }
+    println!(
+        "active {}: edited {}, loaded {}, cold {} iterations",
+        ws.len(),
+        edited.certificate.iterations,
+        loaded.certificate.iterations,
+        cold.certificate.iterations
+    );
+    assert!(edited.certificate.iterations < loaded.certificate.iterations);
+}
+
+#[test]
 fn a_wrong_warm_start_still_reaches_the_optimum() {
     let qp = random_qp::<20, 20>(3, Class::Dense);
     let mut solver = ActiveSetSolver::new(&qp.h, &qp.a, ActiveSetSettings::default()).unwrap();
@@ -547,6 +592,16 @@ proptest! {
         if let Ok(s) = s.as_mut() {
             let c = s.solve(&f, &bounds, Some(&ws)).unwrap().certificate;
             prop_assert!(c.iterations <= 300);
+            // A second solve from an edited copy of the returned set (the edit path).
+            let mut edited = c.working_set;
+            edited.bounds[(seed % 5) as usize] = guess;
+            edited.rows[(seed / 5 % 5) as usize] = Activity::Inactive;
+            let c2 = s.solve(&f, &bounds, Some(&edited)).unwrap().certificate;
+            prop_assert!(c2.iterations <= 300);
+            if c.status == Status::Optimal && c2.status == Status::Optimal {
+                let tol = 1e-6 * c.objective.abs().max(1e-300);
+                prop_assert!((c.objective - c2.objective).abs() <= tol, "{c:?} {c2:?}");
+            }
         }
     }
 }
