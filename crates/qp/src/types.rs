@@ -176,8 +176,9 @@ pub struct Certificate<T, const N: usize, const M: usize> {
     pub solver: SolverKind,
     /// Iterations of the answering algorithm. For the active set: one per `O(N²)` unit of
     /// work, that is per computed step (add, drop or dual step), per multiplier-sign drop
-    /// of a warm start, and per constraint loaded into fresh factors by a warm start (a
-    /// warm start whose working set matches the factors already held costs nothing). For
+    /// of a warm start, and per factor update a warm start makes to reach its working set
+    /// (a constraint loaded into or dropped from the factors; a warm start whose working
+    /// set matches the factors already held costs nothing). For
     /// ADMM: one per ADMM update.
     pub iterations: usize,
     /// Objective `½ xᵀ H x + fᵀ x` at the returned point.
