@@ -19,7 +19,9 @@
 //! constraints with negative multipliers are dropped until the pair is dual feasible, after
 //! which the ordinary dual iterations continue. When the given set equals the set the
 //! factors already represent (the previous solve's answer, as in MPC), the factors are
-//! reused as they are: `H` and `A` never change, so `J` and `R` are still exact.
+//! reused as they are: `H` and `A` never change, so `J` and `R` are still exact. When it
+//! differs from the held set by fewer constraints than it holds, the held factors are
+//! edited (drops and adds) instead of rebuilt.
 
 use nalgebra::{RealField, SMatrix, SVector};
 

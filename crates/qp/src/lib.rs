@@ -59,7 +59,8 @@
 //! active set, and ADMM needs hundreds of iterations for moderate accuracy. Between MPC
 //! ticks the active set changes little: passing the previous [`WorkingSet`] back makes the
 //! solve reuse the factors it already holds (`H` and `A` never change, so they are still
-//! exact) and usually finish in a handful of iterations.
+//! exact) and usually finish in a handful of iterations; a working set that differs in a
+//! few constraints is reached by editing the held factors.
 //!
 //! # Real-time properties
 //!
