@@ -45,6 +45,10 @@ struct Cli {
     /// Multiply the scenario's ρ₀, ρ₁, ρ₂ (all axes) by this before the study.
     #[arg(long, global = true, default_value_t = 1.0)]
     rho_scale: f64,
+    /// Set the roll and pitch switching gain, rad/s², of both controllers (the SMC's fixed
+    /// gain and the ASMC's nominal K₂) before the study.
+    #[arg(long, global = true)]
+    switching_gain: Option<f64>,
     #[command(subcommand)]
     study: Study,
 }
@@ -100,6 +104,13 @@ fn try_main() -> Result<(), String> {
     .map_err(|e| e.to_string())?;
     base.sensor_noise.enabled |= cli.sensor_noise;
     base.actuator.enabled |= cli.actuator;
+    if let Some(k2) = cli.switching_gain {
+        for i in 0..2 {
+            base.asmc.k2[i] = k2;
+            base.smc.switching_gain[i] = k2;
+        }
+        println!("Roll and pitch switching gain of both controllers: {k2} rad/s².");
+    }
     scale_stiffness(&mut base, cli.stiffness_scale);
     scale_rho(&mut base, cli.rho_scale);
     if cli.stiffness_scale != 1.0 || cli.rho_scale != 1.0 {
