@@ -4,9 +4,13 @@
 //! (the least disturbed run on a shared machine); the statistics over a class are then
 //! taken over those per-instance minima. [`run_paths`] repeats back to back; the report
 //! instead runs every path once per round over several rounds and keeps the per-instance
-//! minimum with [`merge_min`], so that all paths see the same mix of machine load. Setup (building solvers, cloning
-//! the warm state, copying answers, computing errors) is outside the timed region, which
-//! holds only the call under test.
+//! minimum with [`merge_min`], so that all paths see the same mix of machine load.
+//!
+//! Setup (building solvers, cloning the warm state, copying answers, computing errors) is
+//! outside the timed region, which holds only the call under test. Each path starts each
+//! class with one untimed solve of the class' first instance (a warm-up), so that the
+//! first timed instance does not carry the cost of loading the path's code and data into
+//! the caches after the previous path.
 //!
 //! Warm paths run class e in order, as the MPC does: each instance starts from the solver
 //! state the previous instance left (cloned afresh for every repeat, so every repeat sees
@@ -261,6 +265,10 @@ impl Runner<'_> {
         primary: impl Fn(&S, &Solution<f64, NV, NV>) -> (Status, usize),
     ) -> Result<Vec<Sample>, BenchError> {
         let mut samples = Vec::new();
+        if let Some(first) = self.corpus.class(class).first() {
+            // Untimed warm-up: code and solver data into the caches.
+            let _ = black_box(solver.solve(&first.linear, &first.bounds, None));
+        }
         for instance in self.corpus.class(class) {
             let (f, b) = (&instance.linear, &instance.bounds);
             let (time, result) = timed(self.repeats, || {
@@ -284,6 +292,18 @@ impl Runner<'_> {
         let mut state = solver.clone();
         let mut warm: Option<WorkingSet<NV, NV>> = None;
         let mut samples = Vec::new();
+        if let Some(first) = self.corpus.class(Class::ClosedLoop).first() {
+            // Untimed warm-up on a throwaway copy: code and data into the caches.
+            let mut scratch = solver.clone();
+            let _ = black_box(scratch.solve(&first.linear, &first.bounds, None));
+            if with_qp {
+                let _ = black_box(mpc.condensed_qp(
+                    &first.state,
+                    &first.last_acceleration,
+                    &first.preview,
+                ));
+            }
+        }
         for instance in self.corpus.class(Class::ClosedLoop) {
             let (time, after, result) = timed_from(self.repeats, &state, |s| {
                 if with_qp {
@@ -323,6 +343,14 @@ impl Runner<'_> {
         ))?;
         let condensing = self.corpus.mpc.condensing();
         let mut samples = Vec::new();
+        if let Some(first) = self.corpus.class(class).first() {
+            let (f, _) = condensing.linear_term::<NV>(
+                &first.state,
+                &first.preview,
+                &first.last_acceleration,
+            );
+            let _ = black_box(neg_inverse * f);
+        }
         for instance in self.corpus.class(class) {
             let (time, _u) = timed(self.repeats, || {
                 let (f, _constant) = condensing.linear_term::<NV>(
@@ -353,6 +381,9 @@ impl Runner<'_> {
             timing_settings(),
         )?;
         let mut samples = Vec::new();
+        if let Some(first) = self.corpus.class(class).first() {
+            let _ = black_box(solver.solve(&first.linear, &first.bounds));
+        }
         for instance in self.corpus.class(class) {
             let (f, b) = (&instance.linear, &instance.bounds);
             let (time, result) = timed(self.repeats, || solver.solve(black_box(f), black_box(b)));

@@ -277,7 +277,8 @@ pub fn render(input: &ReportInput<'_>) -> String {
          (both weightings, all classes, class e in order), and an instance's time is the \
          **minimum over the rounds**, so the repeats of every path are spread over the whole \
          run and all paths see the same mix of machine load. The median and the worst case \
-         are then taken over the instances of a class. The worst case is the statistic most \
+         are then taken over the instances of a class. Each path starts each class with one \
+         untimed warm-up solve. The worst case is the statistic most \
          exposed to noise (an instance disturbed in every round is enough), so it is an upper \
          bound of what the solver needs.\n",
         input.repeats
@@ -503,6 +504,40 @@ pub fn render(input: &ReportInput<'_>) -> String {
         verdict(all_g2),
         g2_lines
     );
+
+    // The slowest instances of the best path, to show what its worst case is made of.
+    let mut slow = String::new();
+    for (corpus, results) in input.corpora.iter().zip(input.results) {
+        let look = Lookup { corpus, results };
+        let Some(run) = look.run(Path::StructuredWarmTick, Class::ClosedLoop) else {
+            continue;
+        };
+        let mut order: Vec<&crate::harness::Sample> = run.samples.iter().collect();
+        order.sort_by(|a, b| b.time_ns.total_cmp(&a.time_ns));
+        for s in order.iter().take(5) {
+            let instance = corpus.class(Class::ClosedLoop).get(s.index);
+            let _ = writeln!(
+                slow,
+                "| {} | {} | {:.2} | {} | {} | {} |",
+                corpus.weighting.id(),
+                s.index,
+                corpus
+                    .closed_loop
+                    .ticks
+                    .get(s.index)
+                    .map_or(f64::NAN, |t| t.time),
+                us(s.time_ns),
+                s.iterations,
+                instance.map_or(0, |i| i.active_constraints)
+            );
+        }
+    }
+    if !slow.is_empty() {
+        let _ = writeln!(
+            md,
+            "The five slowest class e instances of `structured-warm+qp`:\n\n| weighting | tick | t (s) | µs | iterations | active constraints |\n|---|---:|---:|---:|---:|---:|\n{slow}"
+        );
+    }
 
     let mut all_g3 = true;
     let mut g3_lines = String::new();
