@@ -295,6 +295,76 @@ pub struct SweepResult {
     pub grid: Vec<GridPoint>,
     /// Bisection limits.
     pub limits: Vec<Limit>,
+    /// One factor at a time at Table II scale 1: label and both outcomes.
+    pub single_factors: Vec<(String, [Outcome; 2])>,
+}
+
+/// The base scenario at Table II scale 1 with one factor set to an extreme of the
+/// Monte Carlo ranges (everything else nominal), labelled.
+pub fn single_factor_scenarios(base: &Scenario) -> Vec<(String, Scenario)> {
+    let mut out = vec![("none (base scenario)".to_string(), base.clone())];
+    let mut push = |label: String, edit: &dyn Fn(&mut Scenario)| {
+        let mut s = base.clone();
+        edit(&mut s);
+        out.push((label, s));
+    };
+    for m in [0.7, 1.3] {
+        push(format!("plant mass × {m}"), &|s| s.plant.mass_scale = m);
+    }
+    for j in [0.7, 1.3] {
+        push(format!("plant inertia × {j}"), &|s| {
+            s.plant.inertia_scale = [j; 3]
+        });
+    }
+    for n in [1.0, 2.0] {
+        push(format!("sensor noise × {n}"), &|s| {
+            let c = &mut s.sensor_noise;
+            c.enabled = true;
+            c.position_std *= n;
+            c.velocity_std *= n;
+            c.attitude_std_deg *= n;
+            c.rate_std_deg *= n;
+        });
+    }
+    for l in [0.01, 0.02, 0.03] {
+        push(format!("latency {:.0} ms", l * 1e3), &|s| {
+            s.sensor_noise.latency = l
+        });
+    }
+    for tau in [0.005, 0.03, 0.05] {
+        push(
+            format!("rotor model, motor lag {:.0} ms", tau * 1e3),
+            &|s| {
+                s.actuator.enabled = true;
+                s.actuator.motor_time_constant = tau;
+            },
+        );
+    }
+    push("rotor model, rotor limit 6 N".to_string(), &|s| {
+        s.actuator.enabled = true;
+        s.actuator.rotor_thrust_max = 6.0;
+    });
+    push(
+        "rotor model (30 ms) and sensor noise × 1".to_string(),
+        &|s| {
+            s.actuator.enabled = true;
+            s.sensor_noise.enabled = true;
+        },
+    );
+    push(
+        "rotor model (5 ms) and sensor noise × 1".to_string(),
+        &|s| {
+            s.actuator.enabled = true;
+            s.actuator.motor_time_constant = 0.005;
+            s.sensor_noise.enabled = true;
+        },
+    );
+    for hz in [250.0, 100.0] {
+        push(format!("inner rate {hz:.0} Hz"), &|s| {
+            s.rates.inner_rate = hz
+        });
+    }
+    out
 }
 
 /// A unit of work: what the pool executes.
@@ -302,6 +372,7 @@ pub struct SweepResult {
 enum Job {
     MonteCarlo(Perturbation),
     Grid(f64, bool),
+    Single(String, Box<Scenario>),
 }
 
 /// Runs the Monte Carlo draws and the grid in parallel (rayon), then the bisections (two
@@ -332,6 +403,9 @@ pub fn sweep(
             jobs.push(Job::Grid(k as f64 * settings.grid_step, actuator));
         }
     }
+    for (label, scenario) in single_factor_scenarios(base) {
+        jobs.push(Job::Single(label, Box::new(scenario)));
+    }
     let total = (jobs.len() * 2 + 4 * settings.bisection_steps) as u64;
     let done = AtomicU64::new(0);
     let tick = || progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
@@ -350,12 +424,14 @@ pub fn sweep(
                 Job::Grid(scale, actuator) => {
                     Perturbation::nominal(base, *scale, *actuator).apply(base)
                 }
+                Job::Single(_, scenario) => (**scenario).clone(),
             };
             pair(&scenario).map(|outcomes| (job, outcomes))
         })
         .collect();
     let mut runs = Vec::new();
     let mut grid = Vec::new();
+    let mut single_factors = Vec::new();
     for item in finished {
         let (job, outcomes) = item?;
         match job {
@@ -368,6 +444,7 @@ pub fn sweep(
                 actuator,
                 outcomes,
             }),
+            Job::Single(label, _) => single_factors.push((label, outcomes)),
         }
     }
 
@@ -417,7 +494,12 @@ pub fn sweep(
         })
         .collect();
     let limits = limits.into_iter().collect::<Result<Vec<_>, _>>()?;
-    Ok(SweepResult { runs, grid, limits })
+    Ok(SweepResult {
+        runs,
+        grid,
+        limits,
+        single_factors,
+    })
 }
 
 /// Summary statistics of a sample.
@@ -700,6 +782,29 @@ pub fn summary_markdown(result: &SweepResult, settings: &SweepSettings) -> Strin
         "\nPaired: MPC–ASMC has the lower position RMSE in {asmc_better} of {n} draws."
     );
 
+    let _ = writeln!(
+        md,
+        "\n### One factor at a time (Table II at scale 1, everything else as the base scenario)\n"
+    );
+    let _ = writeln!(
+        md,
+        "| factor | SMC in control | ASMC in control | SMC RMSE [m] | ASMC RMSE [m] | SMC max [m] | ASMC max [m] | SMC max tilt [°] | ASMC max tilt [°] |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
+    for (label, [s, a]) in &result.single_factors {
+        let _ = writeln!(
+            md,
+            "| {label} | {} | {} | {:.4} | {:.4} | {:.3} | {:.3} | {:.1} | {:.1} |",
+            s.in_control,
+            a.in_control,
+            s.position_rmse,
+            a.position_rmse,
+            s.position_max,
+            a.position_max,
+            s.max_tilt_deg,
+            a.max_tilt_deg
+        );
+    }
     let _ = writeln!(
         md,
         "\n### In control by parameter (each row: the draws in that range)\n"
