@@ -49,6 +49,9 @@ struct Cli {
     /// gain and the ASMC's nominal K₂) before the study.
     #[arg(long, global = true)]
     switching_gain: Option<f64>,
+    /// Set the roll and pitch boundary-layer width φ, rad/s, before the study.
+    #[arg(long, global = true)]
+    boundary_layer: Option<f64>,
     #[command(subcommand)]
     study: Study,
 }
@@ -110,6 +113,11 @@ fn try_main() -> Result<(), String> {
             base.smc.switching_gain[i] = k2;
         }
         println!("Roll and pitch switching gain of both controllers: {k2} rad/s².");
+    }
+    if let Some(phi) = cli.boundary_layer {
+        base.asmc.boundary_layer[0] = phi;
+        base.asmc.boundary_layer[1] = phi;
+        println!("Roll and pitch boundary layer: {phi} rad/s.");
     }
     scale_stiffness(&mut base, cli.stiffness_scale);
     scale_rho(&mut base, cli.rho_scale);
