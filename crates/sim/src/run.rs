@@ -847,6 +847,28 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn switching_activity_is_counted_per_inner_tick() {
+        // Roll torque alternating ±0.01 N m and s_φ alternating sign every inner tick, s_θ
+        // constant: |Δτ_φ| = 0.02 N m and one sign change per tick, 1000 ticks per second.
+        let mut s = quick_scenario();
+        s.duration = 1.0;
+        let mut tick = 0u32;
+        let r = simulate(&s, ControllerKind::Asmc, |_| {
+            tick += 1;
+            let sign = if tick % 2 == 0 { 1.0 } else { -1.0 };
+            ControlOutput {
+                gf: [0.0, 0.01 * sign, 0.0, 0.0],
+                sliding_surface: [sign, 0.5, 0.0],
+                ..ControlOutput::default()
+            }
+        })
+        .unwrap();
+        assert_eq!(r.summary.inner_ticks, 1001);
+        assert!((r.summary.torque_variation_rate - 20.0).abs() < 1e-9);
+        assert!((r.summary.surface_sign_changes_rate - 1000.0).abs() < 1e-9);
+    }
+
+    #[test]
     fn preview_refreshes_on_outer_ticks_only() {
         let s = quick_scenario();
         let mut seen = Vec::new();
