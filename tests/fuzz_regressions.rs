@@ -9,10 +9,6 @@ use kestrel::kestrel_qp::{
 use nalgebra::{SMatrix, SVector};
 
 #[test]
-#[ignore = "kestrel-qp active set: with one cost entry of -1e30 on a degenerate problem \
-            (six variables, four equality rows, five fixed variables) it reports \
-            PrimalInfeasible cold and Optimal with stationarity 1e30 (= |f|) warm; \
-            correct at |f| ≤ 1e10"]
 fn qp_active_set_huge_cost_entry_on_degenerate_problem() {
     // Found by `qp_active_set` (second solve, warm started). The variables x₁…x₅ are
     // fixed at 0 (l = u = 0), x₀ ∈ [0, 1e30], and four rows are equalities A x = 0.
@@ -295,10 +291,6 @@ fn cascade_huge_and_nan_position_together_is_an_input_fault() {
 }
 
 #[test]
-#[ignore = "kestrel-qp active set (most_violated): a row bound of f64::MAX scaled by \
-            1/‖A_j‖ overflows to infinity, the violation test `inf > tol·inf` is false, and \
-            an infeasible problem (A_j x = 1.8e308) is reported Optimal with primal residual \
-            1.8e308"]
 fn qp_active_set_row_bound_near_f64_max_is_not_ignored() {
     // Found by `qp_active_set` (raw-data mode). Rows 0-5 are equalities at f64::MAX with
     // ‖A_j‖ ≈ 0.075, which no finite x of this size can meet.

@@ -27,7 +27,7 @@ use nalgebra::{RealField, SMatrix, SVector};
 
 use crate::QpError;
 use crate::linalg::{axpy, col, col_mut, dot, forward_solve_lower, givens, rotate, two_cols_mut};
-use crate::problem::{Problem, downgrade_non_finite};
+use crate::problem::{Problem, acceptance_tolerance, downgrade_uncertified};
 use crate::types::{Activity, Bounds, QpSolver, Solution, SolverKind, Status, WorkingSet};
 
 /// Settings of the dual active-set method.
@@ -37,7 +37,9 @@ pub struct ActiveSetSettings<T> {
     /// Bounds the solve time: each iteration costs `O(N² + N·M)`. Default: 300.
     pub max_iterations: usize,
     /// A constraint counts as violated when it is off by more than
-    /// `primal_tolerance · (1 + |bound|)` (rows measured after scaling by `1/‖A_j‖`).
+    /// `primal_tolerance · (1 + |bound|)` (rows measured after scaling by `1/‖A_j‖`; the
+    /// test is evaluated as `violation > primal_tolerance · (‖A_j‖ + |bound|)` so that it
+    /// cannot overflow).
     /// Dimensionless. Default: `ε^0.7` (≈ 1.1e-11 in f64, ≈ 1.4e-5 in f32).
     pub primal_tolerance: T,
     /// A warm-start multiplier below `−dual_tolerance` is dropped before iterating.
@@ -533,20 +535,20 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             if self.set.rows[j] != Activity::Inactive {
                 continue;
             }
-            let s = problem.row_inv_norm[j];
-            let (v, l, u) = (
-                self.ax[j] * s,
-                bounds.row_lower[j] * s,
-                bounds.row_upper[j] * s,
-            );
+            // The test `(l − A_j x)/‖A_j‖ > tol (1 + |l|/‖A_j‖)` multiplied through by
+            // ‖A_j‖: no bound is scaled, so a bound near the largest finite value cannot
+            // overflow into a test that is never true. Only the score (for the choice among
+            // violated constraints) is scaled.
+            let (norm, s) = (problem.row_norm[j], problem.row_inv_norm[j]);
+            let (v, l, u) = (self.ax[j], bounds.row_lower[j], bounds.row_upper[j]);
             let below = l - v;
-            if below > tol * (one + l.abs()) && below > best_score {
-                best_score = below;
+            if below > tol * (norm + l.abs()) && below * s > best_score {
+                best_score = below * s;
                 best = Some((N + j, false));
             }
             let above = v - u;
-            if above > tol * (one + u.abs()) && above > best_score {
-                best_score = above;
+            if above > tol * (norm + u.abs()) && above * s > best_score {
+                best_score = above * s;
                 best = Some((N + j, true));
             }
         }
@@ -588,8 +590,12 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             return self.finish(Status::MaxIterations, iterations);
         }
         let eps = T::default_epsilon();
+        // `refined`: `x` and the multipliers were last computed from the factors, with no
+        // step or drop since. Both verdicts (optimal, infeasible) are only given on such
+        // an iterate, so that the drift of the step updates (large when the data is large
+        // against the bounds) can neither hide a violation nor fake one.
         let mut refined = true;
-        loop {
+        'outer: loop {
             let Some((k, upper)) = self.most_violated(problem, settings, bounds) else {
                 if refined {
                     return self.finish(Status::Optimal, iterations);
@@ -603,7 +609,6 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                 refined = true;
                 continue;
             };
-            refined = false;
             let b = Self::rhs(bounds, k, upper);
             let mut added_mult = T::zero();
             // `d = Jᵀ n` is computed once per added constraint; drops rotate it along.
@@ -639,11 +644,21 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                 if dependent {
                     // n lies in the span of the active normals: step in the dual only.
                     let Some((pos, t1)) = blocking else {
-                        return self.finish(Status::PrimalInfeasible, iterations);
+                        if refined {
+                            return self.finish(Status::PrimalInfeasible, iterations);
+                        }
+                        // Confirm the violation on the iterate recomputed from the factors
+                        // before calling the problem infeasible.
+                        if !self.dual_feasible_from_factor(settings, f, bounds, &mut iterations) {
+                            return self.finish(Status::MaxIterations, iterations);
+                        }
+                        refined = true;
+                        continue 'outer;
                     };
                     self.dual_step(t1);
                     added_mult += t1;
                     self.drop_slot(pos);
+                    refined = false;
                     continue;
                 }
                 // Primal step z = J₂ d₂.
@@ -661,6 +676,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                 if !t2.is_finite() {
                     return self.fail(iterations);
                 }
+                refined = false;
                 match blocking {
                     Some((pos, t1)) if t1 < t2 => {
                         self.x.axpy(t1, &self.z, T::one());
@@ -854,8 +870,8 @@ pub(crate) fn solve_active_set<T: RealField + Copy, const N: usize, const M: usi
     solution.certificate.status = status;
     solution.certificate.solver = SolverKind::ActiveSet;
     solution.certificate.iterations = iterations;
-    problem.certify(f, bounds, solution, scratch_n, scratch_m);
-    downgrade_non_finite(solution);
+    let scales = problem.certify(f, bounds, solution, scratch_n, scratch_m);
+    downgrade_uncertified(solution, scales, acceptance_tolerance());
 }
 
 impl<T: RealField + Copy, const N: usize, const M: usize> QpSolver<T, N, M>

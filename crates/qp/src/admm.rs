@@ -12,7 +12,7 @@ use nalgebra::{RealField, SMatrix, SVector};
 use crate::QpError;
 use crate::active_set::validate_inputs;
 use crate::linalg::{axpy, backward_solve_lower_t, cholesky_in_place, forward_solve_lower};
-use crate::problem::{Problem, downgrade_non_finite};
+use crate::problem::{Problem, downgrade_uncertified};
 use crate::types::{Activity, Bounds, QpSolver, Solution, SolverKind, Status, WorkingSet};
 
 /// Settings of the ADMM solver.
@@ -311,22 +311,25 @@ impl<T: RealField + Copy, const N: usize, const M: usize> AdmmCore<T, N, M> {
         if self.xt.amax() > eps {
             return false;
         }
+        // A free side (beyond ±BOUND_INFINITY, up to the largest finite value) counts as
+        // ±BOUND_INFINITY, as in OSQP: a δy pointing at it rules the certificate out
+        // without overflowing the sum.
+        let big: T = nalgebra::convert(crate::types::BOUND_INFINITY);
+        let term = |d: T, lower: T, upper: T| {
+            if d > zero {
+                upper.min(big) * d
+            } else if d < zero {
+                lower.max(-big) * d
+            } else {
+                zero
+            }
+        };
         let mut support = zero;
         for i in 0..N {
-            let d = self.dyx[i];
-            support += if d > zero {
-                bounds.upper[i] * d
-            } else {
-                bounds.lower[i] * d
-            };
+            support += term(self.dyx[i], bounds.lower[i], bounds.upper[i]);
         }
         for j in 0..M {
-            let d = self.dya[j];
-            support += if d > zero {
-                bounds.row_upper[j] * d
-            } else {
-                bounds.row_lower[j] * d
-            };
+            support += term(self.dya[j], bounds.row_lower[j], bounds.row_upper[j]);
         }
         support < -eps
     }
@@ -384,8 +387,15 @@ pub(crate) fn solve_admm<T: RealField + Copy, const N: usize, const M: usize>(
     solution.certificate.status = status;
     solution.certificate.solver = SolverKind::Admm;
     solution.certificate.iterations = iterations;
-    problem.certify(f, bounds, solution, scratch_n, scratch_m);
-    downgrade_non_finite(solution);
+    let scales = problem.certify(f, bounds, solution, scratch_n, scratch_m);
+    // ADMM's own test is on its unprojected iterate; the certificate of the projected point
+    // is accepted within a factor 100 of the termination tolerances.
+    let hundred: T = nalgebra::convert(100.0);
+    downgrade_uncertified(
+        solution,
+        scales,
+        hundred * (settings.eps_abs + settings.eps_rel),
+    );
 }
 
 /// OSQP-style ADMM QP solver for fixed `H` and `A` (the fallback of

@@ -47,6 +47,25 @@
 //! point and the active [`WorkingSet`]. Non-finite data is an [`Err`](QpError); a solve
 //! that does not converge is a status, never an error.
 //!
+//! # Free sides, extreme data and what `Optimal` certifies
+//!
+//! - A side without a bound is written as `∓`[`BOUND_INFINITY`] (`1e30`, OSQP's
+//!   convention) or any larger finite magnitude up to `T::MAX`: a lower bound
+//!   `≤ −1e30` or an upper bound `≥ 1e30` is free, and no test of the solvers overflows
+//!   on it (row violations are compared unscaled, `l − A_j x > τ (‖A_j‖ + |l|)`, rather
+//!   than after scaling the bound by `1/‖A_j‖`). A lower side `≥ 1e30` or an upper side
+//!   `≤ −1e30` asks for a value beyond the solvers' range: [`Status::PrimalInfeasible`].
+//! - NaN and `±∞` anywhere in `f` or the bounds are rejected ([`QpError::NonFiniteLinearCost`],
+//!   [`QpError::NonFiniteBound`]); callers such as the MPC map these to an input fault.
+//! - The active set gives both verdicts, optimal and infeasible, only on an iterate
+//!   recomputed from the factors (not on the drifted step updates), so a cost of `1e30`
+//!   against bounds of order one neither fakes an infeasibility nor hides a violation.
+//! - [`Status::Optimal`] is never returned unless the certificate's residuals meet the
+//!   tolerances relative to the scale of the problem (see [`Status::Optimal`]); an answer
+//!   that fails the check is [`Status::NumericalError`], which [`FallbackSolver`] hands to
+//!   ADMM. Data is not rescaled internally: beyond what `T` resolves the outcome is this
+//!   status, never a wrong `Optimal`.
+//!
 //! # Why a dual active-set method
 //!
 //! The MPC's hard cases are the ones where many constraints bind at once (a large step in
@@ -78,9 +97,9 @@
 //!
 //! | type (`N = M = 60`)       | `f32`     | `f64`      |
 //! |---------------------------|-----------|------------|
-//! | [`ActiveSetSolver`]       | 79 568 B  | 154 472 B  |
-//! | [`AdmmSolver`]            | 48 936 B  | 95 784 B   |
-//! | [`FallbackSolver`]        | 96 208 B  | 187 704 B  |
+//! | [`ActiveSetSolver`]       | 79 808 B  | 154 952 B  |
+//! | [`AdmmSolver`]            | 49 176 B  | 96 264 B   |
+//! | [`FallbackSolver`]        | 96 448 B  | 188 184 B  |
 //! | [`WorkingSet`]            | 120 B     | 120 B      |
 //!
 //! - Measured iteration counts (`cargo test -p kestrel-qp --test api warm_start --
@@ -146,5 +165,6 @@ pub use admm::{AdmmSettings, AdmmSolver};
 pub use error::QpError;
 pub use fallback::{FallbackSettings, FallbackSolver};
 pub use types::{
-    Activity, Bounds, Certificate, KktResiduals, QpSolver, Solution, SolverKind, Status, WorkingSet,
+    Activity, BOUND_INFINITY, Bounds, Certificate, KktResiduals, QpSolver, Solution, SolverKind,
+    Status, WorkingSet,
 };

@@ -15,6 +15,8 @@ pub(crate) struct Problem<T, const N: usize, const M: usize> {
     pub(crate) at: SMatrix<T, N, M>,
     /// `1 / ‖A_j‖` (1 for a zero row).
     pub(crate) row_inv_norm: SVector<T, M>,
+    /// `‖A_j‖` (1 for a zero row).
+    pub(crate) row_norm: SVector<T, M>,
     /// Column range `[start, end)` holding the non-zeros of row `j` (empty for a zero
     /// row). Banded rows such as the MPC's rate rows `x_i − x_{i−1}` then cost `O(width)`
     /// per product instead of `O(N)`.
@@ -74,19 +76,22 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
             }
         }
         let mut row_inv_norm = SVector::<T, M>::zeros();
+        let mut row_norm = SVector::<T, M>::repeat(T::one());
         for j in 0..M {
             let column = col(&at, j);
             let norm = dot(column, column).sqrt();
-            row_inv_norm[j] = if norm > T::zero() {
-                T::one() / norm
+            if norm > T::zero() && norm.is_finite() {
+                row_norm[j] = norm;
+                row_inv_norm[j] = T::one() / norm;
             } else {
-                T::one()
-            };
+                row_inv_norm[j] = T::one();
+            }
         }
         Ok(Self {
             h: sym,
             at,
             row_inv_norm,
+            row_norm,
             span,
             h_span,
         })
@@ -135,8 +140,9 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
         }
     }
 
-    /// Fills the objective and KKT residuals of `sol` (its `x` and duals must be set).
-    /// Uses `scratch_n` and `scratch_m` as workspace.
+    /// Fills the objective and KKT residuals of `sol` (its `x` and duals must be set) and
+    /// returns the scales they are judged against. Uses `scratch_n` and `scratch_m` as
+    /// workspace.
     pub(crate) fn certify(
         &self,
         f: &SVector<T, N>,
@@ -144,16 +150,19 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
         sol: &mut Solution<T, N, M>,
         scratch_n: &mut SVector<T, N>,
         scratch_m: &mut SVector<T, M>,
-    ) {
+    ) -> ResidualScales<T> {
         let zero = T::zero();
+        let one = T::one();
         let half: T = nalgebra::convert(0.5);
         self.h_mul(&sol.x, scratch_n);
+        let dual_scale = one.max(scratch_n.amax()).max(f.amax());
         let objective = half * sol.x.dot(scratch_n) + f.dot(&sol.x);
         *scratch_n += f;
         *scratch_n += &sol.bound_duals;
         self.at_mul_add(&sol.row_duals, scratch_n);
         let stationarity = scratch_n.amax();
         self.a_mul(&sol.x, scratch_m);
+        let primal_scale = one.max(sol.x.amax()).max(scratch_m.amax());
 
         let mut primal = zero;
         let mut complementarity = zero;
@@ -188,21 +197,115 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
             primal,
             complementarity,
         };
+        ResidualScales {
+            primal: primal_scale,
+            dual: dual_scale,
+        }
     }
 }
 
-/// An answer whose objective or residuals overflowed (data scaled far beyond the range of
-/// `T`) cannot be certified: `Optimal` becomes `NumericalError`.
-pub(crate) fn downgrade_non_finite<T: RealField + Copy, const N: usize, const M: usize>(
+/// The magnitudes the residuals of a returned point are judged against:
+/// `primal = max(1, ‖x‖∞, ‖A x‖∞)` and `dual = max(1, ‖H x‖∞, ‖f‖∞)`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ResidualScales<T> {
+    pub(crate) primal: T,
+    pub(crate) dual: T,
+}
+
+/// `ε^0.4` (≈ 5.5e-7 in f64, ≈ 1.7e-3 in f32): the relative accuracy below which the
+/// active set's answer is not certified optimal (see [`Status::Optimal`](crate::Status)).
+pub(crate) fn acceptance_tolerance<T: RealField + Copy>() -> T {
+    T::default_epsilon().powf(nalgebra::convert(0.4))
+}
+
+/// An `Optimal` answer is kept only when its certificate backs it: the objective and the
+/// residuals are finite and, relative to the scales of the problem,
+/// `stationarity ≤ tol · dual`, `primal ≤ tol · primal` and
+/// `complementarity ≤ tol · dual · primal`. Otherwise (data scaled far beyond what `T`
+/// resolves, or a broken-down iteration) it becomes `NumericalError`, which the composed
+/// solver hands over to ADMM.
+pub(crate) fn downgrade_uncertified<T: RealField + Copy, const N: usize, const M: usize>(
     sol: &mut Solution<T, N, M>,
+    scales: ResidualScales<T>,
+    tol: T,
 ) {
     let c = &mut sol.certificate;
     let r = c.residuals;
-    let finite = c.objective.is_finite()
-        && r.stationarity.is_finite()
-        && r.primal.is_finite()
-        && r.complementarity.is_finite();
-    if c.status == crate::Status::Optimal && !finite {
+    // Written so that NaN fails every test.
+    let certified = c.objective.is_finite()
+        && r.stationarity <= tol * scales.dual
+        && r.primal <= tol * scales.primal
+        && r.complementarity <= tol * scales.dual * scales.primal;
+    if c.status == crate::Status::Optimal && !certified {
         c.status = crate::Status::NumericalError;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Status;
+
+    fn optimal_with(residuals: KktResiduals<f64>) -> Solution<f64, 2, 1> {
+        let mut sol = Solution::zeroed();
+        sol.certificate.status = Status::Optimal;
+        sol.certificate.residuals = residuals;
+        sol
+    }
+
+    #[test]
+    fn an_optimal_answer_is_kept_only_when_its_certificate_backs_it() {
+        let scales = ResidualScales {
+            primal: 2.0,
+            dual: 1e30,
+        };
+        let tol = acceptance_tolerance::<f64>();
+        let small = KktResiduals {
+            stationarity: 1e14,
+            primal: 1e-12,
+            complementarity: 0.0,
+        };
+        let cases = [
+            (small, Status::Optimal),
+            // Stationarity of the order of |f|: a multiplier is missing.
+            (
+                KktResiduals {
+                    stationarity: 1e30,
+                    ..small
+                },
+                Status::NumericalError,
+            ),
+            (
+                KktResiduals {
+                    primal: 1e-3,
+                    ..small
+                },
+                Status::NumericalError,
+            ),
+            (
+                KktResiduals {
+                    complementarity: 1e30,
+                    ..small
+                },
+                Status::NumericalError,
+            ),
+            (
+                KktResiduals {
+                    primal: f64::NAN,
+                    ..small
+                },
+                Status::NumericalError,
+            ),
+        ];
+        for (residuals, expected) in cases {
+            let mut sol = optimal_with(residuals);
+            downgrade_uncertified(&mut sol, scales, tol);
+            assert_eq!(sol.certificate.status, expected, "{residuals:?}");
+        }
+        // Other outcomes are left alone.
+        let mut sol = optimal_with(cases[1].0);
+        sol.certificate.status = Status::MaxIterations;
+        downgrade_uncertified(&mut sol, scales, tol);
+        assert_eq!(sol.certificate.status, Status::MaxIterations);
     }
 }

@@ -4,11 +4,23 @@ use nalgebra::{RealField, SVector};
 
 use crate::QpError;
 
+/// Magnitude from which a bound means "no bound on this side": `1e30`, as in OSQP.
+///
+/// A lower bound `≤ −BOUND_INFINITY` or an upper bound `≥ BOUND_INFINITY` (up to the
+/// largest finite value of the scalar) leaves that side of the constraint free; no
+/// arithmetic of the solvers overflows on it. A lower bound `≥ BOUND_INFINITY` or an upper
+/// bound `≤ −BOUND_INFINITY` asks for a value no point of the solvers' range can take, and
+/// the solve reports [`Status::PrimalInfeasible`]. `1e30` is representable in `f32` too.
+pub const BOUND_INFINITY: f64 = 1e30;
+
 /// The bounds of one solve: `lower ≤ x ≤ upper` and `row_lower ≤ A x ≤ row_upper`.
 ///
-/// All entries must be finite (use a large finite value such as `1e20` for a side that is
-/// not constrained). `lower[i] == upper[i]` is an equality. A bound with `lower > upper` is
-/// not an error: the solve reports [`Status::PrimalInfeasible`].
+/// All entries must be finite: NaN and `±∞` are rejected with [`QpError::NonFiniteBound`].
+/// A side that is not constrained is written as `∓`[`BOUND_INFINITY`] (`∓1e30`) or any
+/// larger finite magnitude. `lower[i] == upper[i]` is an equality. A bound with
+/// `lower > upper`, or a lower side at `+BOUND_INFINITY` or beyond (an upper side at
+/// `−BOUND_INFINITY` or beyond), is not an error: the solve reports
+/// [`Status::PrimalInfeasible`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Bounds<T, const N: usize, const M: usize> {
     /// Lower bounds `l` of the variables.
@@ -56,17 +68,14 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Bounds<T, N, M> {
         }
     }
 
-    /// `true` when `lower ≤ upper` and `row_lower ≤ row_upper` hold entry by entry.
+    /// `true` when `lower ≤ upper` and `row_lower ≤ row_upper` hold entry by entry and no
+    /// lower side is at `+`[`BOUND_INFINITY`] or beyond, no upper side at `−BOUND_INFINITY`
+    /// or beyond (see [`BOUND_INFINITY`]).
     pub fn is_consistent(&self) -> bool {
-        self.lower
-            .iter()
-            .zip(self.upper.iter())
-            .all(|(l, u)| l <= u)
-            && self
-                .row_lower
-                .iter()
-                .zip(self.row_upper.iter())
-                .all(|(l, u)| l <= u)
+        let big: T = nalgebra::convert(BOUND_INFINITY);
+        let side = |(l, u): (&T, &T)| l <= u && *l < big && *u > -big;
+        self.lower.iter().zip(self.upper.iter()).all(side)
+            && self.row_lower.iter().zip(self.row_upper.iter()).all(side)
     }
 }
 
@@ -128,13 +137,23 @@ impl<const N: usize, const M: usize> WorkingSet<N, M> {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[non_exhaustive]
 pub enum Status {
-    /// The returned point satisfies the KKT conditions within the solver's tolerances.
+    /// The returned point satisfies the KKT conditions within the solver's tolerances, and
+    /// its [`Certificate`] backs that up: with `s_p = max(1, ‖x‖∞, ‖A x‖∞)` and
+    /// `s_d = max(1, ‖H x‖∞, ‖f‖∞)`, the residuals meet `stationarity ≤ τ s_d`,
+    /// `primal ≤ τ s_p` and `complementarity ≤ τ s_d s_p`, and the objective is finite.
+    /// For the active set `τ = ε^0.4` (≈ 5.5e-7 in f64, ≈ 1.7e-3 in f32; its answers are
+    /// normally at rounding level, far inside this); for ADMM
+    /// `τ = 100 (eps_abs + eps_rel)`. An answer that fails the check is reported as
+    /// [`Status::NumericalError`].
     Optimal,
     /// The iteration cap was reached; the returned point is the last iterate.
     MaxIterations,
     /// The constraints have no common point (`l > u`, `l_A > u_A`, or inconsistent rows).
     PrimalInfeasible,
-    /// The iteration broke down numerically (non-finite iterate or a lost factorization).
+    /// The iteration broke down numerically (non-finite iterate or a lost factorization),
+    /// or it stopped at a point whose certificate does not meet the tolerances of
+    /// [`Status::Optimal`] (typically data so large against its own rounding that `T`
+    /// cannot resolve the answer). The composed solver then answers with ADMM.
     NumericalError,
 }
 

@@ -522,32 +522,32 @@ fn documented_sizes_for_60_variables_and_60_rows() {
         (
             "ActiveSetSolver<f32>",
             size_of::<ActiveSetSolver<f32, 60, 60>>(),
-            79_568,
+            79_808,
         ),
         (
             "ActiveSetSolver<f64>",
             size_of::<ActiveSetSolver<f64, 60, 60>>(),
-            154_472,
+            154_952,
         ),
         (
             "AdmmSolver<f32>",
             size_of::<AdmmSolver<f32, 60, 60>>(),
-            48_936,
+            49_176,
         ),
         (
             "AdmmSolver<f64>",
             size_of::<AdmmSolver<f64, 60, 60>>(),
-            95_784,
+            96_264,
         ),
         (
             "FallbackSolver<f32>",
             size_of::<FallbackSolver<f32, 60, 60>>(),
-            96_208,
+            96_448,
         ),
         (
             "FallbackSolver<f64>",
             size_of::<FallbackSolver<f64, 60, 60>>(),
-            187_704,
+            188_184,
         ),
         (
             "Solution<f64>",
