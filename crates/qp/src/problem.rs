@@ -155,18 +155,26 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
         let one = T::one();
         let half: T = nalgebra::convert(0.5);
         self.h_mul(&sol.x, scratch_n);
-        let dual_scale = one.max(scratch_n.amax()).max(f.amax());
-        let objective = half * sol.x.dot(scratch_n) + f.dot(&sol.x);
-        *scratch_n += f;
-        *scratch_n += &sol.bound_duals;
+        // One pass: the objective's two products, `H x + f + z`, and the dual scale.
+        let (mut quadratic, mut linear) = (zero, zero);
+        let mut dual_scale = one;
+        for i in 0..N {
+            let (hx, fi, xi) = (scratch_n[i], f[i], sol.x[i]);
+            quadratic += xi * hx;
+            linear += fi * xi;
+            dual_scale = dual_scale.max(hx.abs()).max(fi.abs());
+            scratch_n[i] = hx + fi + sol.bound_duals[i];
+        }
+        let objective = half * quadratic + linear;
         self.at_mul_add(&sol.row_duals, scratch_n);
         let stationarity = scratch_n.amax();
         self.a_mul(&sol.x, scratch_m);
-        let primal_scale = one.max(sol.x.amax()).max(scratch_m.amax());
 
         let mut primal = zero;
+        let mut primal_scale = one;
         let mut complementarity = zero;
         let mut visit = |value: T, lower: T, upper: T, dual: T| {
+            primal_scale = primal_scale.max(value.abs());
             primal = primal.max(lower - value).max(value - upper);
             if dual > zero {
                 complementarity = complementarity.max(dual * (upper - value).abs());
