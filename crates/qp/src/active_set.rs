@@ -27,7 +27,7 @@ use nalgebra::{RealField, SMatrix, SVector};
 
 use crate::QpError;
 use crate::linalg::{axpy, col, col_mut, dot, forward_solve_lower, givens, rotate, two_cols_mut};
-use crate::problem::{Problem, acceptance_tolerance, downgrade_uncertified};
+use crate::problem::{Problem, downgrade_uncertified};
 use crate::types::{Activity, Bounds, QpSolver, Solution, SolverKind, Status, WorkingSet};
 
 /// Settings of the dual active-set method.
@@ -871,7 +871,7 @@ pub(crate) fn solve_active_set<T: RealField + Copy, const N: usize, const M: usi
     solution.certificate.solver = SolverKind::ActiveSet;
     solution.certificate.iterations = iterations;
     let scales = problem.certify(f, bounds, solution, scratch_n, scratch_m);
-    downgrade_uncertified(solution, scales, acceptance_tolerance());
+    downgrade_uncertified(solution, scales, problem.acceptance);
 }
 
 impl<T: RealField + Copy, const N: usize, const M: usize> QpSolver<T, N, M>

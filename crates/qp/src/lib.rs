@@ -97,9 +97,9 @@
 //!
 //! | type (`N = M = 60`)       | `f32`     | `f64`      |
 //! |---------------------------|-----------|------------|
-//! | [`ActiveSetSolver`]       | 79 808 B  | 154 952 B  |
-//! | [`AdmmSolver`]            | 49 176 B  | 96 264 B   |
-//! | [`FallbackSolver`]        | 96 448 B  | 188 184 B  |
+//! | [`ActiveSetSolver`]       | 79 816 B  | 154 960 B  |
+//! | [`AdmmSolver`]            | 49 184 B  | 96 272 B   |
+//! | [`FallbackSolver`]        | 96 456 B  | 188 192 B  |
 //! | [`WorkingSet`]            | 120 B     | 120 B      |
 //!
 //! - Measured iteration counts (`cargo test -p kestrel-qp --test api warm_start --

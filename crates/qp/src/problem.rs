@@ -17,6 +17,8 @@ pub(crate) struct Problem<T, const N: usize, const M: usize> {
     pub(crate) row_inv_norm: SVector<T, M>,
     /// `‖A_j‖` (1 for a zero row).
     pub(crate) row_norm: SVector<T, M>,
+    /// [`acceptance_tolerance`] of `T`.
+    pub(crate) acceptance: T,
     /// Column range `[start, end)` holding the non-zeros of row `j` (empty for a zero
     /// row). Banded rows such as the MPC's rate rows `x_i − x_{i−1}` then cost `O(width)`
     /// per product instead of `O(N)`.
@@ -92,6 +94,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
             at,
             row_inv_norm,
             row_norm,
+            acceptance: acceptance_tolerance(),
             span,
             h_span,
         })
@@ -162,7 +165,13 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
             let (hx, fi, xi) = (scratch_n[i], f[i], sol.x[i]);
             quadratic += xi * hx;
             linear += fi * xi;
-            dual_scale = dual_scale.max(hx.abs()).max(fi.abs());
+            // Comparisons rather than `max`: `fmaxf` is a call on the MCU.
+            if hx.abs() > dual_scale {
+                dual_scale = hx.abs();
+            }
+            if fi.abs() > dual_scale {
+                dual_scale = fi.abs();
+            }
             scratch_n[i] = hx + fi + sol.bound_duals[i];
         }
         let objective = half * quadratic + linear;
@@ -173,13 +182,25 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
         let mut primal = zero;
         let mut primal_scale = one;
         let mut complementarity = zero;
+        let big: T = nalgebra::convert(crate::types::BOUND_INFINITY);
+        // The distance to a free side (beyond ±BOUND_INFINITY) is not a slack: a dual there
+        // counts with `1 + |value|`, so rounding noise in it is not blown up by 1e30.
+        let slack = |distance: T, bound: T, value: T| {
+            if bound.abs() >= big {
+                one + value.abs()
+            } else {
+                distance.abs()
+            }
+        };
         let mut visit = |value: T, lower: T, upper: T, dual: T| {
-            primal_scale = primal_scale.max(value.abs());
+            if value.abs() > primal_scale {
+                primal_scale = value.abs();
+            }
             primal = primal.max(lower - value).max(value - upper);
             if dual > zero {
-                complementarity = complementarity.max(dual * (upper - value).abs());
+                complementarity = complementarity.max(dual * slack(upper - value, upper, value));
             } else if dual < zero {
-                complementarity = complementarity.max(-dual * (value - lower).abs());
+                complementarity = complementarity.max(-dual * slack(value - lower, lower, value));
             }
         };
         for i in 0..N {
@@ -222,6 +243,7 @@ pub(crate) struct ResidualScales<T> {
 
 /// `ε^0.4` (≈ 5.5e-7 in f64, ≈ 1.7e-3 in f32): the relative accuracy below which the
 /// active set's answer is not certified optimal (see [`Status::Optimal`](crate::Status)).
+/// Computed once per solver (it is a `powf`), kept in [`Problem::acceptance`].
 pub(crate) fn acceptance_tolerance<T: RealField + Copy>() -> T {
     T::default_epsilon().powf(nalgebra::convert(0.4))
 }

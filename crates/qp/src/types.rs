@@ -175,7 +175,9 @@ pub enum SolverKind {
 /// - `primal = max violation of l ≤ x ≤ u and l_A ≤ A x ≤ u_A`,
 /// - `complementarity = max over constraints of |dual| · distance to the bound of its sign`
 ///   (a negative dual pushes on the lower side, a positive one on the upper side, so a dual
-///   of the wrong sign shows up here as `|dual| · (u - l)`).
+///   of the wrong sign shows up here as `|dual| · (u - l)`); on a free side (beyond
+///   `±`[`BOUND_INFINITY`]) the distance is replaced by `1 + |value|`, so a dual there
+///   still shows, without rounding noise in it being multiplied by `1e30`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct KktResiduals<T> {
     /// `‖H x + f + z + Aᵀ y‖∞`.

@@ -522,32 +522,32 @@ fn documented_sizes_for_60_variables_and_60_rows() {
         (
             "ActiveSetSolver<f32>",
             size_of::<ActiveSetSolver<f32, 60, 60>>(),
-            79_808,
+            79_816,
         ),
         (
             "ActiveSetSolver<f64>",
             size_of::<ActiveSetSolver<f64, 60, 60>>(),
-            154_952,
+            154_960,
         ),
         (
             "AdmmSolver<f32>",
             size_of::<AdmmSolver<f32, 60, 60>>(),
-            49_176,
+            49_184,
         ),
         (
             "AdmmSolver<f64>",
             size_of::<AdmmSolver<f64, 60, 60>>(),
-            96_264,
+            96_272,
         ),
         (
             "FallbackSolver<f32>",
             size_of::<FallbackSolver<f32, 60, 60>>(),
-            96_448,
+            96_456,
         ),
         (
             "FallbackSolver<f64>",
             size_of::<FallbackSolver<f64, 60, 60>>(),
-            188_184,
+            188_192,
         ),
         (
             "Solution<f64>",
