@@ -40,7 +40,8 @@ fn color(kind: ControllerKind) -> RGBColor {
 }
 
 /// `rmse_vs_scale.png`: Monte Carlo position RMSE of the runs in control (dots) and the
-/// scale grid of the base scenario (lines), both controllers, log scale.
+/// scale grid of the base scenario (lines, drawn while in control), both controllers, log
+/// scale from 1 mm.
 pub fn rmse_vs_scale(path: &Path, result: &SweepResult, max_scale: f64) -> PlotResult {
     ensure_font()?;
     let root = BitMapBackend::new(path, (1000, 650)).into_drawing_area();
@@ -65,6 +66,8 @@ pub fn rmse_vs_scale(path: &Path, result: &SweepResult, max_scale: f64) -> PlotR
         lo = lo.min(v);
         hi = hi.max(v);
     }
+    // The undisturbed runs have a near-zero RMSE; the axis starts at 1 mm.
+    lo = lo.max(1e-3);
     if !(lo.is_finite() && hi > lo) {
         (lo, hi) = (1e-3, 1.0);
     }
@@ -91,7 +94,7 @@ pub fn rmse_vs_scale(path: &Path, result: &SweepResult, max_scale: f64) -> PlotR
             .runs
             .iter()
             .map(|r| (r.perturbation.scale, &r.outcomes[slot(c)]))
-            .filter(|(_, o)| o.in_control && o.position_rmse > 0.0)
+            .filter(|(_, o)| o.in_control && o.position_rmse >= lo)
             .map(|(s, o)| Circle::new((s, o.position_rmse), 2, col.mix(0.45).filled()));
         chart
             .draw_series(dots)?
@@ -103,7 +106,7 @@ pub fn rmse_vs_scale(path: &Path, result: &SweepResult, max_scale: f64) -> PlotR
                 .iter()
                 .filter(|g| g.actuator == actuator && g.outcomes[slot(c)].in_control)
                 .map(|g| (g.scale, g.outcomes[slot(c)].position_rmse))
-                .filter(|p| p.1 > 0.0)
+                .filter(|p| p.1 >= lo)
                 .collect();
             let style = col.stroke_width(3);
             let label = format!(

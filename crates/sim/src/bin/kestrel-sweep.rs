@@ -154,7 +154,8 @@ fn monte_carlo(cli: &Cli, base: &Scenario) -> Result<(), String> {
         base.name,
         settings.runs,
         settings.seed,
-        2 * (result.runs.len() + result.grid.len()) + 4 * settings.bisection_steps,
+        2 * (result.runs.len() + result.grid.len() + result.single_factors.len())
+            + 4 * settings.bisection_steps,
         wall,
         rayon::current_num_threads(),
         settings.runs,
@@ -205,7 +206,8 @@ fn monte_carlo(cli: &Cli, base: &Scenario) -> Result<(), String> {
     }
     println!(
         "{} flights in {wall:.1} s; outputs in {}",
-        2 * (result.runs.len() + result.grid.len()) + 4 * settings.bisection_steps,
+        2 * (result.runs.len() + result.grid.len() + result.single_factors.len())
+            + 4 * settings.bisection_steps,
         out.display()
     );
     Ok(())
