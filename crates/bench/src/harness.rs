@@ -506,14 +506,18 @@ pub fn run_paths(
         |_: &AdmmSolver<f64, NV, NV>, _: &Solution<f64, NV, NV>| (Status::Optimal, 0);
     let primary = |c: &FallbackSolver<f64, NV, NV>, _: &Solution<f64, NV, NV>| c.primary_outcome();
     type Split = StructuredSolver<FallbackSolver<f64, HORIZON, HORIZON>, f64, HORIZON, NV>;
+    // Per axis: the answer of this solve (an axis answered by the unconstrained check did
+    // not call its solver); ADMM answering means the axis' active set stopped early.
     let split_primary = |c: &Split, _: &Solution<f64, NV, NV>| {
         let mut worst = (Status::Optimal, 0);
-        for axis in c.axis_solvers() {
-            let (status, iterations) = axis.primary_outcome();
-            if status != Status::Optimal {
-                worst.0 = status;
+        for axis in kestrel_mpc::Axis::ALL {
+            let cert = &c.axis_solution(axis).certificate;
+            if cert.solver == SolverKind::Admm {
+                worst.0 = Status::MaxIterations;
+            } else if cert.status != Status::Optimal && worst.0 == Status::Optimal {
+                worst.0 = cert.status;
             }
-            worst.1 += iterations;
+            worst.1 += cert.iterations;
         }
         worst
     };
