@@ -9,7 +9,7 @@
 //! The reference is the scenario's Bezier trajectory over `[0, duration]` played forward
 //! and then backward (`p(2D − t)`, velocity negated), which is continuous because the
 //! trajectory starts and ends at rest; the Table II pulses recur on every forward leg.
-//! The loop is the same as [`run::run`](crate::run::run)'s (RK4 plant at `plant_step`, the
+//! The loop is the same as [`run::run`]'s (RK4 plant at `plant_step`, the
 //! cascade every inner period, disturbances at the plant input, eq. (33)) but records only
 //! a sample per `sample_period`, so an hour takes a few MB.
 
