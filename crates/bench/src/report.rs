@@ -621,7 +621,7 @@ pub fn render(input: &ReportInput<'_>) -> String {
             md,
             "Over the {} outer ticks of the class e run (soft weighting), in order, warm as in \
              flight; the inner tick is timed at the states of the outer ticks. Criterion \
-             benchmarks of the same ticks: `cargo bench --bench ticks`.\n",
+             benchmarks of the same ticks: `cargo bench --bench timing -- tick`.\n",
             input
                 .corpora
                 .first()
