@@ -855,7 +855,7 @@ pub(crate) mod tests {
         let mut tick = 0u32;
         let r = simulate(&s, ControllerKind::Asmc, |_| {
             tick += 1;
-            let sign = if tick % 2 == 0 { 1.0 } else { -1.0 };
+            let sign = if tick.is_multiple_of(2) { 1.0 } else { -1.0 };
             ControlOutput {
                 gf: [0.0, 0.01 * sign, 0.0, 0.0],
                 sliding_surface: [sign, 0.5, 0.0],
