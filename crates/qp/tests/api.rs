@@ -605,3 +605,132 @@ proptest! {
         }
     }
 }
+
+/// Columns of a matrix as nalgebra prints them (`{:?}` lists column by column).
+fn from_columns<const R: usize, const C: usize>(cols: [[f64; R]; C]) -> SMatrix<f64, R, C> {
+    SMatrix::from_fn(|r, c| cols[c][r])
+}
+
+#[test]
+fn near_antiparallel_rows_give_huge_duals_and_the_active_set_keeps_the_exact_optimum() {
+    // From the `qp_fallback` fuzz target: rows 1 and 3 are nearly antiparallel, so
+    // `0 ≤ A₁x` and `0 ≤ A₃x` leave a thin wedge and the optimum x = 0 has duals of order
+    // 1e5. ADMM stops 1e-6 outside the wedge (within its tolerance), which lowers its
+    // objective by up to ‖y‖₁ times that violation (0.06 here), so its objective is below
+    // the true optimum; the active set's answer is the exact KKT point.
+    let h = from_columns::<6, 6>([
+        [
+            1.3234475914876822,
+            1.0,
+            0.5390554665445945,
+            1.0,
+            1.0,
+            0.7081254291599908,
+        ],
+        [
+            1.0,
+            2.323447591487682,
+            1.5390554665445944,
+            2.0,
+            0.0,
+            1.7003433279926756,
+        ],
+        [
+            0.5390554665445945,
+            1.5390554665445944,
+            2.614028387499293,
+            2.5390554665445944,
+            -1.445349813076982,
+            2.3661546812533,
+        ],
+        [
+            1.0,
+            2.0,
+            2.5390554665445944,
+            4.323447591487682,
+            0.013122758831158876,
+            3.6923781185626003,
+        ],
+        [
+            1.0,
+            0.0,
+            -1.445349813076982,
+            0.013122758831158876,
+            5.271999332130598,
+            -0.4230197920992904,
+        ],
+        [
+            0.7081254291599908,
+            1.7003433279926756,
+            2.3661546812533,
+            3.6923781185626003,
+            -0.4230197920992904,
+            3.884155790087269,
+        ],
+    ]);
+    let a = from_columns::<4, 6>([
+        [
+            0.15672541390096906,
+            -0.9921873807888915,
+            0.1607843137254903,
+            0.16041809719996958,
+        ],
+        [
+            -0.9958190280003052,
+            -1.0,
+            0.1574273289082171,
+            0.1607843137254903,
+        ],
+        [-0.9954833295185779, -1.0, -1.0, 0.1607843137254903],
+        [-1.0, -1.0, -1.0, 0.1607843137254903],
+        [-1.0, -1.0, 0.06666666666666665, 0.1607843137254903],
+        [-1.0, -1.0, 0.06666666666666665, 0.1607843137254903],
+    ]);
+    let f = SVector::<f64, 6>::from_column_slice(&[
+        16.07843137254903,
+        -100.0,
+        -100.0,
+        -100.0,
+        -100.0,
+        -100.0,
+    ]);
+    let bounds = Bounds::new(
+        SVector::from_column_slice(&[
+            -1e20,
+            -1e20,
+            -5.44609750514992,
+            -15.78332188906691,
+            -4.196078431372548,
+            0.0,
+        ]),
+        SVector::from_column_slice(&[1e20, 1e20, 1e20, 4.155031662470437, 7.411764705882355, 20.0]),
+        SVector::repeat(0.0),
+        SVector::repeat(20.0),
+    );
+    let mut active = ActiveSetSolver::new(&h, &a, ActiveSetSettings::default()).unwrap();
+    let exact = *active.solve(&f, &bounds, None).unwrap();
+    let c = &exact.certificate;
+    assert_eq!(c.status, Status::Optimal);
+    assert!(exact.x.amax() < 1e-10, "{}", exact.x);
+    assert!(
+        c.residuals.stationarity < 1e-9 && c.residuals.primal < 1e-12,
+        "{c:?}"
+    );
+    let y_l1: f64 = exact.row_duals.iter().map(|y| y.abs()).sum();
+    assert!(y_l1 > 1e4, "the duals are huge: {}", exact.row_duals);
+
+    let mut admm = AdmmSolver::new(&h, &a, AdmmSettings::default()).unwrap();
+    let approx = admm.solve(&f, &bounds, None).unwrap();
+    assert_eq!(approx.certificate.status, Status::Optimal);
+    // Convexity: J(x) ≥ J* − ‖y*‖₁ · (violation of the rows y* holds).
+    let gap = exact.certificate.objective - approx.certificate.objective;
+    assert!(
+        gap > 1e-3,
+        "ADMM's objective is visibly below the optimum: {gap:e}"
+    );
+    assert!(
+        gap <= y_l1 * approx.certificate.residuals.primal + 1e-9,
+        "gap {gap:e}, ‖y‖₁ {y_l1:e}, primal {:e}",
+        approx.certificate.residuals.primal
+    );
+}
