@@ -87,7 +87,8 @@
 //!   (problem data, factors and workspace are preallocated, sized by `N` and `M`).
 //! - Every loop is bounded: the active set by [`ActiveSetSettings::max_iterations`]
 //!   (each iteration `O(N² + N·M)`; a warm start that loads a working set into fresh factors
-//!   counts one iteration per loaded constraint), ADMM by
+//!   counts one iteration per loaded constraint; a recomputation of the iterate from the
+//!   factors, `O(N²)`, happens at most once per iteration before a verdict), ADMM by
 //!   [`AdmmSettings::max_iterations`] (each `O(N² + N·M)`). A solve of the composed solver
 //!   is therefore bounded by both caps together.
 //! - No `N × N` temporary is formed during a solve; the stack use of a solve is a few
