@@ -66,11 +66,15 @@ fn run<const N: usize, const M: usize>(bytes: &mut Bytes<'_>) {
     };
     // A gross disagreement (1 %) means one of them is wrong; ADMM's own tolerance (1e-6
     // relative on residuals, not on x) allows objective differences of order 1e-3 here.
+    // ADMM may also stop slightly outside the feasible set, which can lower its objective
+    // below the optimum by up to ‖y*‖₁ times its violation (y*: the exact multipliers).
     if a.is_optimal() && b.is_optimal() {
         let (ja, jb) = (a.certificate.objective, b.certificate.objective);
         let scale = 1.0 + ja.abs().max(jb.abs());
+        let multipliers = a.row_duals.abs().sum() + a.bound_duals.abs().sum();
+        let slack = multipliers * b.certificate.residuals.primal;
         assert!(
-            (ja - jb).abs() <= 1e-2 * scale,
+            (ja - jb).abs() <= 1e-2 * scale + slack,
             "active set and ADMM disagree: objective {ja} vs {jb}\nx_as = {:?}\nx_admm = {:?}\n{case:#?}",
             a.x.as_slice(),
             b.x.as_slice()
