@@ -208,6 +208,9 @@ fn elf_path(image: &str, profile: &str) -> PathBuf {
 fn firmware_cargo() -> Command {
     let mut c = Command::new(env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
     c.current_dir(firmware_dir());
+    // The images are read back from firmware/target: a CARGO_TARGET_DIR of the caller's
+    // environment must not send them elsewhere.
+    c.env("CARGO_TARGET_DIR", firmware_dir().join("target"));
     c
 }
 
