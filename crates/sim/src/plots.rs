@@ -20,13 +20,15 @@ use plotters::style::{FontStyle, register_font};
 
 use crate::run::{ControllerKind, RunResult, Sample};
 
-const FONT: &str = "sans-serif";
+/// The family name the embedded font is registered under (shared with `robustness_plots`).
+pub(crate) const FONT: &str = "sans-serif";
 static FONT_BYTES: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
 static FONT_REGISTERED: OnceLock<bool> = OnceLock::new();
 
-type PlotResult<T = ()> = Result<T, Box<dyn Error>>;
+pub(crate) type PlotResult<T = ()> = Result<T, Box<dyn Error>>;
 
-fn ensure_font() -> PlotResult {
+/// Registers the embedded DejaVu Sans once per process (no system fonts are needed).
+pub(crate) fn ensure_font() -> PlotResult {
     let ok =
         *FONT_REGISTERED.get_or_init(|| register_font(FONT, FontStyle::Normal, FONT_BYTES).is_ok());
     if ok {

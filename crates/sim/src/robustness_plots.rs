@@ -5,32 +5,14 @@
 //! embedded from `assets/fonts/` (registered under the same family name), the same colours
 //! per controller.
 
-use std::error::Error;
 use std::path::Path;
-use std::sync::OnceLock;
 
 use plotters::prelude::*;
-use plotters::style::{FontStyle, register_font};
 
 use crate::long_flight::{Law, LongFlight};
+use crate::plots::{FONT, PlotResult, ensure_font};
 use crate::run::ControllerKind;
 use crate::sweep::{SweepResult, slot};
-
-const FONT: &str = "sans-serif";
-static FONT_BYTES: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
-static FONT_REGISTERED: OnceLock<bool> = OnceLock::new();
-
-type PlotResult<T = ()> = Result<T, Box<dyn Error>>;
-
-fn ensure_font() -> PlotResult {
-    let ok =
-        *FONT_REGISTERED.get_or_init(|| register_font(FONT, FontStyle::Normal, FONT_BYTES).is_ok());
-    if ok {
-        Ok(())
-    } else {
-        Err("the embedded DejaVu Sans font could not be loaded".into())
-    }
-}
 
 fn color(kind: ControllerKind) -> RGBColor {
     match kind {
