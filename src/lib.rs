@@ -62,6 +62,7 @@ use kestrel_mpc::{
     Flatness, FlatnessError, FlatnessSettings, MpcDiagnostics, MpcError, MpcSettings,
     TranslationalState,
 };
+use kestrel_qp::FallbackSettings;
 use nalgebra::{RealField, Vector3};
 
 pub use kestrel_asmc;
@@ -379,11 +380,119 @@ pub struct FlightController<T: RealField + Copy, const HORIZON: usize, const NV:
 
 impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> FlightController<T, HORIZON, NV> {
     /// Builds the cascade: validates every setting, condenses and factorizes the MPC's QP.
+    ///
+    /// This is [`Self::unconfigured`] followed by [`Self::reinit`] on a local value that is
+    /// then returned: besides what `reinit` needs, the stack holds the object itself (about
+    /// 108 KB in `f32` at the paper's size) and whatever the caller's move of the result
+    /// costs. Firmware that keeps the controller in a `static` builds it there instead
+    /// (see [`Self::unconfigured`]).
+    ///
+    /// # Errors
+    /// In this order: [`CascadeError::ZeroInnerTicks`]; an MPC setting out of range
+    /// ([`CascadeError::Mpc`]); [`CascadeError::Flatness`];
+    /// [`CascadeError::InconsistentLimits`]; [`CascadeError::Attitude`]; a condensed
+    /// Hessian that is not positive definite or a failed QP factorization
+    /// ([`CascadeError::Mpc`]).
     pub fn new(settings: &CascadeSettings<T>) -> Result<Self, CascadeError> {
+        let mut controller = Self::unconfigured(settings)?;
+        controller
+            .mpc
+            .reinit(settings.mpc, FallbackSettings::default())
+            .map_err(CascadeError::Mpc)?;
+        Ok(controller)
+    }
+
+    /// The cascade with every setting validated and its small parts built, but without
+    /// the MPC's QP: no condensing and no factorization, every matrix zero. It is the
+    /// cheap initial value of storage that [`Self::reinit`] then fills in place. Until a
+    /// `reinit` succeeds every outer tick reports [`Faults::mpc`] and applies the MPC's
+    /// safe acceleration (hover, clamped into the box).
+    ///
+    /// Building a controller into a `static` with the least stack (as the firmware's
+    /// `budget` image does):
+    /// ```
+    /// # use kestrel::{CascadeError, CascadeSettings, ControllerKind, PaperFlightController};
+    /// use core::mem::MaybeUninit;
+    ///
+    /// type Slot = MaybeUninit<Result<PaperFlightController<f32>, CascadeError>>;
+    ///
+    /// fn build(slot: &mut Slot, settings: &CascadeSettings<f32>) -> Result<(), CascadeError> {
+    ///     match write_placeholder(slot, settings) {
+    ///         Ok(controller) => controller.reinit(settings), // factorizes in place
+    ///         Err(error) => Err(*error),
+    ///     }
+    /// }
+    ///
+    /// // Out of line: if the compiler builds the placeholder in a stack temporary before
+    /// // copying it into the slot, that frame is gone before `reinit` runs.
+    /// #[inline(never)]
+    /// fn write_placeholder<'a>(
+    ///     slot: &'a mut Slot,
+    ///     settings: &CascadeSettings<f32>,
+    /// ) -> &'a mut Result<PaperFlightController<f32>, CascadeError> {
+    ///     slot.write(PaperFlightController::unconfigured(settings))
+    /// }
+    ///
+    /// let settings = CascadeSettings::<f32>::paper(ControllerKind::Asmc);
+    /// // On the target the slot is a `static`; here a heap box stands in for it.
+    /// let mut slot: Box<Slot> = Box::new(MaybeUninit::uninit());
+    /// build(&mut slot, &settings)?;
+    /// # Ok::<(), CascadeError>(())
+    /// ```
+    /// The peak stack of this is measured by `cargo xtask firmware`
+    /// (`construction_stack_bytes`, see `docs/firmware.md`).
+    ///
+    /// # Errors
+    /// [`CascadeError::ZeroInnerTicks`], an MPC setting out of range
+    /// ([`CascadeError::Mpc`]), [`CascadeError::Flatness`],
+    /// [`CascadeError::InconsistentLimits`], [`CascadeError::Attitude`], in this order.
+    pub fn unconfigured(settings: &CascadeSettings<T>) -> Result<Self, CascadeError> {
+        match Self::validated_parts(settings) {
+            Ok((flatness, attitude)) => Ok(Self::placeholder(settings, flatness, attitude)),
+            Err(error) => Err(error),
+        }
+    }
+
+    /// Rebuilds the cascade in place for new settings: the same validation, QP factors
+    /// and state as [`Self::new`] (input bounds back to [`InputBounds::default`]), written
+    /// into the existing object. Its stack does not include the object, only the
+    /// per-axis condensed blocks and their temporaries (the `NV × NV` QP data are read
+    /// entry by entry, never copied).
+    ///
+    /// # Errors
+    /// As [`Self::new`]. Every error except a failed QP factorization is found before
+    /// anything is written: the controller is unchanged. After a failed factorization the
+    /// MPC holds no QP: every outer tick reports [`Faults::mpc`] and applies the MPC's
+    /// safe acceleration until a `reinit` succeeds; the rest of the controller is unchanged.
+    pub fn reinit(&mut self, settings: &CascadeSettings<T>) -> Result<(), CascadeError> {
+        let (flatness, attitude) = Self::validated_parts(settings)?;
+        self.mpc
+            .reinit(settings.mpc, FallbackSettings::default())
+            .map_err(CascadeError::Mpc)?;
+        self.flatness = flatness;
+        self.attitude = attitude;
+        self.inner_ticks_per_outer = settings.inner_ticks_per_outer;
+        self.inner_period = settings.inner_period();
+        self.phase = 0;
+        self.last_acceleration = Vector3::zeros();
+        self.outer = OuterDiagnostics {
+            acceleration: Vector3::zeros(),
+            reference: flatness.hover(T::zero()),
+            mpc: None,
+        };
+        self.outer_faults = Faults::default();
+        self.input_bounds = InputBounds::default();
+        Ok(())
+    }
+
+    /// The checks of [`Self::new`] that need no condensing, and the small parts they build.
+    fn validated_parts(
+        settings: &CascadeSettings<T>,
+    ) -> Result<(Flatness<T>, AttitudeController<T>), CascadeError> {
         if settings.inner_ticks_per_outer == 0 {
             return Err(CascadeError::ZeroInnerTicks);
         }
-        let mpc = kestrel_mpc::Mpc::new(settings.mpc).map_err(CascadeError::Mpc)?;
+        settings.mpc.validate().map_err(CascadeError::Mpc)?;
         let flatness_settings = FlatnessSettings {
             mass: settings.vehicle.mass,
             gravity: settings.vehicle.gravity,
@@ -404,9 +513,20 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> FlightControlle
         }
         let attitude = AttitudeController::new(settings.attitude, settings.vehicle.inertia)
             .map_err(CascadeError::Attitude)?;
+        Ok((flatness, attitude))
+    }
+
+    /// The controller with validated small parts and an MPC without a QP
+    /// ([`kestrel_mpc::Mpc::unconfigured`]): what [`Self::unconfigured`] returns.
+    #[inline(never)]
+    fn placeholder(
+        settings: &CascadeSettings<T>,
+        flatness: Flatness<T>,
+        attitude: AttitudeController<T>,
+    ) -> Self {
         let hover = flatness.hover(T::zero());
-        Ok(Self {
-            mpc,
+        Self {
+            mpc: kestrel_mpc::Mpc::unconfigured(settings.mpc),
             flatness,
             attitude,
             inner_ticks_per_outer: settings.inner_ticks_per_outer,
@@ -420,7 +540,7 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> FlightControlle
             },
             outer_faults: Faults::default(),
             input_bounds: InputBounds::default(),
-        })
+        }
     }
 
     /// Replaces the plausibility bounds on the input (default [`InputBounds::default`]).
@@ -581,5 +701,107 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> FlightControlle
             mpc: diagnostics,
         };
         self.outer_faults = faults;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Runs `f` on a thread with a stack large enough for several `f64` controllers by
+    /// value (about 216 KB each) in an unoptimized build.
+    fn with_large_stack(f: impl FnOnce() + Send + 'static) {
+        let handle = std::thread::Builder::new()
+            .stack_size(64 * 1024 * 1024)
+            .spawn(f)
+            .unwrap();
+        handle.join().unwrap();
+    }
+
+    /// Every tick's output over two outer periods on a 1 m step, compared exactly.
+    fn outputs(controller: &mut PaperFlightController<f64>) -> Vec<TickOutput<f64>> {
+        let state = State::hover_at(Vector3::new(0.0, 0.0, 1.0));
+        let reference = Reference::hold(Vector3::new(1.0, 0.0, 1.0), 0.1);
+        (0..45)
+            .map(|_| controller.step(&state, &reference))
+            .collect()
+    }
+
+    #[test]
+    fn reinit_rebuilds_exactly_what_new_builds() {
+        with_large_stack(|| {
+            let mut settings = CascadeSettings::<f64>::paper(ControllerKind::Asmc);
+            settings.inner_ticks_per_outer = 10;
+            settings.mpc.position_weight = [20.0, 20.0, 5.0];
+            let expected = outputs(&mut PaperFlightController::new(&settings).unwrap());
+            assert!(expected.iter().all(|out| out.faults.is_empty()));
+
+            // From the placeholder.
+            let mut controller = PaperFlightController::<f64>::unconfigured(&settings).unwrap();
+            controller.reinit(&settings).unwrap();
+            assert_eq!(outputs(&mut controller), expected);
+
+            // From a controller built and run with other settings and input bounds.
+            let other = CascadeSettings::<f64>::paper(ControllerKind::Smc);
+            let mut reused = PaperFlightController::new(&other).unwrap();
+            reused
+                .set_input_bounds(InputBounds {
+                    position: 10.0,
+                    ..InputBounds::default()
+                })
+                .unwrap();
+            outputs(&mut reused);
+            reused.reinit(&settings).unwrap();
+            assert_eq!(*reused.input_bounds(), InputBounds::default());
+            assert_eq!(outputs(&mut reused), expected);
+        });
+    }
+
+    #[test]
+    fn unconfigured_controller_faults_on_every_outer_tick_with_a_safe_command() {
+        with_large_stack(|| {
+            let settings = CascadeSettings::<f64>::paper(ControllerKind::Asmc);
+            let mut controller = PaperFlightController::<f64>::unconfigured(&settings).unwrap();
+            let hover = Vector3::new(0.0, 0.0, 1.0);
+            let state = State::hover_at(hover);
+            let reference = Reference::hold(hover + Vector3::new(1.0, 0.0, 0.0), 0.0);
+            for out in outputs(&mut controller) {
+                assert_eq!(out.faults.mpc, Some(MpcError::SolverFailure));
+                assert_eq!(out.outer.acceleration, Vector3::zeros());
+                assert!(out.command.thrust.abs() < 1e-12);
+            }
+            controller.reinit(&settings).unwrap();
+            let out = controller.step(&state, &reference);
+            assert!(out.faults.is_empty());
+            assert!(out.outer.acceleration.x > 0.0);
+        });
+    }
+
+    #[test]
+    fn reinit_with_rejected_settings_keeps_the_controller() {
+        with_large_stack(|| {
+            let settings = CascadeSettings::<f64>::paper(ControllerKind::Asmc);
+            let expected = outputs(&mut PaperFlightController::new(&settings).unwrap());
+            let mut controller = PaperFlightController::new(&settings).unwrap();
+            let mut zero_ticks = settings;
+            zero_ticks.inner_ticks_per_outer = 0;
+            assert_eq!(
+                controller.reinit(&zero_ticks).unwrap_err(),
+                CascadeError::ZeroInnerTicks
+            );
+            let mut singular = settings;
+            singular.mpc.position_weight[2] = 0.0;
+            singular.mpc.velocity_weight[2] = 0.0;
+            singular.mpc.acceleration_weight[2] = 0.0;
+            singular.mpc.acceleration_increment_weight[2] = 0.0;
+            assert_eq!(
+                controller.reinit(&singular).unwrap_err(),
+                CascadeError::Mpc(MpcError::HessianNotPositiveDefinite)
+            );
+            let mut heavy = settings;
+            heavy.vehicle.mass = -1.0;
+            assert!(controller.reinit(&heavy).is_err());
+            assert_eq!(outputs(&mut controller), expected);
+        });
     }
 }

@@ -135,6 +135,7 @@ pub struct Condensing<T, const HORIZON: usize> {
 
 impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
     /// Condenses the problem for the weights and sample time of `settings` (validated).
+    #[inline(never)]
     pub fn new(settings: &MpcSettings<T>) -> Result<Self, MpcError> {
         const { assert!(HORIZON > 0, "the MPC horizon must be at least one sample") };
         settings.validate()?;
@@ -164,16 +165,18 @@ impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
         let mut hessian = [SMatrix::<T, HORIZON, HORIZON>::zeros(); 3];
         let mut hessian_inverse = hessian;
         for ((h, h_inv), w) in hessian.iter_mut().zip(&mut hessian_inverse).zip(&weights) {
-            *h = (position_gram * w.position
-                + velocity_gram * w.velocity
-                + SMatrix::<T, HORIZON, HORIZON>::identity() * w.acceleration
-                + increment_gram * w.increment)
-                * two;
-            let cholesky = h.cholesky().ok_or(MpcError::HessianNotPositiveDefinite)?;
-            *h_inv = cholesky.inverse();
-            if !h_inv.iter().all(|x| x.is_finite()) {
-                return Err(MpcError::HessianNotPositiveDefinite);
+            // 2 (Γ_pᵀΓ_p q_p + Γ_vᵀΓ_v q_v + I r + DᵀD r_Δ), entry by entry (no temporaries).
+            for c in 0..HORIZON {
+                for r in 0..HORIZON {
+                    let identity = if r == c { T::one() } else { T::zero() };
+                    h[(r, c)] = (position_gram[(r, c)] * w.position
+                        + velocity_gram[(r, c)] * w.velocity
+                        + identity * w.acceleration
+                        + increment_gram[(r, c)] * w.increment)
+                        * two;
+                }
             }
+            invert_into(h, h_inv)?;
         }
         Ok(Self {
             sample_time: ts,
@@ -183,6 +186,24 @@ impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
             hessian,
             hessian_inverse,
         })
+    }
+
+    /// All-zero blocks (no problem): the placeholder of [`crate::Mpc::unconfigured`].
+    #[inline(never)]
+    pub(crate) fn zeroed() -> Self {
+        Self {
+            sample_time: T::zero(),
+            position_response: SMatrix::zeros(),
+            velocity_response: SMatrix::zeros(),
+            weights: [AxisWeights {
+                position: T::zero(),
+                velocity: T::zero(),
+                acceleration: T::zero(),
+                increment: T::zero(),
+            }; 3],
+            hessian: [SMatrix::zeros(); 3],
+            hessian_inverse: [SMatrix::zeros(); 3],
+        }
     }
 
     /// Sample time `T_s`, s.
@@ -222,22 +243,34 @@ impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
 
     /// The full block-diagonal Hessian `H` (`3N × 3N`).
     pub fn hessian<const NV: usize>(&self) -> SMatrix<T, NV, NV> {
+        SMatrix::<T, NV, NV>::from_fn(|i, j| self.hessian_entry::<NV>(i, j))
+    }
+
+    /// Entry `(i, j)` of [`Condensing::hessian`] without forming the matrix (zero out of
+    /// range).
+    pub fn hessian_entry<const NV: usize>(&self, i: usize, j: usize) -> T {
         const { assert!(NV == 3 * HORIZON, "NV must equal 3 * HORIZON") };
-        let blocks = &self.hessian;
-        SMatrix::<T, NV, NV>::from_fn(|i, j| block_entry::<T, HORIZON>(blocks, i, j))
+        block_entry::<T, HORIZON>(&self.hessian, i, j)
     }
 
     /// The full block-diagonal rate-row matrix `A` (`3N × 3N`).
     pub fn rate_matrix<const NV: usize>(&self) -> SMatrix<T, NV, NV> {
+        SMatrix::<T, NV, NV>::from_fn(|i, j| self.rate_matrix_entry::<NV>(i, j))
+    }
+
+    /// Entry `(i, j)` of [`Condensing::rate_matrix`] without forming the matrix (zero out
+    /// of range): `1` on the diagonal, `−1` on the first subdiagonal within an axis block.
+    pub fn rate_matrix_entry<const NV: usize>(&self, i: usize, j: usize) -> T {
         const { assert!(NV == 3 * HORIZON, "NV must equal 3 * HORIZON") };
-        let d = increment_matrix::<T, HORIZON>();
-        SMatrix::<T, NV, NV>::from_fn(|i, j| {
-            if i / HORIZON == j / HORIZON {
-                d[(i % HORIZON, j % HORIZON)]
-            } else {
-                T::zero()
-            }
-        })
+        if i >= NV || j >= NV || i / HORIZON != j / HORIZON {
+            T::zero()
+        } else if i == j {
+            T::one()
+        } else if i == j + 1 {
+            -T::one()
+        } else {
+            T::zero()
+        }
     }
 
     /// Linear term `f_axis` (length `N`) and constant `c_axis` of one axis.
@@ -436,6 +469,22 @@ impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
             }
         }
         prediction
+    }
+}
+
+/// `h_inv = h⁻¹` through the Cholesky factor of `h`; kept out of line so that the
+/// factor's temporaries are not multiplied by the callers' unrolled loops.
+#[inline(never)]
+fn invert_into<T: RealField + Copy, const HORIZON: usize>(
+    h: &SMatrix<T, HORIZON, HORIZON>,
+    h_inv: &mut SMatrix<T, HORIZON, HORIZON>,
+) -> Result<(), MpcError> {
+    let cholesky = h.cholesky().ok_or(MpcError::HessianNotPositiveDefinite)?;
+    *h_inv = cholesky.inverse();
+    if h_inv.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(MpcError::HessianNotPositiveDefinite)
     }
 }
 

@@ -119,29 +119,81 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> Mpc<T, HORIZON,
 
     /// Builds the MPC: validates `settings`, condenses eq. (10), and factorizes the QP
     /// once (active set and ADMM).
+    ///
+    /// The QP is factorized in place ([`Mpc::reinit`] on [`Mpc::unconfigured`]); the
+    /// result is still returned by value. To build into storage that already exists (a
+    /// `static` on a microcontroller), call [`Mpc::reinit`] on it.
     pub fn with_solver_settings(
         settings: MpcSettings<T>,
         solver_settings: FallbackSettings<T>,
     ) -> Result<Self, MpcError> {
         const { assert!(NV == 3 * HORIZON, "NV must equal 3 * HORIZON") };
-        let condensing = Condensing::<T, HORIZON>::new(&settings)?;
-        let hessian = condensing.hessian::<NV>();
-        let rate_matrix = condensing.rate_matrix::<NV>();
-        let solver = FallbackSolver::new(&hessian, &rate_matrix, solver_settings)
-            .map_err(MpcError::Solver)?;
+        let mut mpc = Self::unconfigured(settings);
+        mpc.reinit(settings, solver_settings)?;
+        Ok(mpc)
+    }
+
+    /// A placeholder that holds no condensed problem and no factorized QP: every
+    /// [`Mpc::step`] returns a fault ([`MpcError::SolverFailure`]) with
+    /// [`Mpc::safe_acceleration`] until an [`Mpc::reinit`] succeeds. It is cheap (no
+    /// condensing, no factorization, all matrices zero) and `settings` are stored
+    /// unchecked; it exists as the initial value of storage that [`Mpc::reinit`] then
+    /// fills in place.
+    #[inline(never)]
+    pub fn unconfigured(settings: MpcSettings<T>) -> Self {
         let [min_x, min_y, min_z] = settings.acceleration_min;
         let [max_x, max_y, max_z] = settings.acceleration_max;
-        Ok(Self {
+        Self {
             settings,
             increment_limit: settings.increment_limit(),
             acceleration_min: Vector3::new(min_x, min_y, min_z),
             acceleration_max: Vector3::new(max_x, max_y, max_z),
-            condensing,
-            solver,
+            condensing: Condensing::zeroed(),
+            solver: FallbackSolver::unfactorized(FallbackSettings::default()),
             warm_start_policy: WarmStart::default(),
             previous_working_set: None,
             planned: SVector::zeros(),
-        })
+        }
+    }
+
+    /// Rebuilds the MPC in place for new settings: the same validation, condensing, QP
+    /// factors and state as [`Mpc::with_solver_settings`] (the warm-start policy back to
+    /// its default), written into the existing matrices. The largest temporaries are the
+    /// `NV × NV` Hessian and rate matrix handed to [`FallbackSolver::reinit`], so the stack
+    /// this needs is a fraction of the size of the MPC.
+    ///
+    /// # Errors
+    /// As [`Mpc::with_solver_settings`]. Invalid settings, and a condensed Hessian that is
+    /// not positive definite, are rejected before anything is written: the MPC keeps its
+    /// previous problem. A failed QP factorization leaves it without one: every
+    /// [`Mpc::step`] then returns a fault with [`Mpc::safe_acceleration`] until a `reinit`
+    /// succeeds.
+    #[inline(never)]
+    pub fn reinit(
+        &mut self,
+        settings: MpcSettings<T>,
+        solver_settings: FallbackSettings<T>,
+    ) -> Result<(), MpcError> {
+        const { assert!(NV == 3 * HORIZON, "NV must equal 3 * HORIZON") };
+        let condensing = Condensing::<T, HORIZON>::new(&settings)?;
+        self.solver
+            .reinit_from_fn(
+                |i, j| condensing.hessian_entry::<NV>(i, j),
+                |i, j| condensing.rate_matrix_entry::<NV>(i, j),
+                solver_settings,
+            )
+            .map_err(MpcError::Solver)?;
+        let [min_x, min_y, min_z] = settings.acceleration_min;
+        let [max_x, max_y, max_z] = settings.acceleration_max;
+        self.settings = settings;
+        self.increment_limit = settings.increment_limit();
+        self.acceleration_min = Vector3::new(min_x, min_y, min_z);
+        self.acceleration_max = Vector3::new(max_x, max_y, max_z);
+        self.condensing = condensing;
+        self.warm_start_policy = WarmStart::default();
+        self.previous_working_set = None;
+        self.planned = SVector::zeros();
+        Ok(())
     }
 
     /// The settings in use (with the current limits).

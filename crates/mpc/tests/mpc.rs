@@ -735,3 +735,105 @@ fn step_responses_on_the_model() {
         }
     });
 }
+
+/// Commands and costs of a few ticks on a step reference, as bit patterns.
+fn tick_bits(mpc: &mut PaperMpc<f64>) -> Vec<u64> {
+    let preview = ReferencePreview::hold(Vector3::new(2.0, -1.0, 0.5));
+    let mut state = TranslationalState::new(Vector3::zeros(), Vector3::zeros());
+    let mut last = Vector3::zeros();
+    let mut bits = Vec::new();
+    for _ in 0..5 {
+        let out = mpc.step(&state, &last, &preview).unwrap();
+        bits.extend(out.acceleration.iter().map(|v| v.to_bits()));
+        bits.push(out.diagnostics.cost.to_bits());
+        bits.push(out.diagnostics.iterations as u64);
+        last = out.acceleration;
+        state = TranslationalState::new(
+            state.position + state.velocity * 0.02,
+            state.velocity + last * 0.02,
+        );
+    }
+    bits
+}
+
+#[test]
+fn reinit_rebuilds_exactly_what_new_builds() {
+    with_large_stack(|| {
+        let settings = MpcSettings {
+            position_weight: [20.0, 5.0, 10.0],
+            jerk_max: [20.0, 40.0, 30.0],
+            ..MpcSettings::default()
+        };
+        let expected = tick_bits(&mut PaperMpc::<f64>::new(settings).unwrap());
+
+        let mut from_placeholder = PaperMpc::<f64>::unconfigured(settings);
+        from_placeholder
+            .reinit(settings, FallbackSettings::default())
+            .unwrap();
+        assert_eq!(tick_bits(&mut from_placeholder), expected);
+
+        // From an MPC built and run with other settings and another warm-start policy.
+        let mut reused = PaperMpc::<f64>::new(MpcSettings::default()).unwrap();
+        reused.set_warm_start(WarmStart::Cold);
+        tick_bits(&mut reused);
+        reused
+            .reinit(settings, FallbackSettings::default())
+            .unwrap();
+        assert_eq!(reused.warm_start(), WarmStart::default());
+        assert_eq!(
+            reused.hessian(),
+            PaperMpc::<f64>::new(settings).unwrap().hessian()
+        );
+        assert_eq!(tick_bits(&mut reused), expected);
+    });
+}
+
+#[test]
+fn unconfigured_mpc_faults_with_the_safe_acceleration() {
+    with_large_stack(|| {
+        let settings = MpcSettings {
+            acceleration_min: [0.5, -4.0, -4.0],
+            ..MpcSettings::default()
+        };
+        let mut mpc = PaperMpc::<f64>::unconfigured(settings);
+        let state = TranslationalState::new(Vector3::zeros(), Vector3::zeros());
+        let fault = mpc
+            .step(
+                &state,
+                &Vector3::zeros(),
+                &ReferencePreview::hold(Vector3::zeros()),
+            )
+            .unwrap_err();
+        assert_eq!(fault.error, MpcError::SolverFailure);
+        assert_eq!(fault.safe_acceleration, Vector3::new(0.5, 0.0, 0.0));
+    });
+}
+
+#[test]
+fn reinit_with_rejected_settings_keeps_the_previous_problem() {
+    with_large_stack(|| {
+        let mut mpc = PaperMpc::<f64>::new(MpcSettings::default()).unwrap();
+        let expected = tick_bits(&mut PaperMpc::<f64>::new(MpcSettings::default()).unwrap());
+        let invalid = MpcSettings {
+            sample_time: -1.0,
+            ..MpcSettings::default()
+        };
+        assert_eq!(
+            mpc.reinit(invalid, FallbackSettings::default())
+                .unwrap_err(),
+            MpcError::InvalidSampleTime
+        );
+        let mut singular = MpcSettings::default();
+        singular.position_weight[1] = 0.0;
+        singular.velocity_weight[1] = 0.0;
+        singular.acceleration_weight[1] = 0.0;
+        singular.acceleration_increment_weight[1] = 0.0;
+        assert_eq!(
+            mpc.reinit(singular, FallbackSettings::default())
+                .unwrap_err(),
+            MpcError::HessianNotPositiveDefinite
+        );
+        assert_eq!(*mpc.settings(), MpcSettings::default());
+        assert_eq!(tick_bits(&mut mpc), expected);
+    });
+}

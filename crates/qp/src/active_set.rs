@@ -125,9 +125,17 @@ pub(crate) struct ActiveSetCore<T, const N: usize, const M: usize> {
 
 impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M> {
     pub(crate) fn new(problem: &Problem<T, N, M>) -> Result<Self, QpError> {
-        let mut core = Self {
+        let mut core = Self::zeroed();
+        core.reinit(problem)?;
+        Ok(core)
+    }
+
+    /// Zero factors and iterate: the storage [`ActiveSetCore::reinit`] fills.
+    #[inline(never)]
+    pub(crate) fn zeroed() -> Self {
+        Self {
             linv_t: SMatrix::zeros(),
-            j: problem.h,
+            j: SMatrix::zeros(),
             jspan: [(0, N); N],
             linv_span: [(0, N); N],
             r: SMatrix::zeros(),
@@ -142,24 +150,46 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             z: SVector::zeros(),
             step: SVector::zeros(),
             ax: SVector::zeros(),
-        };
+        }
+    }
+
+    /// Factorizes `problem.h` in place (`L`, then `L⁻ᵀ`) and empties the working set and
+    /// the iterate, leaving `self` as [`ActiveSetCore::new`] builds it. On an error the
+    /// factors are partly overwritten.
+    pub(crate) fn reinit(&mut self, problem: &Problem<T, N, M>) -> Result<(), QpError> {
+        self.linv_t.fill(T::zero());
+        self.j.copy_from(&problem.h);
+        self.jspan = [(0, N); N];
+        self.linv_span = [(0, N); N];
+        self.r.fill(T::zero());
+        self.active = [0; N];
+        self.upper = [false; N];
+        self.mult.fill(T::zero());
+        self.q = 0;
+        self.set = WorkingSet::empty();
+        self.valid = true;
+        self.x.fill(T::zero());
+        self.d.fill(T::zero());
+        self.z.fill(T::zero());
+        self.step.fill(T::zero());
+        self.ax.fill(T::zero());
         // L into `j`, then the columns of L⁻¹ (= rows of L⁻ᵀ) one at a time through `d`.
-        if !crate::linalg::cholesky_in_place(&mut core.j) {
+        if !crate::linalg::cholesky_in_place(&mut self.j) {
             return Err(QpError::HessianNotPositiveDefinite);
         }
         for c in 0..N {
-            core.d.fill(T::zero());
-            core.d[c] = T::one();
-            forward_solve_lower(&core.j, core.d.as_mut_slice());
+            self.d.fill(T::zero());
+            self.d[c] = T::one();
+            forward_solve_lower(&self.j, self.d.as_mut_slice());
             for i in 0..N {
-                core.linv_t[(c, i)] = core.d[i];
+                self.linv_t[(c, i)] = self.d[i];
             }
         }
-        if !core.linv_t.iter().all(|v| v.is_finite()) {
+        if !self.linv_t.iter().all(|v| v.is_finite()) {
             return Err(QpError::HessianNotPositiveDefinite);
         }
-        for (c, span) in core.linv_span.iter_mut().enumerate() {
-            let column = col(&core.linv_t, c);
+        for (c, span) in self.linv_span.iter_mut().enumerate() {
+            let column = col(&self.linv_t, c);
             let first = column.iter().position(|v| *v != T::zero());
             let last = column.iter().rposition(|v| *v != T::zero());
             *span = match (first, last) {
@@ -167,8 +197,8 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                 _ => (c, c + 1),
             };
         }
-        core.reset();
-        Ok(core)
+        self.reset();
+        Ok(())
     }
 
     /// Empty working set, `J = L⁻ᵀ`.

@@ -108,30 +108,18 @@ impl<T: RealField + Copy, const N: usize, const M: usize> AdmmCore<T, N, M> {
         problem: &Problem<T, N, M>,
         settings: &AdmmSettings<T>,
     ) -> Result<Self, QpError> {
-        let sigma = settings.sigma;
-        let n_t: T = nalgebra::convert(N as f64);
-        let five: T = nalgebra::convert(5.0);
-        let rho = settings
-            .rho
-            .unwrap_or_else(|| five * problem.h.trace() / n_t);
-        let mut kfac = problem.h;
-        for c in 0..N {
-            for r in c..N {
-                let mut s = T::zero();
-                for j in 0..M {
-                    s += problem.at[(r, j)] * problem.at[(c, j)];
-                }
-                kfac[(r, c)] += rho * s;
-            }
-            kfac[(c, c)] += sigma + rho;
-        }
-        if !cholesky_in_place(&mut kfac) {
-            return Err(QpError::AdmmFactorizationFailed);
-        }
-        Ok(Self {
-            kfac,
-            rho,
-            sigma,
+        let mut core = Self::zeroed();
+        core.reinit(problem, settings)?;
+        Ok(core)
+    }
+
+    /// Zero factor and iterates: the storage [`AdmmCore::reinit`] fills.
+    #[inline(never)]
+    pub(crate) fn zeroed() -> Self {
+        Self {
+            kfac: SMatrix::zeros(),
+            rho: T::one(),
+            sigma: T::one(),
             x: SVector::zeros(),
             zx: SVector::zeros(),
             yx: SVector::zeros(),
@@ -142,7 +130,53 @@ impl<T: RealField + Copy, const N: usize, const M: usize> AdmmCore<T, N, M> {
             xt: SVector::zeros(),
             axt: SVector::zeros(),
             has_iterate: false,
-        })
+        }
+    }
+
+    /// Forms and factorizes `K = H + (σ + ρ) I + ρ AᵀA` in place and clears the iterates,
+    /// leaving `self` as [`AdmmCore::new`] builds it. On an error the factor is partly
+    /// overwritten.
+    pub(crate) fn reinit(
+        &mut self,
+        problem: &Problem<T, N, M>,
+        settings: &AdmmSettings<T>,
+    ) -> Result<(), QpError> {
+        let sigma = settings.sigma;
+        let n_t: T = nalgebra::convert(N as f64);
+        let five: T = nalgebra::convert(5.0);
+        let rho = settings
+            .rho
+            .unwrap_or_else(|| five * problem.h.trace() / n_t);
+        self.kfac.copy_from(&problem.h);
+        for c in 0..N {
+            for r in c..N {
+                let mut s = T::zero();
+                for j in 0..M {
+                    s += problem.at[(r, j)] * problem.at[(c, j)];
+                }
+                self.kfac[(r, c)] += rho * s;
+            }
+            self.kfac[(c, c)] += sigma + rho;
+        }
+        self.rho = rho;
+        self.sigma = sigma;
+        for v in [
+            &mut self.x,
+            &mut self.zx,
+            &mut self.yx,
+            &mut self.dyx,
+            &mut self.xt,
+        ] {
+            v.fill(T::zero());
+        }
+        for v in [&mut self.za, &mut self.ya, &mut self.dya, &mut self.axt] {
+            v.fill(T::zero());
+        }
+        self.has_iterate = false;
+        if !cholesky_in_place(&mut self.kfac) {
+            return Err(QpError::AdmmFactorizationFailed);
+        }
+        Ok(())
     }
 
     /// Starts from `x` with duals `(bound_duals, row_duals)` (e.g. an unfinished active-set

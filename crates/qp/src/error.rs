@@ -25,6 +25,10 @@ pub enum QpError {
     NonFiniteLinearCost,
     /// A bound (`l`, `u`, `l_A` or `u_A`) is NaN or infinite.
     NonFiniteBound,
+    /// The solver holds no factorized problem: it was built by
+    /// [`FallbackSolver::unfactorized`](crate::FallbackSolver::unfactorized), or its last
+    /// [`FallbackSolver::reinit`](crate::FallbackSolver::reinit) failed part way.
+    NotFactorized,
 }
 
 impl fmt::Display for QpError {
@@ -38,6 +42,7 @@ impl fmt::Display for QpError {
             Self::InvalidSettings => "QP solver settings are out of range",
             Self::NonFiniteLinearCost => "QP linear cost f is not finite",
             Self::NonFiniteBound => "QP bound is not finite",
+            Self::NotFactorized => "QP solver holds no factorized problem",
         };
         f.write_str(text)
     }

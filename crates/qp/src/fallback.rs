@@ -54,10 +54,18 @@ pub struct FallbackSolver<T, const N: usize, const M: usize> {
     primary: (Status, usize),
     scratch_n: SVector<T, N>,
     scratch_m: SVector<T, M>,
+    /// `false` from [`FallbackSolver::unfactorized`] and after a failed factorization in
+    /// [`FallbackSolver::reinit`]: every solve then returns [`QpError::NotFactorized`].
+    factorized: bool,
 }
 
 impl<T: RealField + Copy, const N: usize, const M: usize> FallbackSolver<T, N, M> {
     /// Validates the data and settings and factorizes for both methods.
+    ///
+    /// Builds the solver in place ([`FallbackSolver::reinit`] on
+    /// [`FallbackSolver::unfactorized`]); the result is still returned by value, so the
+    /// caller needs stack for it. To build into storage that already exists (a `static` on
+    /// a microcontroller), call [`FallbackSolver::reinit`] on it.
     ///
     /// # Errors
     /// As [`ActiveSetSolver::new`](crate::ActiveSetSolver::new) and
@@ -67,20 +75,78 @@ impl<T: RealField + Copy, const N: usize, const M: usize> FallbackSolver<T, N, M
         a: &SMatrix<T, M, N>,
         settings: FallbackSettings<T>,
     ) -> Result<Self, QpError> {
-        settings.validate()?;
-        let problem = Problem::new(h, a)?;
-        let active = ActiveSetCore::new(&problem)?;
-        let admm = AdmmCore::new(&problem, &settings.admm)?;
-        Ok(Self {
-            problem,
-            active,
-            admm,
+        let mut solver = Self::unfactorized(settings);
+        solver.reinit(h, a, settings)?;
+        Ok(solver)
+    }
+
+    /// A solver that holds no problem yet (all matrices zero): every
+    /// [`solve`](QpSolver::solve) returns [`QpError::NotFactorized`] until a
+    /// [`FallbackSolver::reinit`] succeeds. Costs no factorization and no `N × N`
+    /// temporary; `settings` are stored unchecked (`reinit` validates its own).
+    #[inline(never)]
+    pub fn unfactorized(settings: FallbackSettings<T>) -> Self {
+        Self {
+            problem: Problem::zeroed(),
+            active: ActiveSetCore::zeroed(),
+            admm: AdmmCore::zeroed(),
             settings,
             solution: Solution::zeroed(),
             primary: (Status::NumericalError, 0),
             scratch_n: SVector::zeros(),
             scratch_m: SVector::zeros(),
-        })
+            factorized: false,
+        }
+    }
+
+    /// Rebuilds the solver for new data and settings in place: the same validation,
+    /// factors and state as [`FallbackSolver::new`], written into the existing matrices
+    /// (the largest temporary is a vector of length `N`), so the stack it needs does not
+    /// grow with the size of the solver.
+    ///
+    /// # Errors
+    /// As [`FallbackSolver::new`]. Invalid settings or data ([`QpError::InvalidSettings`],
+    /// [`QpError::NonFiniteHessian`], [`QpError::NonFiniteConstraintMatrix`],
+    /// [`QpError::HessianNotSymmetric`]) are rejected before anything is written: the
+    /// solver keeps its previous problem. A failed factorization
+    /// ([`QpError::HessianNotPositiveDefinite`], [`QpError::AdmmFactorizationFailed`])
+    /// leaves it without one: solves return [`QpError::NotFactorized`] until a `reinit`
+    /// succeeds.
+    pub fn reinit(
+        &mut self,
+        h: &SMatrix<T, N, N>,
+        a: &SMatrix<T, M, N>,
+        settings: FallbackSettings<T>,
+    ) -> Result<(), QpError> {
+        self.reinit_from_fn(|r, c| h[(r, c)], |r, c| a[(r, c)], settings)
+    }
+
+    /// [`FallbackSolver::reinit`] with `H` and `A` given entry by entry (`h(row, column)`,
+    /// `a(row, column)`, each called several times per entry), so that not even the data
+    /// needs an `N × N` copy: a caller that holds `H` in a structured form (blocks, bands)
+    /// passes a function of it.
+    ///
+    /// # Errors
+    /// As [`FallbackSolver::reinit`].
+    #[inline(never)]
+    pub fn reinit_from_fn(
+        &mut self,
+        h: impl Fn(usize, usize) -> T,
+        a: impl Fn(usize, usize) -> T,
+        settings: FallbackSettings<T>,
+    ) -> Result<(), QpError> {
+        settings.validate()?;
+        self.problem.reinit(h, a)?;
+        self.factorized = false;
+        self.active.reinit(&self.problem)?;
+        self.admm.reinit(&self.problem, &settings.admm)?;
+        self.settings = settings;
+        self.solution = Solution::zeroed();
+        self.primary = (Status::NumericalError, 0);
+        self.scratch_n.fill(T::zero());
+        self.scratch_m.fill(T::zero());
+        self.factorized = true;
+        Ok(())
     }
 
     /// The settings in use.
@@ -110,6 +176,9 @@ impl<T: RealField + Copy, const N: usize, const M: usize> QpSolver<T, N, M>
         bounds: &Bounds<T, N, M>,
         warm_start: Option<&WorkingSet<N, M>>,
     ) -> Result<&Solution<T, N, M>, QpError> {
+        if !self.factorized {
+            return Err(QpError::NotFactorized);
+        }
         validate_inputs(f, bounds)?;
         solve_active_set(
             &self.problem,

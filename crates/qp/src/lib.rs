@@ -100,7 +100,7 @@
 //! |---------------------------|-----------|------------|
 //! | [`ActiveSetSolver`]       | 79 816 B  | 154 960 B  |
 //! | [`AdmmSolver`]            | 49 184 B  | 96 272 B   |
-//! | [`FallbackSolver`]        | 96 456 B  | 188 192 B  |
+//! | [`FallbackSolver`]        | 96 456 B  | 188 200 B  |
 //! | [`WorkingSet`]            | 120 B     | 120 B      |
 //!
 //! - Measured iteration counts (`cargo test -p kestrel-qp --test api warm_start --

@@ -30,74 +30,96 @@ pub(crate) struct Problem<T, const N: usize, const M: usize> {
 
 impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
     pub(crate) fn new(h: &SMatrix<T, N, N>, a: &SMatrix<T, M, N>) -> Result<Self, QpError> {
+        let mut problem = Self::zeroed();
+        problem.reinit(|r, c| h[(r, c)], |r, c| a[(r, c)])?;
+        Ok(problem)
+    }
+
+    /// All-zero data (no rows, zero Hessian): the storage [`Problem::reinit`] fills.
+    #[inline(never)]
+    pub(crate) fn zeroed() -> Self {
+        Self {
+            h: SMatrix::zeros(),
+            at: SMatrix::zeros(),
+            row_inv_norm: SVector::zeros(),
+            row_norm: SVector::repeat(T::one()),
+            acceptance: acceptance_tolerance(),
+            span: [(0, 0); M],
+            h_span: [(0, 0); N],
+        }
+    }
+
+    /// Validates `h` and `a` (given entry by entry, `h(row, column)`, `a(row, column)`)
+    /// and, only when they pass, writes them into `self` in place (no `N × N` temporary).
+    /// On an error `self` is unchanged.
+    pub(crate) fn reinit(
+        &mut self,
+        h: impl Fn(usize, usize) -> T,
+        a: impl Fn(usize, usize) -> T,
+    ) -> Result<(), QpError> {
         const { assert!(N > 0, "a QP needs at least one variable") };
-        if !h.iter().all(|v| v.is_finite()) {
+        if !(0..N).all(|c| (0..N).all(|r| h(r, c).is_finite())) {
             return Err(QpError::NonFiniteHessian);
         }
-        if !a.iter().all(|v| v.is_finite()) {
+        if !(0..N).all(|c| (0..M).all(|r| a(r, c).is_finite())) {
             return Err(QpError::NonFiniteConstraintMatrix);
         }
         let mut max_abs = T::zero();
-        for v in h.iter() {
-            max_abs = max_abs.max(v.abs());
-        }
-        let tol = T::default_epsilon().sqrt() * max_abs;
-        let half: T = nalgebra::convert(0.5);
-        let mut sym = SMatrix::<T, N, N>::zeros();
         for c in 0..N {
             for r in 0..N {
-                let (x, y) = (h[(r, c)], h[(c, r)]);
-                if (x - y).abs() > tol {
+                max_abs = max_abs.max(h(r, c).abs());
+            }
+        }
+        let tol = T::default_epsilon().sqrt() * max_abs;
+        for c in 0..N {
+            for r in 0..N {
+                if (h(r, c) - h(c, r)).abs() > tol {
                     return Err(QpError::HessianNotSymmetric);
                 }
-                sym[(r, c)] = half * (x + y);
             }
         }
-        let mut at = SMatrix::<T, N, M>::zeros();
+        let half: T = nalgebra::convert(0.5);
+        for c in 0..N {
+            for r in 0..N {
+                self.h[(r, c)] = half * (h(r, c) + h(c, r));
+            }
+        }
         for j in 0..M {
             for i in 0..N {
-                at[(i, j)] = a[(j, i)];
+                self.at[(i, j)] = a(j, i);
             }
         }
-        let mut h_span = [(0usize, 0usize); N];
-        for (c, slot) in h_span.iter_mut().enumerate() {
-            let column = col(&sym, c);
+        for (c, slot) in self.h_span.iter_mut().enumerate() {
+            let column = col(&self.h, c);
             let first = column.iter().position(|v| *v != T::zero());
             let last = column.iter().rposition(|v| *v != T::zero());
-            if let (Some(first), Some(last)) = (first, last) {
-                *slot = (first, last + 1);
-            }
+            *slot = match (first, last) {
+                (Some(first), Some(last)) => (first, last + 1),
+                _ => (0, 0),
+            };
         }
-        let mut span = [(0usize, 0usize); M];
-        for (j, slot) in span.iter_mut().enumerate() {
-            let column = col(&at, j);
+        for (j, slot) in self.span.iter_mut().enumerate() {
+            let column = col(&self.at, j);
             let first = column.iter().position(|v| *v != T::zero());
             let last = column.iter().rposition(|v| *v != T::zero());
-            if let (Some(first), Some(last)) = (first, last) {
-                *slot = (first, last + 1);
-            }
+            *slot = match (first, last) {
+                (Some(first), Some(last)) => (first, last + 1),
+                _ => (0, 0),
+            };
         }
-        let mut row_inv_norm = SVector::<T, M>::zeros();
-        let mut row_norm = SVector::<T, M>::repeat(T::one());
         for j in 0..M {
-            let column = col(&at, j);
+            let column = col(&self.at, j);
             let norm = dot(column, column).sqrt();
             if norm > T::zero() && norm.is_finite() {
-                row_norm[j] = norm;
-                row_inv_norm[j] = T::one() / norm;
+                self.row_norm[j] = norm;
+                self.row_inv_norm[j] = T::one() / norm;
             } else {
-                row_inv_norm[j] = T::one();
+                self.row_norm[j] = T::one();
+                self.row_inv_norm[j] = T::one();
             }
         }
-        Ok(Self {
-            h: sym,
-            at,
-            row_inv_norm,
-            row_norm,
-            acceptance: acceptance_tolerance(),
-            span,
-            h_span,
-        })
+        self.acceptance = acceptance_tolerance();
+        Ok(())
     }
 
     /// The non-zero part of row `j` of `A` and its first column.
