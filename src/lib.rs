@@ -518,6 +518,8 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> FlightControlle
 
     /// The controller with validated small parts and an MPC without a QP
     /// ([`kestrel_mpc::Mpc::unconfigured`]): what [`Self::unconfigured`] returns.
+    // Out of line: keeps its temporaries (or its by-value result) out of the
+    // caller's frame on the construction path (`construction_stack_bytes`).
     #[inline(never)]
     fn placeholder(
         settings: &CascadeSettings<T>,

@@ -135,6 +135,8 @@ pub struct Condensing<T, const HORIZON: usize> {
 
 impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
     /// Condenses the problem for the weights and sample time of `settings` (validated).
+    // Out of line: keeps its temporaries (or its by-value result) out of the
+    // caller's frame on the construction path (`construction_stack_bytes`).
     #[inline(never)]
     pub fn new(settings: &MpcSettings<T>) -> Result<Self, MpcError> {
         const { assert!(HORIZON > 0, "the MPC horizon must be at least one sample") };
@@ -189,6 +191,8 @@ impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
     }
 
     /// All-zero blocks (no problem): the placeholder of [`crate::Mpc::unconfigured`].
+    // Out of line: keeps its temporaries (or its by-value result) out of the
+    // caller's frame on the construction path (`construction_stack_bytes`).
     #[inline(never)]
     pub(crate) fn zeroed() -> Self {
         Self {

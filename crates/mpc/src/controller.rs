@@ -139,6 +139,8 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> Mpc<T, HORIZON,
     /// condensing, no factorization, all matrices zero) and `settings` are stored
     /// unchecked; it exists as the initial value of storage that [`Mpc::reinit`] then
     /// fills in place.
+    // Out of line: keeps its temporaries (or its by-value result) out of the
+    // caller's frame on the construction path (`construction_stack_bytes`).
     #[inline(never)]
     pub fn unconfigured(settings: MpcSettings<T>) -> Self {
         let [min_x, min_y, min_z] = settings.acceleration_min;
@@ -168,6 +170,8 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> Mpc<T, HORIZON,
     /// previous problem. A failed QP factorization leaves it without one: every
     /// [`Mpc::step`] then returns a fault with [`Mpc::safe_acceleration`] until a `reinit`
     /// succeeds.
+    // Out of line: keeps its temporaries (or its by-value result) out of the
+    // caller's frame on the construction path (`construction_stack_bytes`).
     #[inline(never)]
     pub fn reinit(
         &mut self,

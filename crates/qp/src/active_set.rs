@@ -131,6 +131,11 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
     }
 
     /// Zero factors and iterate: the storage [`ActiveSetCore::reinit`] fills.
+    ///
+    /// Out of line (as the other placeholders of the in-place construction path): a
+    /// non-inlined constructor writes straight into its caller's storage, while an inlined
+    /// one was built through stack temporaries (the firmware's construction peak grew from
+    /// 127 KB to 203 KB without this attribute).
     #[inline(never)]
     pub(crate) fn zeroed() -> Self {
         Self {

@@ -114,6 +114,8 @@ impl<T: RealField + Copy, const N: usize, const M: usize> AdmmCore<T, N, M> {
     }
 
     /// Zero factor and iterates: the storage [`AdmmCore::reinit`] fills.
+    // Out of line: keeps its temporaries (or its by-value result) out of the
+    // caller's frame on the construction path (`construction_stack_bytes`).
     #[inline(never)]
     pub(crate) fn zeroed() -> Self {
         Self {

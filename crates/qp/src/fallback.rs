@@ -84,6 +84,8 @@ impl<T: RealField + Copy, const N: usize, const M: usize> FallbackSolver<T, N, M
     /// [`solve`](QpSolver::solve) returns [`QpError::NotFactorized`] until a
     /// [`FallbackSolver::reinit`] succeeds. Costs no factorization and no `N × N`
     /// temporary; `settings` are stored unchecked (`reinit` validates its own).
+    // Out of line: keeps its temporaries (or its by-value result) out of the
+    // caller's frame on the construction path (`construction_stack_bytes`).
     #[inline(never)]
     pub fn unfactorized(settings: FallbackSettings<T>) -> Self {
         Self {
@@ -128,6 +130,8 @@ impl<T: RealField + Copy, const N: usize, const M: usize> FallbackSolver<T, N, M
     ///
     /// # Errors
     /// As [`FallbackSolver::reinit`].
+    // Out of line: keeps its temporaries (or its by-value result) out of the
+    // caller's frame on the construction path (`construction_stack_bytes`).
     #[inline(never)]
     pub fn reinit_from_fn(
         &mut self,

@@ -36,6 +36,8 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
     }
 
     /// All-zero data (no rows, zero Hessian): the storage [`Problem::reinit`] fills.
+    // Out of line: keeps its temporaries (or its by-value result) out of the
+    // caller's frame on the construction path (`construction_stack_bytes`).
     #[inline(never)]
     pub(crate) fn zeroed() -> Self {
         Self {
