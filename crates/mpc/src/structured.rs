@@ -143,27 +143,6 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize>
     }
 }
 
-fn empty_solution<T: RealField + Copy, const N: usize>() -> Solution<T, N, N> {
-    let zero = T::zero();
-    Solution {
-        x: SVector::zeros(),
-        bound_duals: SVector::zeros(),
-        row_duals: SVector::zeros(),
-        certificate: Certificate {
-            status: Status::NumericalError,
-            solver: SolverKind::ActiveSet,
-            iterations: 0,
-            objective: zero,
-            residuals: KktResiduals {
-                stationarity: zero,
-                primal: zero,
-                complementarity: zero,
-            },
-            working_set: WorkingSet::empty(),
-        },
-    }
-}
-
 impl<S, T: RealField + Copy, const HORIZON: usize, const NV: usize>
     StructuredSolver<S, T, HORIZON, NV>
 {
@@ -177,8 +156,8 @@ impl<S, T: RealField + Copy, const HORIZON: usize, const NV: usize>
             axes,
             hessian: Axis::ALL.map(|axis| *condensing.axis_hessian(axis)),
             hessian_inverse: Axis::ALL.map(|axis| *condensing.axis_hessian_inverse(axis)),
-            axis_solutions: [empty_solution(); 3],
-            solution: empty_solution(),
+            axis_solutions: [Solution::zeroed(); 3],
+            solution: Solution::zeroed(),
         }
     }
 
@@ -797,7 +776,7 @@ mod tests {
                     )
                     .unwrap();
                     let reference = *solver.solve(&axis_f, &axis_bounds, None).unwrap();
-                    let mut out = empty_solution::<f64, N>();
+                    let mut out = Solution::<f64, N, N>::zeroed();
                     let answered = unconstrained_answer(
                         c.axis_hessian(axis),
                         c.axis_hessian_inverse(axis),

@@ -225,7 +225,9 @@ pub struct Solution<T, const N: usize, const M: usize> {
 }
 
 impl<T: RealField + Copy, const N: usize, const M: usize> Solution<T, N, M> {
-    pub(crate) fn zeroed() -> Self {
+    /// A placeholder before any solve: every vector zero, status
+    /// [`Status::NumericalError`], an empty working set.
+    pub fn zeroed() -> Self {
         let zero = T::zero();
         Self {
             x: SVector::zeros(),
