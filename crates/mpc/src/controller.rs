@@ -1,6 +1,11 @@
 //! The receding-horizon controller: condensed QP of eq. (10) solved each tick by
 //! `kestrel-qp`'s dual active set with the ADMM fallback, warm started from the previous
 //! tick's working set ([`WarmStart`]).
+//!
+//! The QP solver is a type parameter ([`MpcSolver`]). The default, [`StructuredQp`],
+//! solves the three independent per-axis 20-variable problems (see [`crate::structured`]);
+//! [`DenseQp`] solves the full 60-variable problem in one piece and is the reference the
+//! structured path is tested against (same point to 1e-9).
 
 use kestrel_qp::{
     Activity, Bounds, FallbackSettings, FallbackSolver, KktResiduals, QpError, QpSolver,
@@ -9,6 +14,7 @@ use kestrel_qp::{
 use nalgebra::{RealField, SMatrix, SVector, Vector3};
 
 use crate::condense::{Axis, Condensing, QpBounds};
+use crate::structured::StructuredSolver;
 use crate::error::{MpcError, MpcFault};
 use crate::reference::{ReferencePreview, TranslationalState};
 use crate::settings::{MpcSettings, validate_acceleration_limits, validate_jerk_limits};
@@ -16,8 +22,76 @@ use crate::settings::{MpcSettings, validate_acceleration_limits, validate_jerk_l
 /// Horizon of the paper, `N = 20` (Section III-A).
 pub const PAPER_HORIZON: usize = 20;
 
-/// The MPC of the paper: `N = 20`, `3N = 60` accelerations and 60 rate rows.
+/// The MPC of the paper: `N = 20`, `3N = 60` accelerations and 60 rate rows, solved by
+/// the default per-axis path ([`StructuredQp`]).
 pub type PaperMpc<T> = Mpc<T, PAPER_HORIZON, { 3 * PAPER_HORIZON }>;
+
+/// The paper's MPC solved as one dense 60-variable QP ([`DenseQp`]): the reference path.
+pub type DensePaperMpc<T> =
+    Mpc<T, PAPER_HORIZON, { 3 * PAPER_HORIZON }, DenseQp<T, { 3 * PAPER_HORIZON }>>;
+
+/// The dense path: one `kestrel-qp` [`FallbackSolver`] (active set, ADMM on a cap) on the
+/// full `NV`-variable problem.
+pub type DenseQp<T, const NV: usize> = FallbackSolver<T, NV, NV>;
+
+/// The default path: one [`FallbackSolver`] per axis on its `HORIZON`-variable block
+/// ([`StructuredSolver`]); exact because the weights are diagonal and every bound and
+/// rate row belongs to one axis.
+pub type StructuredQp<T, const HORIZON: usize, const NV: usize> =
+    StructuredSolver<FallbackSolver<T, HORIZON, HORIZON>, T, HORIZON, NV>;
+
+/// A QP solver an [`Mpc`] can run each tick: a [`QpSolver`] on the condensed problem that
+/// can be built in place from a [`Condensing`] (so firmware never holds a second copy on
+/// the stack), and that reports the active set's own outcome.
+///
+/// Implemented by [`DenseQp`] and [`StructuredQp`].
+pub trait MpcSolver<T: RealField + Copy, const HORIZON: usize, const NV: usize>:
+    QpSolver<T, NV, NV>
+{
+    /// A solver that holds no problem: every solve returns an error until
+    /// [`MpcSolver::reinit_for`] succeeds. No factorization, all matrices zero.
+    fn unfactorized(settings: FallbackSettings<T>) -> Self;
+
+    /// Validates `settings` and factorizes the condensed problem of `condensing` in place.
+    ///
+    /// # Errors
+    /// As [`FallbackSolver::reinit`]; after a failed factorization solves return an error
+    /// until a `reinit_for` succeeds.
+    fn reinit_for(
+        &mut self,
+        condensing: &Condensing<T, HORIZON>,
+        settings: FallbackSettings<T>,
+    ) -> Result<(), QpError>;
+
+    /// Status and iterations of the active set in the last solve, whether or not the
+    /// fallback then answered.
+    fn primary_outcome(&self) -> (Status, usize);
+}
+
+impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> MpcSolver<T, HORIZON, NV>
+    for FallbackSolver<T, NV, NV>
+{
+    fn unfactorized(settings: FallbackSettings<T>) -> Self {
+        FallbackSolver::unfactorized(settings)
+    }
+
+    fn reinit_for(
+        &mut self,
+        condensing: &Condensing<T, HORIZON>,
+        settings: FallbackSettings<T>,
+    ) -> Result<(), QpError> {
+        const { assert!(NV == 3 * HORIZON, "NV must equal 3 * HORIZON") };
+        self.reinit_from_fn(
+            |i, j| condensing.hessian_entry::<NV>(i, j),
+            |i, j| condensing.rate_matrix_entry::<NV>(i, j),
+            settings,
+        )
+    }
+
+    fn primary_outcome(&self) -> (Status, usize) {
+        FallbackSolver::primary_outcome(self)
+    }
+}
 
 /// How each tick's QP is warm started from the previous tick.
 ///
@@ -96,12 +170,14 @@ pub struct MpcOutput<T> {
 /// decision variables (and as many rate rows); see [`PaperMpc`].
 ///
 /// `NV` is a separate parameter only because stable Rust cannot write `3 * HORIZON` in a
-/// type; a mismatch fails to compile.
+/// type; a mismatch fails to compile. `S` is the QP solver: the per-axis [`StructuredQp`]
+/// by default, or the dense [`DenseQp`] reference; both give the same answer (tested to
+/// 1e-9), and the structured one is faster and about half the size.
 #[derive(Debug, Clone)]
-pub struct Mpc<T, const HORIZON: usize, const NV: usize> {
+pub struct Mpc<T, const HORIZON: usize, const NV: usize, S = StructuredQp<T, HORIZON, NV>> {
     settings: MpcSettings<T>,
     condensing: Condensing<T, HORIZON>,
-    solver: FallbackSolver<T, NV, NV>,
+    solver: S,
     acceleration_min: Vector3<T>,
     acceleration_max: Vector3<T>,
     increment_limit: Vector3<T>,
@@ -111,7 +187,11 @@ pub struct Mpc<T, const HORIZON: usize, const NV: usize> {
     planned: SVector<T, NV>,
 }
 
-impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> Mpc<T, HORIZON, NV> {
+impl<T, const HORIZON: usize, const NV: usize, S> Mpc<T, HORIZON, NV, S>
+where
+    T: RealField + Copy,
+    S: MpcSolver<T, HORIZON, NV>,
+{
     /// Builds the MPC with the default QP solver settings.
     pub fn new(settings: MpcSettings<T>) -> Result<Self, MpcError> {
         Self::with_solver_settings(settings, FallbackSettings::default())
@@ -151,7 +231,7 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> Mpc<T, HORIZON,
             acceleration_min: Vector3::new(min_x, min_y, min_z),
             acceleration_max: Vector3::new(max_x, max_y, max_z),
             condensing: Condensing::zeroed(),
-            solver: FallbackSolver::unfactorized(FallbackSettings::default()),
+            solver: S::unfactorized(FallbackSettings::default()),
             warm_start_policy: WarmStart::default(),
             previous_working_set: None,
             planned: SVector::zeros(),
@@ -160,9 +240,10 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> Mpc<T, HORIZON,
 
     /// Rebuilds the MPC in place for new settings: the same validation, condensing, QP
     /// factors and state as [`Mpc::with_solver_settings`] (the warm-start policy back to
-    /// its default), written into the existing matrices. The largest temporaries are the
-    /// `NV × NV` Hessian and rate matrix handed to [`FallbackSolver::reinit`], so the stack
-    /// this needs is a fraction of the size of the MPC.
+    /// its default), written into the existing matrices. The solver reads the QP data from
+    /// the per-axis condensed blocks ([`MpcSolver::reinit_for`]: entry by entry for the
+    /// dense path, one `HORIZON × HORIZON` block at a time for the structured one), so the
+    /// stack this needs is a fraction of the size of the MPC.
     ///
     /// # Errors
     /// As [`Mpc::with_solver_settings`]. Invalid settings, and a condensed Hessian that is
@@ -181,11 +262,7 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> Mpc<T, HORIZON,
         const { assert!(NV == 3 * HORIZON, "NV must equal 3 * HORIZON") };
         let condensing = Condensing::<T, HORIZON>::new(&settings)?;
         self.solver
-            .reinit_from_fn(
-                |i, j| condensing.hessian_entry::<NV>(i, j),
-                |i, j| condensing.rate_matrix_entry::<NV>(i, j),
-                solver_settings,
-            )
+            .reinit_for(&condensing, solver_settings)
             .map_err(MpcError::Solver)?;
         let [min_x, min_y, min_z] = settings.acceleration_min;
         let [max_x, max_y, max_z] = settings.acceleration_max;

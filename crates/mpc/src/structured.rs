@@ -68,6 +68,7 @@ use kestrel_qp::{
 use nalgebra::{RealField, SMatrix, SVector};
 
 use crate::condense::{Axis, Condensing};
+use crate::controller::MpcSolver;
 
 /// The condensed QP of eq. (10) solved as three independent per-axis QPs, each by its own
 /// solver `S` (`HORIZON` variables and `HORIZON` rate rows); see the [module docs](self).
@@ -85,6 +86,12 @@ pub struct StructuredSolver<S, T, const HORIZON: usize, const NV: usize> {
     hessian_inverse: [SMatrix<T, HORIZON, HORIZON>; 3],
     /// The answer of each axis in the last solve.
     axis_solutions: [Solution<T, HORIZON, HORIZON>; 3],
+    /// Which axes the unconstrained check answered in the last solve (their solver was not
+    /// called).
+    checked: [bool; 3],
+    /// `false` for [`MpcSolver::unfactorized`] and during or after a failed
+    /// [`MpcSolver::reinit_for`]: every solve then returns [`QpError::NotFactorized`].
+    factorized: bool,
     solution: Solution<T, NV, NV>,
 }
 
@@ -126,6 +133,69 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize>
 }
 
 impl<T: RealField + Copy, const HORIZON: usize, const NV: usize>
+    MpcSolver<T, HORIZON, NV> for StructuredSolver<FallbackSolver<T, HORIZON, HORIZON>, T, HORIZON, NV>
+{
+    /// Three unfactorized axis solvers and zero blocks: every solve fails with
+    /// [`QpError::NotFactorized`] (the unconstrained check does not run either) until
+    /// [`MpcSolver::reinit_for`] succeeds.
+    fn unfactorized(settings: FallbackSettings<T>) -> Self {
+        Self {
+            axes: [
+                FallbackSolver::unfactorized(settings),
+                FallbackSolver::unfactorized(settings),
+                FallbackSolver::unfactorized(settings),
+            ],
+            hessian: [SMatrix::zeros(); 3],
+            hessian_inverse: [SMatrix::zeros(); 3],
+            axis_solutions: [Solution::zeroed(); 3],
+            checked: [false; 3],
+            factorized: false,
+            solution: Solution::zeroed(),
+        }
+    }
+
+    // Out of line, as `unfactorized`.
+    #[inline(never)]
+    fn reinit_for(
+        &mut self,
+        condensing: &Condensing<T, HORIZON>,
+        settings: FallbackSettings<T>,
+    ) -> Result<(), QpError> {
+        const { assert!(NV == 3 * HORIZON, "NV must equal 3 * HORIZON") };
+        settings.validate()?;
+        // Marked unfactorized until every axis is rebuilt: a failure on a later axis must
+        // not leave a solver that answers with a mix of old and new blocks.
+        self.factorized = false;
+        let rate = condensing.axis_rate_matrix();
+        for axis in Axis::ALL {
+            let i = axis as usize;
+            let block = condensing.axis_hessian(axis);
+            self.axes[i].reinit(block, &rate, settings)?;
+            self.hessian[i] = *block;
+            self.hessian_inverse[i] = *condensing.axis_hessian_inverse(axis);
+        }
+        self.factorized = true;
+        self.axis_solutions = [Solution::zeroed(); 3];
+        self.checked = [false; 3];
+        self.solution = Solution::zeroed();
+        Ok(())
+    }
+
+    /// The worst active-set status over the axes whose solver ran (an axis answered by the
+    /// unconstrained check counts as optimal in 0 iterations) and the summed iterations.
+    fn primary_outcome(&self) -> (Status, usize) {
+        let mut outcome = (Status::Optimal, 0usize);
+        for (solver, &checked) in self.axes.iter().zip(self.checked.iter()) {
+            if !checked {
+                let (status, iterations) = solver.primary_outcome();
+                outcome = (worse(outcome.0, status), outcome.1 + iterations);
+            }
+        }
+        outcome
+    }
+}
+
+impl<T: RealField + Copy, const HORIZON: usize, const NV: usize>
     StructuredSolver<AdmmSolver<T, HORIZON, HORIZON>, T, HORIZON, NV>
 {
     /// One ADMM solver per axis.
@@ -157,8 +227,16 @@ impl<S, T: RealField + Copy, const HORIZON: usize, const NV: usize>
             hessian: Axis::ALL.map(|axis| *condensing.axis_hessian(axis)),
             hessian_inverse: Axis::ALL.map(|axis| *condensing.axis_hessian_inverse(axis)),
             axis_solutions: [Solution::zeroed(); 3],
+            checked: [false; 3],
+            factorized: true,
             solution: Solution::zeroed(),
         }
+    }
+
+    /// Whether the unconstrained check answered `axis` in the last solve (its solver was
+    /// then not called).
+    pub fn answered_unconstrained(&self, axis: Axis) -> bool {
+        self.checked[axis as usize]
     }
 
     /// The per-axis solvers (x, y, z), e.g. for their outcomes. An axis answered by the
@@ -279,14 +357,18 @@ where
     /// disjoint); the working set is the three axis working sets side by side.
     ///
     /// # Errors
-    /// [`QpError::NonFiniteLinearCost`] or [`QpError::NonFiniteBound`], checked on the full
-    /// data before any axis is solved.
+    /// [`QpError::NotFactorized`] for a solver built by [`MpcSolver::unfactorized`] (or
+    /// left by a failed [`MpcSolver::reinit_for`]); [`QpError::NonFiniteLinearCost`] or
+    /// [`QpError::NonFiniteBound`], checked on the full data before any axis is solved.
     fn solve(
         &mut self,
         f: &SVector<T, NV>,
         bounds: &Bounds<T, NV, NV>,
         warm_start: Option<&WorkingSet<NV, NV>>,
     ) -> Result<&Solution<T, NV, NV>, QpError> {
+        if !self.factorized {
+            return Err(QpError::NotFactorized);
+        }
         if !f.iter().all(|v| v.is_finite()) {
             return Err(QpError::NonFiniteLinearCost);
         }
@@ -321,6 +403,7 @@ where
             let nothing_active = axis_warm.as_ref().is_none_or(|w| w.is_empty());
             let checked = nothing_active
                 && unconstrained_answer(hessian, hessian_inverse, &axis_f, &axis_bounds, sol);
+            self.checked[axis as usize] = checked;
             if !checked {
                 *sol = *solver.solve(&axis_f, &axis_bounds, axis_warm.as_ref())?;
             }
