@@ -59,8 +59,7 @@ use core::fmt;
 
 use kestrel_asmc::{AsmcDiagnostics, AsmcError, AsmcSettings, AttitudeController};
 use kestrel_mpc::{
-    Flatness, FlatnessError, FlatnessSettings, MpcDiagnostics, MpcError, MpcSettings,
-    TranslationalState,
+    Flatness, FlatnessError, FlatnessSettings, MpcError, MpcSettings, MpcSolver, StructuredQp,
 };
 use kestrel_qp::FallbackSettings;
 use nalgebra::{RealField, Vector3};
@@ -71,6 +70,9 @@ pub use kestrel_mpc::{AttitudeReference as ThrustAttitudeReference, ReferencePre
 pub use kestrel_plant;
 pub use kestrel_plant::{GeneralizedInput, State, Vehicle};
 pub use kestrel_qp;
+
+mod loops;
+pub use loops::{InnerLoop, InnerOutput, OuterDiagnostics, OuterLoop, OuterOutput, Setpoint};
 
 /// The paper's horizon, `N = 20`.
 pub const PAPER_HORIZON: usize = kestrel_mpc::PAPER_HORIZON;
@@ -241,13 +243,20 @@ impl<T: RealField + Copy> InputBounds<T> {
         }
     }
 
-    /// The first measured signal that is finite but beyond the bounds.
-    fn check_measurement(&self, state: &State<T>) -> Option<InputFault> {
+    /// The first of attitude and body rate that is finite but beyond the bounds.
+    fn check_rotational(&self, state: &State<T>) -> Option<InputFault> {
         if beyond(&state.attitude, self.angle) {
             Some(InputFault::Attitude)
         } else if beyond(&state.body_rate, self.rate) {
             Some(InputFault::BodyRate)
-        } else if beyond(&state.position, self.position) {
+        } else {
+            None
+        }
+    }
+
+    /// The first of position and velocity that is finite but beyond the bounds.
+    fn check_translational(&self, state: &State<T>) -> Option<InputFault> {
+        if beyond(&state.position, self.position) {
             Some(InputFault::Position)
         } else if beyond(&state.velocity, self.velocity) {
             Some(InputFault::Velocity)
@@ -330,18 +339,6 @@ impl Faults {
     }
 }
 
-/// What the outer loop decided at its last tick (held between outer ticks).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct OuterDiagnostics<T> {
-    /// Acceleration command `a_c` of the MPC (after any fault handling), m/s².
-    pub acceleration: Vector3<T>,
-    /// Thrust and attitude references from the flatness mapping, eq. (11)–(13).
-    pub reference: ThrustAttitudeReference<T>,
-    /// QP diagnostics of the last successful MPC solve on this outer tick, `None` when the
-    /// MPC faulted.
-    pub mpc: Option<MpcDiagnostics<T>>,
-}
-
 /// The result of one inner tick.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TickOutput<T: RealField + Copy> {
@@ -361,24 +358,32 @@ pub struct TickOutput<T: RealField + Copy> {
 /// The cascaded MPC–ASMC (or MPC–SMC) flight controller; see the crate docs.
 ///
 /// `HORIZON` is the MPC horizon `N` and `NV = 3·HORIZON` the number of QP variables (stable
-/// Rust cannot write `3 * HORIZON` in a type; a mismatch fails to compile).
+/// Rust cannot write `3 * HORIZON` in a type; a mismatch fails to compile). `S` is the
+/// MPC's QP solver: the per-axis [`kestrel_mpc::StructuredQp`] by default, or the dense
+/// [`kestrel_mpc::DenseQp`] reference.
+///
+/// It is an [`OuterLoop`] and an [`InnerLoop`] with a scheduler: [`Self::step`] runs both
+/// at their rates from one call, [`Self::split_mut`] hands them out separately.
 #[derive(Clone, Debug)]
-pub struct FlightController<T: RealField + Copy, const HORIZON: usize, const NV: usize> {
-    mpc: kestrel_mpc::Mpc<T, HORIZON, NV>,
-    flatness: Flatness<T>,
-    attitude: AttitudeController<T>,
+pub struct FlightController<
+    T: RealField + Copy,
+    const HORIZON: usize,
+    const NV: usize,
+    S = StructuredQp<T, HORIZON, NV>,
+> {
+    outer: OuterLoop<T, HORIZON, NV, S>,
+    inner: InnerLoop<T>,
     inner_ticks_per_outer: u32,
-    inner_period: T,
     /// Inner ticks since the last outer tick; the outer loop runs when it is 0.
     phase: u32,
-    /// The acceleration last sent on, for the Δu₀ term of eq. (10).
-    last_acceleration: Vector3<T>,
-    outer: OuterDiagnostics<T>,
-    outer_faults: Faults,
     input_bounds: InputBounds<T>,
 }
 
-impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> FlightController<T, HORIZON, NV> {
+impl<T, const HORIZON: usize, const NV: usize, S> FlightController<T, HORIZON, NV, S>
+where
+    T: RealField + Copy,
+    S: MpcSolver<T, HORIZON, NV>,
+{
     /// Builds the cascade: validates every setting, condenses and factorizes the MPC's QP.
     ///
     /// This is [`Self::unconfigured`] followed by [`Self::reinit`] on a local value that is
@@ -396,6 +401,7 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> FlightControlle
     pub fn new(settings: &CascadeSettings<T>) -> Result<Self, CascadeError> {
         let mut controller = Self::unconfigured(settings)?;
         controller
+            .outer
             .mpc
             .reinit(settings.mpc, FallbackSettings::default())
             .map_err(CascadeError::Mpc)?;
@@ -466,21 +472,27 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> FlightControlle
     /// safe acceleration until a `reinit` succeeds; the rest of the controller is unchanged.
     pub fn reinit(&mut self, settings: &CascadeSettings<T>) -> Result<(), CascadeError> {
         let (flatness, attitude) = Self::validated_parts(settings)?;
-        self.mpc
+        let outer = &mut self.outer;
+        outer
+            .mpc
             .reinit(settings.mpc, FallbackSettings::default())
             .map_err(CascadeError::Mpc)?;
-        self.flatness = flatness;
-        self.attitude = attitude;
-        self.inner_ticks_per_outer = settings.inner_ticks_per_outer;
-        self.inner_period = settings.inner_period();
-        self.phase = 0;
-        self.last_acceleration = Vector3::zeros();
-        self.outer = OuterDiagnostics {
+        outer.flatness = flatness;
+        outer.last_acceleration = Vector3::zeros();
+        outer.decision = OuterDiagnostics {
             acceleration: Vector3::zeros(),
             reference: flatness.hover(T::zero()),
             mpc: None,
         };
-        self.outer_faults = Faults::default();
+        outer.faults = Faults::default();
+        outer.input_bounds = InputBounds::default();
+        self.inner = InnerLoop {
+            attitude,
+            period: settings.inner_period(),
+            input_bounds: InputBounds::default(),
+        };
+        self.inner_ticks_per_outer = settings.inner_ticks_per_outer;
+        self.phase = 0;
         self.input_bounds = InputBounds::default();
         Ok(())
     }
@@ -528,19 +540,25 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> FlightControlle
     ) -> Self {
         let hover = flatness.hover(T::zero());
         Self {
-            mpc: kestrel_mpc::Mpc::unconfigured(settings.mpc),
-            flatness,
-            attitude,
-            inner_ticks_per_outer: settings.inner_ticks_per_outer,
-            inner_period: settings.inner_period(),
-            phase: 0,
-            last_acceleration: Vector3::zeros(),
-            outer: OuterDiagnostics {
-                acceleration: Vector3::zeros(),
-                reference: hover,
-                mpc: None,
+            outer: OuterLoop {
+                mpc: kestrel_mpc::Mpc::unconfigured(settings.mpc),
+                flatness,
+                last_acceleration: Vector3::zeros(),
+                decision: OuterDiagnostics {
+                    acceleration: Vector3::zeros(),
+                    reference: hover,
+                    mpc: None,
+                },
+                faults: Faults::default(),
+                input_bounds: InputBounds::default(),
             },
-            outer_faults: Faults::default(),
+            inner: InnerLoop {
+                attitude,
+                period: settings.inner_period(),
+                input_bounds: InputBounds::default(),
+            },
+            inner_ticks_per_outer: settings.inner_ticks_per_outer,
+            phase: 0,
             input_bounds: InputBounds::default(),
         }
     }
@@ -549,6 +567,8 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> FlightControlle
     pub fn set_input_bounds(&mut self, bounds: InputBounds<T>) -> Result<(), CascadeError> {
         bounds.validate()?;
         self.input_bounds = bounds;
+        self.outer.input_bounds = bounds;
+        self.inner.input_bounds = bounds;
         Ok(())
     }
 
@@ -559,20 +579,14 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> FlightControlle
 
     /// Forgets all dynamic state: warm start, rate filter, adaptive estimates, phase.
     pub fn reset(&mut self) {
-        self.mpc.reset();
-        self.flatness.reset();
-        self.attitude.reset();
+        self.outer.reset();
+        self.inner.reset();
         self.phase = 0;
-        self.last_acceleration = Vector3::zeros();
-        self.outer.acceleration = Vector3::zeros();
-        self.outer.reference = self.flatness.hover(T::zero());
-        self.outer.mpc = None;
-        self.outer_faults = Faults::default();
     }
 
     /// The inner-loop period, s: the time between two calls of [`Self::step`].
     pub fn inner_period(&self) -> T {
-        self.inner_period
+        self.inner.period
     }
 
     /// Whether the next call of [`Self::step`] runs the outer loop (and so reads the
@@ -582,13 +596,36 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> FlightControlle
     }
 
     /// The MPC (for its settings and diagnostics).
-    pub fn mpc(&self) -> &kestrel_mpc::Mpc<T, HORIZON, NV> {
-        &self.mpc
+    pub fn mpc(&self) -> &kestrel_mpc::Mpc<T, HORIZON, NV, S> {
+        &self.outer.mpc
     }
 
     /// The attitude controller (for its settings and adaptive estimates).
     pub fn attitude_controller(&self) -> &AttitudeController<T> {
-        &self.attitude
+        &self.inner.attitude
+    }
+
+    /// The outer loop (for its held decision).
+    pub fn outer_loop(&self) -> &OuterLoop<T, HORIZON, NV, S> {
+        &self.outer
+    }
+
+    /// The inner loop.
+    pub fn inner_loop(&self) -> &InnerLoop<T> {
+        &self.inner
+    }
+
+    /// The two loops as separate parts, for firmware that runs them at different
+    /// priorities: [`OuterLoop::tick`] every `T_s` in a lower-priority task (its QP may
+    /// take longer than one inner period), [`InnerLoop::tick`] every inner period in the
+    /// higher-priority one, with the latest [`OuterLoop::setpoint`] handed over as a
+    /// `Copy` value (see `docs/firmware.md`). Calling `outer.tick` and then `inner.tick`
+    /// with its setpoint is exactly what [`Self::step`] does on an outer tick.
+    ///
+    /// The parts share nothing but the setpoint; the controller's phase counter is not
+    /// used (the caller's scheduler sets the rates).
+    pub fn split_mut(&mut self) -> (&mut OuterLoop<T, HORIZON, NV, S>, &mut InnerLoop<T>) {
+        (&mut self.outer, &mut self.inner)
     }
 
     /// One inner tick, to be called every [`Self::inner_period`] with the latest measured
@@ -611,98 +648,36 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> FlightControlle
         measured: &State<T>,
         reference: &Reference<T, HORIZON>,
     ) -> TickOutput<T> {
-        let input_fault = self.input_bounds.check_measurement(measured);
+        let rotational = self.input_bounds.check_rotational(measured);
+        let translational = self.input_bounds.check_translational(measured);
         let outer_ran = self.phase == 0;
         if outer_ran {
-            let translational_fault = match input_fault {
-                Some(InputFault::Position | InputFault::Velocity) => input_fault,
-                _ if self.input_bounds.reference_beyond(reference) => Some(InputFault::Reference),
-                _ => None,
-            };
-            self.outer_tick(measured, reference, translational_fault);
+            let rejected = translational.or_else(|| {
+                self.input_bounds
+                    .reference_beyond(reference)
+                    .then_some(InputFault::Reference)
+            });
+            self.outer.run(measured, reference, rejected);
         }
         self.phase += 1;
         if self.phase >= self.inner_ticks_per_outer {
             self.phase = 0;
         }
-
-        let r = &self.outer.reference;
-        let attitude_reference = kestrel_asmc::AttitudeReference::new(
-            Vector3::new(r.roll, r.pitch, r.yaw),
-            Vector3::new(r.roll_rate, r.pitch_rate, r.yaw_rate),
-        );
-        let inner = match input_fault {
-            Some(InputFault::Attitude | InputFault::BodyRate) => self.attitude.reject(),
-            _ => self.attitude.step(
-                measured.attitude,
-                measured.body_rate,
-                &attitude_reference,
-                self.inner_period,
-            ),
-        };
-        let mut faults = self.outer_faults;
-        faults.attitude = inner.fault;
-        if input_fault.is_some() {
-            faults.input = input_fault;
+        let inner = self
+            .inner
+            .run(measured, &self.outer.decision.reference, rotational);
+        let mut faults = self.outer.faults;
+        faults.attitude = inner.faults.attitude;
+        if let Some(fault) = rotational.or(translational) {
+            faults.input = Some(fault);
         }
         TickOutput {
-            command: GeneralizedInput {
-                thrust: r.hover_relative_thrust,
-                torque: inner.torque,
-            },
+            command: inner.command,
             outer_ran,
-            outer: self.outer,
-            attitude: inner.diagnostics,
+            outer: self.outer.decision,
+            attitude: inner.attitude,
             faults,
         }
-    }
-
-    /// The outer loop: MPC, then flatness. `rejected` names a finite but implausible
-    /// translational measurement or reference, for which the MPC is not run: its safe
-    /// acceleration is applied (warm start dropped), at the previous yaw reference.
-    fn outer_tick(
-        &mut self,
-        measured: &State<T>,
-        reference: &Reference<T, HORIZON>,
-        rejected: Option<InputFault>,
-    ) {
-        let mut faults = Faults {
-            input: rejected,
-            ..Faults::default()
-        };
-        let (acceleration, diagnostics, yaw, yaw_rate) = if rejected.is_some() {
-            self.mpc.reset();
-            let yaw = self.outer.reference.yaw;
-            (self.mpc.safe_acceleration(), None, yaw, T::zero())
-        } else {
-            let translational = TranslationalState::new(measured.position, measured.velocity);
-            let (acceleration, diagnostics) =
-                match self
-                    .mpc
-                    .step(&translational, &self.last_acceleration, &reference.preview)
-                {
-                    Ok(out) => (out.acceleration, Some(out.diagnostics)),
-                    Err(fault) => {
-                        faults.mpc = Some(fault.error);
-                        (fault.safe_acceleration, None)
-                    }
-                };
-            (acceleration, diagnostics, reference.yaw, reference.yaw_rate)
-        };
-        self.last_acceleration = acceleration;
-        let thrust_attitude = match self.flatness.map(&acceleration, yaw, yaw_rate) {
-            Ok(r) => r,
-            Err(fault) => {
-                faults.flatness = Some(fault.error);
-                fault.safe_reference
-            }
-        };
-        self.outer = OuterDiagnostics {
-            acceleration,
-            reference: thrust_attitude,
-            mpc: diagnostics,
-        };
-        self.outer_faults = faults;
     }
 }
 

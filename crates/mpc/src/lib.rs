@@ -18,7 +18,10 @@
 //!   solved by `kestrel-qp`'s dual active set with the ADMM fallback, warm started from the
 //!   previous tick's working set ([`WarmStart`]: as is, by default, or shifted by one
 //!   sample); each tick returns `a_c` and
-//!   [`MpcDiagnostics`] (status, iterations, which solver answered, cost).
+//!   [`MpcDiagnostics`] (status, iterations, which solver answered, cost). By default the
+//!   60-variable QP is solved exactly as three per-axis 20-variable QPs ([`StructuredQp`],
+//!   [`structured`]); the dense 60-variable solve ([`DenseQp`], [`DensePaperMpc`]) is the
+//!   reference it is tested against.
 //! - **Flatness mapping** ([`Flatness`]), eq. (11)–(13): `U_z`, `φ_d`, `θ_d` from `a_c` and
 //!   `ψ_d`, with ordered vertical-floor / tilt / thrust-range saturation that keeps the thrust
 //!   direction where possible, and a dirty-derivative filter for `φ̇_d, θ̇_d`.
@@ -91,8 +94,8 @@ pub use condense::{
     Axis, AxisBounds, AxisWeights, Condensing, Prediction, QpBounds, variable_index,
 };
 pub use controller::{
-    CondensedQp, Mpc, MpcDiagnostics, MpcOutput, PAPER_HORIZON, PaperMpc, WarmStart,
-    shifted_working_set,
+    CondensedQp, DensePaperMpc, DenseQp, Mpc, MpcDiagnostics, MpcOutput, MpcSolver, PAPER_HORIZON,
+    PaperMpc, StructuredQp, WarmStart, shifted_working_set,
 };
 pub use error::{FlatnessError, MpcError, MpcFault};
 pub use flatness::{

@@ -1,0 +1,254 @@
+//! The two loops of the cascade as separate parts, for firmware that runs them at different
+//! interrupt priorities ([`FlightController::split_mut`](crate::FlightController::split_mut)).
+//!
+//! [`OuterLoop`]: MPC, eq. (8)–(10), then flatness, eq. (11)–(13), every `T_s`; its output
+//! is the [`Setpoint`] (hover-relative thrust `U_z` and the attitude reference `u_c` of
+//! eq. (6) with its rates), held until its next tick. [`InnerLoop`]: the attitude law of
+//! eq. (14)–(21) every inner period, tracking the latest setpoint. The setpoint is a small
+//! `Copy` value: the only data the two priorities share.
+//!
+//! [`FlightController::step`](crate::FlightController::step) is these two parts called in
+//! turn; split use gives the same commands bit for bit (tested).
+
+use kestrel_asmc::{AsmcDiagnostics, AttitudeController};
+use kestrel_mpc::{Flatness, Mpc, MpcDiagnostics, MpcSolver, StructuredQp, TranslationalState};
+use nalgebra::{RealField, Vector3};
+
+use crate::{Faults, GeneralizedInput, InputBounds, InputFault, Reference, State};
+
+/// What the outer loop hands the inner loop: the hover-relative thrust `U_z` and the
+/// attitude reference with its rates (the flatness output of eq. (11)–(13)).
+pub type Setpoint<T> = kestrel_mpc::AttitudeReference<T>;
+
+/// What the outer loop decided at its last tick (held between outer ticks).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OuterDiagnostics<T> {
+    /// Acceleration command `a_c` of the MPC (after any fault handling), m/s².
+    pub acceleration: Vector3<T>,
+    /// Thrust and attitude references from the flatness mapping, eq. (11)–(13): the
+    /// [`Setpoint`] of the inner loop.
+    pub reference: Setpoint<T>,
+    /// QP diagnostics of the last successful MPC solve on this outer tick, `None` when the
+    /// MPC faulted.
+    pub mpc: Option<MpcDiagnostics<T>>,
+}
+
+/// The result of one outer tick.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OuterOutput<T> {
+    /// The decision, with the setpoint for the inner loop in `decision.reference`.
+    pub decision: OuterDiagnostics<T>,
+    /// Faults of the outer loop: `input` (position, velocity or reference beyond
+    /// [`InputBounds`]), `mpc`, `flatness`. `attitude` is always `None`.
+    pub faults: Faults,
+}
+
+/// The result of one inner tick.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InnerOutput<T: RealField + Copy> {
+    /// The generalized input to apply, eq. (7): the setpoint's `U_z` and the torque.
+    pub command: GeneralizedInput<T>,
+    /// Attitude-loop diagnostics: `s`, `K_eff`, torque before and after limiting.
+    pub attitude: AsmcDiagnostics<T>,
+    /// Faults of the inner loop: `input` (attitude or body rate beyond [`InputBounds`])
+    /// and `attitude`. The outer fields are always `None`.
+    pub faults: Faults,
+}
+
+/// The outer loop: the translational MPC and the flatness mapping. Built as part of a
+/// [`FlightController`](crate::FlightController); see the [module docs](self).
+#[derive(Clone, Debug)]
+pub struct OuterLoop<
+    T: RealField + Copy,
+    const HORIZON: usize,
+    const NV: usize,
+    S = StructuredQp<T, HORIZON, NV>,
+> {
+    pub(crate) mpc: Mpc<T, HORIZON, NV, S>,
+    pub(crate) flatness: Flatness<T>,
+    /// The acceleration last sent on, for the Δu₀ term of eq. (10).
+    pub(crate) last_acceleration: Vector3<T>,
+    pub(crate) decision: OuterDiagnostics<T>,
+    pub(crate) faults: Faults,
+    pub(crate) input_bounds: InputBounds<T>,
+}
+
+impl<T, const HORIZON: usize, const NV: usize, S> OuterLoop<T, HORIZON, NV, S>
+where
+    T: RealField + Copy,
+    S: MpcSolver<T, HORIZON, NV>,
+{
+    /// One outer tick, every `T_s`: MPC on the measured position and velocity and the
+    /// reference preview, then flatness. Reads only `measured.position` and
+    /// `measured.velocity`. Defined output on bad input as for
+    /// [`FlightController::step`](crate::FlightController::step): a non-finite input gives
+    /// the MPC's safe acceleration ([`Faults::mpc`]); a finite one beyond [`InputBounds`]
+    /// gives the safe acceleration at the previous yaw reference without running the QP
+    /// ([`Faults::input`]).
+    pub fn tick(
+        &mut self,
+        measured: &State<T>,
+        reference: &Reference<T, HORIZON>,
+    ) -> OuterOutput<T> {
+        let rejected = self.input_bounds.check_translational(measured).or_else(|| {
+            self.input_bounds
+                .reference_beyond(reference)
+                .then_some(InputFault::Reference)
+        });
+        self.run(measured, reference, rejected);
+        self.output()
+    }
+
+    /// The held decision and faults of the last tick.
+    pub fn output(&self) -> OuterOutput<T> {
+        OuterOutput {
+            decision: self.decision,
+            faults: self.faults,
+        }
+    }
+
+    /// The held setpoint (hover thrust and level attitude before the first tick).
+    pub fn setpoint(&self) -> &Setpoint<T> {
+        &self.decision.reference
+    }
+
+    /// The MPC (for its settings and diagnostics).
+    pub fn mpc(&self) -> &Mpc<T, HORIZON, NV, S> {
+        &self.mpc
+    }
+
+    /// Forgets the warm start, the rate filter and the held decision (back to hover).
+    pub fn reset(&mut self) {
+        self.mpc.reset();
+        self.flatness.reset();
+        self.last_acceleration = Vector3::zeros();
+        self.decision = OuterDiagnostics {
+            acceleration: Vector3::zeros(),
+            reference: self.flatness.hover(T::zero()),
+            mpc: None,
+        };
+        self.faults = Faults::default();
+    }
+
+    /// The outer loop: MPC, then flatness. `rejected` names a finite but implausible
+    /// translational measurement or reference, for which the MPC is not run: its safe
+    /// acceleration is applied (warm start dropped), at the previous yaw reference.
+    pub(crate) fn run(
+        &mut self,
+        measured: &State<T>,
+        reference: &Reference<T, HORIZON>,
+        rejected: Option<InputFault>,
+    ) {
+        let mut faults = Faults {
+            input: rejected,
+            ..Faults::default()
+        };
+        let (acceleration, diagnostics, yaw, yaw_rate) = if rejected.is_some() {
+            self.mpc.reset();
+            let yaw = self.decision.reference.yaw;
+            (self.mpc.safe_acceleration(), None, yaw, T::zero())
+        } else {
+            let translational = TranslationalState::new(measured.position, measured.velocity);
+            let (acceleration, diagnostics) =
+                match self
+                    .mpc
+                    .step(&translational, &self.last_acceleration, &reference.preview)
+                {
+                    Ok(out) => (out.acceleration, Some(out.diagnostics)),
+                    Err(fault) => {
+                        faults.mpc = Some(fault.error);
+                        (fault.safe_acceleration, None)
+                    }
+                };
+            (acceleration, diagnostics, reference.yaw, reference.yaw_rate)
+        };
+        self.last_acceleration = acceleration;
+        let thrust_attitude = match self.flatness.map(&acceleration, yaw, yaw_rate) {
+            Ok(r) => r,
+            Err(fault) => {
+                faults.flatness = Some(fault.error);
+                fault.safe_reference
+            }
+        };
+        self.decision = OuterDiagnostics {
+            acceleration,
+            reference: thrust_attitude,
+            mpc: diagnostics,
+        };
+        self.faults = faults;
+    }
+}
+
+/// The inner loop: the attitude controller of eq. (14)–(21) (ASMC or the SMC baseline).
+/// Built as part of a [`FlightController`](crate::FlightController); see the
+/// [module docs](self).
+#[derive(Clone, Debug)]
+pub struct InnerLoop<T: RealField + Copy> {
+    pub(crate) attitude: AttitudeController<T>,
+    pub(crate) period: T,
+    pub(crate) input_bounds: InputBounds<T>,
+}
+
+impl<T: RealField + Copy> InnerLoop<T> {
+    /// One inner tick, every [`InnerLoop::period`]: the torque that tracks `setpoint`
+    /// (normally the latest [`OuterLoop::setpoint`]) from the measured attitude and body
+    /// rate; the thrust is the setpoint's. Reads only `measured.attitude` and
+    /// `measured.body_rate`. A non-finite attitude or rate gives the fallback torque
+    /// ([`Faults::attitude`]); a finite one beyond [`InputBounds`] gives zero torque with
+    /// adaptation frozen ([`Faults::input`]).
+    pub fn tick(&mut self, measured: &State<T>, setpoint: &Setpoint<T>) -> InnerOutput<T> {
+        let rejected = self.input_bounds.check_rotational(measured);
+        self.run(measured, setpoint, rejected)
+    }
+
+    /// The inner period, s: the `dt` of the adaptation law.
+    pub fn period(&self) -> T {
+        self.period
+    }
+
+    /// The attitude controller (for its settings and adaptive estimates).
+    pub fn attitude_controller(&self) -> &AttitudeController<T> {
+        &self.attitude
+    }
+
+    /// Forgets the adaptive estimates.
+    pub fn reset(&mut self) {
+        self.attitude.reset();
+    }
+
+    /// The inner tick with the rotational plausibility check already made.
+    pub(crate) fn run(
+        &mut self,
+        measured: &State<T>,
+        setpoint: &Setpoint<T>,
+        rejected: Option<InputFault>,
+    ) -> InnerOutput<T> {
+        let r = setpoint;
+        let attitude_reference = kestrel_asmc::AttitudeReference::new(
+            Vector3::new(r.roll, r.pitch, r.yaw),
+            Vector3::new(r.roll_rate, r.pitch_rate, r.yaw_rate),
+        );
+        let inner = if rejected.is_some() {
+            self.attitude.reject()
+        } else {
+            self.attitude.step(
+                measured.attitude,
+                measured.body_rate,
+                &attitude_reference,
+                self.period,
+            )
+        };
+        InnerOutput {
+            command: GeneralizedInput {
+                thrust: r.hover_relative_thrust,
+                torque: inner.torque,
+            },
+            attitude: inner.diagnostics,
+            faults: Faults {
+                input: rejected,
+                attitude: inner.fault,
+                ..Faults::default()
+            },
+        }
+    }
+}
