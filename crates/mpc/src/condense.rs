@@ -48,6 +48,7 @@
 use nalgebra::{RealField, SMatrix, SVector, Vector3};
 
 use crate::error::MpcError;
+use crate::kernels::tr_mul;
 use crate::reference::{ReferencePreview, TranslationalState};
 use crate::settings::MpcSettings;
 
@@ -304,8 +305,8 @@ impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
         }
         let two: T = nalgebra::convert(2.0);
         let u_prev = last_acceleration[a];
-        let mut linear = self.position_response.tr_mul(&position_error) * (two * w.position)
-            + self.velocity_response.tr_mul(&velocity_error) * (two * w.velocity);
+        let mut linear = tr_mul(&self.position_response, &position_error) * (two * w.position)
+            + tr_mul(&self.velocity_response, &velocity_error) * (two * w.velocity);
         linear[0] -= two * w.increment * u_prev;
         let constant = w.position * position_error.norm_squared()
             + w.velocity * velocity_error.norm_squared()

@@ -14,10 +14,10 @@ use kestrel_qp::{
 use nalgebra::{RealField, SMatrix, SVector, Vector3};
 
 use crate::condense::{Axis, Condensing, QpBounds};
-use crate::structured::StructuredSolver;
 use crate::error::{MpcError, MpcFault};
 use crate::reference::{ReferencePreview, TranslationalState};
 use crate::settings::{MpcSettings, validate_acceleration_limits, validate_jerk_limits};
+use crate::structured::StructuredSolver;
 
 /// Horizon of the paper, `N = 20` (Section III-A).
 pub const PAPER_HORIZON: usize = 20;

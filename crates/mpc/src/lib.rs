@@ -86,6 +86,7 @@ pub mod condense;
 pub mod controller;
 pub mod error;
 pub mod flatness;
+mod kernels;
 pub mod reference;
 pub mod settings;
 pub mod structured;

@@ -69,6 +69,7 @@ use nalgebra::{RealField, SMatrix, SVector};
 
 use crate::condense::{Axis, Condensing};
 use crate::controller::MpcSolver;
+use crate::kernels::tr_mul;
 
 /// The condensed QP of eq. (10) solved as three independent per-axis QPs, each by its own
 /// solver `S` (`HORIZON` variables and `HORIZON` rate rows); see the [module docs](self).
@@ -132,8 +133,8 @@ impl<T: RealField + Copy, const HORIZON: usize, const NV: usize>
     }
 }
 
-impl<T: RealField + Copy, const HORIZON: usize, const NV: usize>
-    MpcSolver<T, HORIZON, NV> for StructuredSolver<FallbackSolver<T, HORIZON, HORIZON>, T, HORIZON, NV>
+impl<T: RealField + Copy, const HORIZON: usize, const NV: usize> MpcSolver<T, HORIZON, NV>
+    for StructuredSolver<FallbackSolver<T, HORIZON, HORIZON>, T, HORIZON, NV>
 {
     /// Three unfactorized axis solvers and zero blocks: every solve fails with
     /// [`QpError::NotFactorized`] (the unconstrained check does not run either) until
@@ -290,7 +291,8 @@ fn unconstrained_answer<T: RealField + Copy, const N: usize>(
     bounds: &Bounds<T, N, N>,
     out: &mut Solution<T, N, N>,
 ) -> bool {
-    let u = -(hessian_inverse * f);
+    // Both matrices are symmetric: `M x = Mᵀ x`, one contiguous column per entry.
+    let u = -tr_mul(hessian_inverse, f);
     let mut previous: Option<T> = None;
     let limits = bounds
         .lower
@@ -305,7 +307,7 @@ fn unconstrained_answer<T: RealField + Copy, const N: usize>(
         }
         previous = Some(ui);
     }
-    let hu = hessian * u;
+    let hu = tr_mul(hessian, &u);
     let gradient = hu + f;
     let half: T = nalgebra::convert(0.5);
     out.x = u;
@@ -324,6 +326,41 @@ fn unconstrained_answer<T: RealField + Copy, const N: usize>(
         working_set: WorkingSet::empty(),
     };
     true
+}
+
+/// Entries `offset..offset + N` of `v` (zeros if out of range, which the const checks rule
+/// out).
+#[inline]
+fn block<T: RealField + Copy, const N: usize, const NV: usize>(
+    v: &SVector<T, NV>,
+    offset: usize,
+) -> SVector<T, N> {
+    let mut out = SVector::<T, N>::zeros();
+    if let Some(src) = v.as_slice().get(offset..offset + N) {
+        out.as_mut_slice().copy_from_slice(src);
+    }
+    out
+}
+
+/// Writes `src` into entries `offset..offset + N` of `dst`.
+#[inline]
+fn put_block<T: RealField + Copy, const N: usize, const NV: usize>(
+    dst: &mut SVector<T, NV>,
+    offset: usize,
+    src: &SVector<T, N>,
+) {
+    if let Some(d) = dst.as_mut_slice().get_mut(offset..offset + N) {
+        d.copy_from_slice(src.as_slice());
+    }
+}
+
+/// The larger of two residuals, NaN if either is NaN (a comparison, not `max`, which on a
+/// Cortex-M4F is a library call and would also hide a NaN).
+#[inline]
+fn larger<T: RealField + Copy>(a: T, b: T) -> T {
+    #[allow(clippy::eq_op)]
+    let a_is_nan = a != a;
+    if a_is_nan || a > b { a } else { b }
 }
 
 /// The worse of two statuses: infeasible, then numerical error, then iteration cap.
@@ -392,12 +429,12 @@ where
             .zip(matrices);
         for (((axis, solver), sol), (hessian, hessian_inverse)) in axes {
             let offset = axis as usize * HORIZON;
-            let axis_f = f.fixed_rows::<HORIZON>(offset).into_owned();
+            let axis_f = block::<T, HORIZON, NV>(f, offset);
             let axis_bounds = Bounds::new(
-                bounds.lower.fixed_rows::<HORIZON>(offset).into_owned(),
-                bounds.upper.fixed_rows::<HORIZON>(offset).into_owned(),
-                bounds.row_lower.fixed_rows::<HORIZON>(offset).into_owned(),
-                bounds.row_upper.fixed_rows::<HORIZON>(offset).into_owned(),
+                block::<T, HORIZON, NV>(&bounds.lower, offset),
+                block::<T, HORIZON, NV>(&bounds.upper, offset),
+                block::<T, HORIZON, NV>(&bounds.row_lower, offset),
+                block::<T, HORIZON, NV>(&bounds.row_upper, offset),
             );
             let axis_warm = warm_start.map(|w| axis_working_set::<HORIZON, NV>(w, axis));
             let nothing_active = axis_warm.as_ref().is_none_or(|w| w.is_empty());
@@ -407,44 +444,26 @@ where
             if !checked {
                 *sol = *solver.solve(&axis_f, &axis_bounds, axis_warm.as_ref())?;
             }
-            out.x.fixed_rows_mut::<HORIZON>(offset).copy_from(&sol.x);
-            out.bound_duals
-                .fixed_rows_mut::<HORIZON>(offset)
-                .copy_from(&sol.bound_duals);
-            out.row_duals
-                .fixed_rows_mut::<HORIZON>(offset)
-                .copy_from(&sol.row_duals);
+            put_block(&mut out.x, offset, &sol.x);
+            put_block(&mut out.bound_duals, offset, &sol.bound_duals);
+            put_block(&mut out.row_duals, offset, &sol.row_duals);
             let cert = &sol.certificate;
             let ws = &cert.working_set;
-            for (dst, src) in out
-                .certificate
-                .working_set
-                .bounds
-                .iter_mut()
-                .skip(offset)
-                .zip(ws.bounds.iter())
-            {
-                *dst = *src;
+            let full = &mut out.certificate.working_set;
+            if let Some(dst) = full.bounds.get_mut(offset..offset + HORIZON) {
+                dst.copy_from_slice(&ws.bounds);
             }
-            for (dst, src) in out
-                .certificate
-                .working_set
-                .rows
-                .iter_mut()
-                .skip(offset)
-                .zip(ws.rows.iter())
-            {
-                *dst = *src;
+            if let Some(dst) = full.rows.get_mut(offset..offset + HORIZON) {
+                dst.copy_from_slice(&ws.rows);
             }
             status = worse(status, cert.status);
             all_active_set &= cert.solver != SolverKind::Admm;
             iterations += cert.iterations;
             objective += cert.objective;
-            residuals.stationarity = residuals.stationarity.max(cert.residuals.stationarity);
-            residuals.primal = residuals.primal.max(cert.residuals.primal);
-            residuals.complementarity = residuals
-                .complementarity
-                .max(cert.residuals.complementarity);
+            residuals.stationarity = larger(residuals.stationarity, cert.residuals.stationarity);
+            residuals.primal = larger(residuals.primal, cert.residuals.primal);
+            residuals.complementarity =
+                larger(residuals.complementarity, cert.residuals.complementarity);
         }
         let cert = &mut out.certificate;
         cert.status = status;
