@@ -33,9 +33,10 @@ marks those over budget.
   --profile NAME      build and measure with another cargo profile of firmware/Cargo.toml
                       (e.g. `size`); its figures are printed and compared with the
                       budgets, not with the snapshot (which holds `release` figures)
-  --record-golden     only rewrite firmware/golden/paper_asmc.bin: run the paper scenario
-                      in the host simulator and replay its windows through the host f32
-                      and f64 cascades (firmware/golden-gen); commit the file afterwards
+  --record-golden     only rewrite firmware/golden/paper_{asmc,smc}.bin: run the paper
+                      scenario with each controller in the host simulator and replay its
+                      windows through the host f32 and f64 cascades (firmware/golden-gen);
+                      commit the files afterwards
 
 Without qemu-system-arm the images are still built and their section sizes checked; the
 QEMU run is skipped with a message, or fails when KESTREL_REQUIRE_QEMU=1 (as in CI).
@@ -170,24 +171,32 @@ pub(crate) fn test_step() -> Result<()> {
 }
 
 /// Golden vectors the `golden` image embeds, relative to the project root.
-const GOLDEN_FILE: &str = "firmware/golden/paper_asmc.bin";
+/// The golden files and the controller each is recorded for.
+const GOLDEN_FILES: [(&str, &str); 2] = [
+    ("firmware/golden/paper_asmc.bin", "asmc"),
+    ("firmware/golden/paper_smc.bin", "smc"),
+];
 
 /// Runs the host-side generator (its own workspace under `firmware/golden-gen`), from the
 /// project root so that `firmware/.cargo/config.toml` (a thumbv7em target) does not apply.
 fn record_golden() -> Result<()> {
-    let mut c = super::cargo();
-    c.args([
-        "run",
-        "--release",
-        "--manifest-path",
-        "firmware/golden-gen/Cargo.toml",
-        "--target-dir",
-        "firmware/target/golden-gen",
-        "--",
-        GOLDEN_FILE,
-    ]);
-    super::run(c)?;
-    println!("wrote {GOLDEN_FILE}; run `cargo xtask firmware` to check the image against it");
+    for (file, kind) in GOLDEN_FILES {
+        let mut c = super::cargo();
+        c.args([
+            "run",
+            "--release",
+            "--manifest-path",
+            "firmware/golden-gen/Cargo.toml",
+            "--target-dir",
+            "firmware/target/golden-gen",
+            "--",
+            file,
+            kind,
+        ]);
+        super::run(c)?;
+        println!("wrote {file}");
+    }
+    println!("run `cargo xtask firmware` to check the image against the golden files");
     Ok(())
 }
 

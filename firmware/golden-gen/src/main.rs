@@ -1,24 +1,25 @@
 //! Records the golden vectors of the firmware's `golden` image.
 //!
-//! 1. Runs the paper scenario (`kestrel_sim::scenario::Scenario::paper`, MPC–ASMC, f64) in
-//!    the host simulator with a sample logged at every inner tick; with sensor noise off,
-//!    the logged state is exactly what the controller measured at that tick.
+//! 1. Runs the paper scenario (`kestrel_sim::scenario::Scenario::paper`, f64) with the chosen
+//!    controller (MPC–ASMC or MPC–SMC) in the host simulator with a sample logged at every
+//!    inner tick; with sensor noise off, the logged state is exactly what the controller
+//!    measured at that tick.
 //! 2. Cuts windows around the Table II pulses. In each, the measured state (rounded to
 //!    f32, the firmware's input type) and the reference preview sampled from the scenario's
 //!    Bezier trajectory on the `T_s` grid are the inputs.
 //! 3. Replays every window through a fresh `kestrel::PaperFlightController` in f32 and in
-//!    f64 on the host (same inputs, `CascadeSettings::paper(Asmc)`, which the firmware also
+//!    f64 on the host (same inputs, `CascadeSettings::paper(kind)`, which the firmware also
 //!    uses) and stores both outputs `GF`.
 //!
 //! File layout (little-endian):
 //! - header: `b"KGV1"`, `u32` horizon N, `u32` inner ticks per outer tick R, `u32` window
-//!   count, `f32` inner period (s), `u32` controller (0 = MPC–ASMC);
+//!   count, `f32` inner period (s), `u32` controller (0 = MPC–ASMC, 1 = MPC–SMC);
 //! - per window: `u32` ticks T, `f32` start time (s), then `J + N − 1` reference samples
 //!   (`J = ceil(T / R)` outer ticks) of 6 `f32` (position, velocity) at `t0 + m T_s`,
 //!   `m = 1 … J + N − 1` (the preview of outer tick `j` is samples `j … j + N − 1`), then T
 //!   ticks of: 12 `f32` measured state (p, v, η, ω), 4 `f32` host-f32 GF, 4 `f64` host-f64 GF.
 //!
-//! Usage: `kestrel-golden-gen OUT_FILE`.
+//! Usage: `kestrel-golden-gen OUT_FILE asmc|smc`.
 
 use std::error::Error;
 use std::fs;
@@ -31,9 +32,10 @@ use kestrel_sim::run::{self, cascade_settings};
 use kestrel_sim::scenario::Scenario;
 use nalgebra::{RealField, Vector3};
 
-/// Windows (start s, length s): the thrust pulse at 25 s and the roll-torque pulse at 30 s,
-/// each from 0.1 s before its onset to 0.1 s after its end (pulses last 1.5 s).
-const WINDOWS: [(f64, f64); 2] = [(24.9, 1.7), (29.9, 1.7)];
+/// Windows (start s, length s): the Table II pulses on thrust at 25 s, roll torque at 30 s
+/// and pitch torque at 40 s, each from 0.1 s before its onset to 0.1 s after its end
+/// (pulses last 1.5 s).
+const WINDOWS: [(f64, f64); 3] = [(24.9, 1.7), (29.9, 1.7), (39.9, 1.7)];
 
 type Result<T> = std::result::Result<T, Box<dyn Error>>;
 
@@ -47,9 +49,13 @@ struct Window {
 }
 
 fn main() -> Result<()> {
-    let out = std::env::args()
-        .nth(1)
-        .ok_or("usage: kestrel-golden-gen OUT_FILE")?;
+    const USAGE: &str = "usage: kestrel-golden-gen OUT_FILE asmc|smc";
+    let out = std::env::args().nth(1).ok_or(USAGE)?;
+    let (kind, sim_kind, kind_code) = match std::env::args().nth(2).as_deref() {
+        Some("asmc") => (ControllerKind::Asmc, run::ControllerKind::Asmc, 0u32),
+        Some("smc") => (ControllerKind::Smc, run::ControllerKind::Smc, 1u32),
+        _ => return Err(USAGE.into()),
+    };
     let mut scenario = Scenario::paper()?;
     if scenario.sensor_noise.enabled {
         return Err("the paper scenario has sensor noise on: logged states are not measurements".into());
@@ -63,11 +69,11 @@ fn main() -> Result<()> {
     // Log every plant step (= every inner tick); stop after the last window.
     scenario.rates.log_period = rates.plant_step;
     scenario.duration = WINDOWS.iter().map(|(s, l)| s + l).fold(0.0, f64::max) + 0.1;
-    let paper64 = CascadeSettings::<f64>::paper(ControllerKind::Asmc);
-    if cascade_settings::<f64>(&scenario, run::ControllerKind::Asmc) != paper64 {
-        eprintln!("note: the scenario's cascade settings differ from CascadeSettings::paper(Asmc) (the recording loop uses the scenario's; the replays use paper())");
+    let paper64 = CascadeSettings::<f64>::paper(kind);
+    if cascade_settings::<f64>(&scenario, sim_kind) != paper64 {
+        eprintln!("note: the scenario's cascade settings differ from CascadeSettings::paper({kind:?}) (the recording loop uses the scenario's; the replays use paper())");
     }
-    let result = run::run(&scenario, run::ControllerKind::Asmc)?;
+    let result = run::run(&scenario, sim_kind)?;
     if !result.summary.in_control {
         return Err("the recording run lost control".into());
     }
@@ -119,11 +125,11 @@ fn main() -> Result<()> {
     put_u32(&mut bytes, per_outer as u32);
     put_u32(&mut bytes, windows.len() as u32);
     bytes.extend_from_slice(&(inner_period as f32).to_le_bytes());
-    put_u32(&mut bytes, 0);
+    put_u32(&mut bytes, kind_code);
     let mut deviation = [0.0f64; 4];
     for w in &windows {
-        let out32 = replay::<f32>(w, per_outer)?;
-        let out64 = replay::<f64>(w, per_outer)?;
+        let out32 = replay::<f32>(w, per_outer, kind)?;
+        let out64 = replay::<f64>(w, per_outer, kind)?;
         put_u32(&mut bytes, w.states.len() as u32);
         bytes.extend_from_slice(&(w.start as f32).to_le_bytes());
         for r in &w.references {
@@ -160,8 +166,12 @@ fn put_u32(bytes: &mut Vec<u8>, v: u32) {
 }
 
 /// Runs a fresh cascade in `T` over the window's inputs, exactly as the firmware does.
-fn replay<T: RealField + Copy>(w: &Window, per_outer: usize) -> Result<Vec<[T; 4]>> {
-    let settings = CascadeSettings::<T>::paper(ControllerKind::Asmc);
+fn replay<T: RealField + Copy>(
+    w: &Window,
+    per_outer: usize,
+    kind: ControllerKind,
+) -> Result<Vec<[T; 4]>> {
+    let settings = CascadeSettings::<T>::paper(kind);
     let mut controller = Box::new(PaperFlightController::<T>::new(&settings)?);
     let c = |x: f32| -> T { nalgebra::convert(f64::from(x)) };
     let v3 = |a: &[f32]| Vector3::new(c(a[0]), c(a[1]), c(a[2]));

@@ -1,10 +1,11 @@
 //! The cascade in f32 on the Cortex-M4F over the golden vectors recorded by the host
-//! simulator (`firmware/golden/paper_asmc.bin`, written by `cargo xtask firmware
-//! --record-golden`; layout in `firmware/golden-gen/src/main.rs`).
+//! simulator (`firmware/golden/paper_asmc.bin` for MPC–ASMC and `paper_smc.bin` for the
+//! MPC–SMC baseline, written by `cargo xtask firmware --record-golden`; layout in
+//! `firmware/golden-gen/src/main.rs`).
 //!
-//! Each window of the paper scenario (the thrust pulse at 25 s, the roll-torque pulse at
-//! 30 s) is replayed through a fresh `PaperFlightController<f32>`: the measured state and the
-//! reference preview in, `GF` out. Every output is compared with the host's f32 and f64 runs
+//! Each window of the paper scenario (the Table II pulses: thrust at 25 s, roll torque at
+//! 30 s, pitch torque at 40 s) is replayed through a fresh `PaperFlightController<f32>` with
+//! the file's controller: the measured state and the reference preview in, `GF` out. Every output is compared with the host's f32 and f64 runs
 //! of the same cascade on the same inputs; any difference beyond the tolerances below, or
 //! any fault, fails the image (exit status 1).
 //!
@@ -37,7 +38,11 @@ use kestrel_firmware::workload::Meter;
 use kestrel_firmware::{EXIT_CHECK_FAILED, EXIT_OK, fail, probe, report};
 use nalgebra::Vector3;
 
-static GOLDEN: &[u8] = include_bytes!("../../golden/paper_asmc.bin");
+/// The golden files: MPC–ASMC, then the MPC–SMC baseline (the header says which).
+static GOLDEN: [&[u8]; 2] = [
+    include_bytes!("../../golden/paper_asmc.bin"),
+    include_bytes!("../../golden/paper_smc.bin"),
+];
 
 const ATOL_F32: f32 = 1.0e-5;
 const RTOL_F32: f32 = 1.0e-5;
@@ -54,16 +59,17 @@ const TRACE_TICKS: u32 = 60;
 const TRACED_OUTER_TICK: u32 = 40;
 const TRACED_INNER_TICK: u32 = 50;
 /// Capacity of the per-tick statistics (the file holds a few thousand ticks).
-const MAX_TICKS: usize = 8192;
+const MAX_TICKS: usize = 16384;
 
-/// Little-endian reader over the golden file; a read past the end yields `None`.
+/// Little-endian reader over a golden file; a read past the end yields `None`.
 struct Reader {
+    data: &'static [u8],
     at: usize,
 }
 
 impl Reader {
     fn bytes<const N: usize>(&mut self) -> Option<[u8; N]> {
-        let b = GOLDEN.get(self.at..self.at + N)?.try_into().ok()?;
+        let b = self.data.get(self.at..self.at + N)?.try_into().ok()?;
         self.at += N;
         Some(b)
     }
@@ -89,16 +95,18 @@ fn truncated() -> ! {
 #[derive(Clone, Copy, Default)]
 struct Deviation {
     worst: f64,
+    file: usize,
     window: u32,
     tick: u32,
     channel: usize,
 }
 
 impl Deviation {
-    fn update(&mut self, error: f64, window: u32, tick: u32, channel: usize) {
+    fn update(&mut self, error: f64, file: usize, window: u32, tick: u32, channel: usize) {
         if error > self.worst {
             *self = Deviation {
                 worst: error,
+                file,
                 window,
                 tick,
                 channel,
@@ -113,26 +121,6 @@ fn main() -> ! {
     // In trace mode nothing is timed: no calibration and no stack painting, whose loops
     // would only lengthen QEMU's execution log.
     let mut clock = (!trace_mode).then(kestrel_firmware::start);
-    let mut r = Reader { at: 0 };
-    if r.bytes::<4>() != Some(*b"KGV1") {
-        fail(format_args!("golden file: bad magic"))
-    }
-    let (Some(horizon), Some(per_outer), Some(windows), Some(inner_period), Some(kind)) =
-        (r.u32(), r.u32(), r.u32(), r.f32(), r.u32())
-    else {
-        truncated()
-    };
-    let settings = CascadeSettings::<f32>::paper(ControllerKind::Asmc);
-    if horizon as usize != PAPER_HORIZON
-        || per_outer != settings.inner_ticks_per_outer
-        || (inner_period - settings.inner_period()).abs() > 1e-6 * inner_period
-        || kind != 0
-    {
-        fail(format_args!(
-            "golden file is for another cascade (N = {horizon}, R = {per_outer}, kind {kind})"
-        ))
-    }
-
     let mut meter = Meter::new("paper_cascade");
     let mut inner = TickStats::<MAX_TICKS>::new();
     let mut outer = TickStats::<{ MAX_TICKS / 20 }>::new();
@@ -140,6 +128,32 @@ fn main() -> ! {
     let mut mismatches = 0u32;
     let mut not_bit_identical = 0u32;
     let mut ticks_total = 0u32;
+    let mut windows_total = 0u32;
+    for (file, &data) in GOLDEN.iter().enumerate() {
+    let mut r = Reader { data, at: 0 };
+    if r.bytes::<4>() != Some(*b"KGV1") {
+        fail(format_args!("golden file {file}: bad magic"))
+    }
+    let (Some(horizon), Some(per_outer), Some(windows), Some(inner_period), Some(kind)) =
+        (r.u32(), r.u32(), r.u32(), r.f32(), r.u32())
+    else {
+        truncated()
+    };
+    let kind = match kind {
+        0 => ControllerKind::Asmc,
+        1 => ControllerKind::Smc,
+        other => fail(format_args!("golden file {file}: unknown controller {other}")),
+    };
+    let settings = CascadeSettings::<f32>::paper(kind);
+    if horizon as usize != PAPER_HORIZON
+        || per_outer != settings.inner_ticks_per_outer
+        || (inner_period - settings.inner_period()).abs() > 1e-6 * inner_period
+    {
+        fail(format_args!(
+            "golden file {file} is for another cascade (N = {horizon}, R = {per_outer})"
+        ))
+    }
+    windows_total += windows;
     for window in 0..windows {
         let (Some(ticks), Some(start)) = (r.u32(), r.f32()) else {
             truncated()
@@ -147,7 +161,7 @@ fn main() -> ! {
         let outer_ticks = ticks.div_ceil(per_outer) as usize;
         let references = r.at;
         r.at += (outer_ticks + PAPER_HORIZON - 1) * REFERENCE_BYTES;
-        if GOLDEN.len() < r.at + ticks as usize * TICK_BYTES {
+        if data.len() < r.at + ticks as usize * TICK_BYTES {
             truncated()
         }
         let Ok(mut controller) = PaperFlightController::<f32>::new(&settings) else {
@@ -165,6 +179,7 @@ fn main() -> ! {
                 let j = (k / per_outer) as usize;
                 reference.preview = ReferencePreview::from_fn(|i| {
                     let mut at = Reader {
+                        data,
                         at: references + (j + i) * REFERENCE_BYTES,
                     };
                     let nan = Vector3::repeat(f32::NAN);
@@ -225,8 +240,8 @@ fn main() -> ! {
             for c in 0..4 {
                 let e32 = (gf[c] - host32[c]).abs();
                 let e64 = (f64::from(gf[c]) - host64[c]).abs();
-                dev32.update(f64::from(e32), window, k, c);
-                dev64.update(e64, window, k, c);
+                dev32.update(f64::from(e32), file, window, k, c);
+                dev64.update(e64, file, window, k, c);
                 let ok32 = e32 <= ATOL_F32 + RTOL_F32 * host32[c].abs();
                 let ok64 = e64 <= ATOL_F64 + RTOL_F64 * host64[c].abs();
                 bad |= !(ok32 && ok64);
@@ -234,7 +249,8 @@ fn main() -> ! {
             if bad {
                 if mismatches < 5 {
                     cortex_m_semihosting::hprintln!(
-                        "MISMATCH window {} (t0 = {} s) tick {}: mcu {:?} host f32 {:?} host f64 {:?} faults {:?}",
+                        "MISMATCH file {} window {} (t0 = {} s) tick {}: mcu {:?} host f32 {:?} host f64 {:?} faults {:?}",
+                        file,
                         window,
                         start,
                         k,
@@ -255,27 +271,30 @@ fn main() -> ! {
             })
         }
     }
-    if r.at != GOLDEN.len() {
+    if r.at != data.len() {
         fail(format_args!(
-            "golden file: {} trailing bytes",
-            GOLDEN.len() - r.at
+            "golden file {file}: {} trailing bytes",
+            data.len() - r.at
         ))
+    }
     }
 
     for (label, d) in [("host f32", dev32), ("host f64", dev64)] {
         cortex_m_semihosting::hprintln!(
-            "max |mcu - {}| = {:e} (GF channel {}, window {}, tick {})",
+            "max |mcu - {}| = {:e} (GF channel {}, file {}, window {}, tick {})",
             label,
             d.worst,
             d.channel,
+            d.file,
             d.window,
             d.tick
         );
     }
     cortex_m_semihosting::hprintln!(
-        "golden: {} ticks in {} windows, {} not bit-identical to the host f32 run, {} outside tolerance",
+        "golden: {} ticks in {} windows of {} files, {} not bit-identical to the host f32 run, {} outside tolerance",
         ticks_total,
-        windows,
+        windows_total,
+        GOLDEN.len(),
         not_bit_identical,
         mismatches
     );
