@@ -14,14 +14,14 @@
 //!
 //! Warm paths run class e in order, as the MPC does: each instance starts from the solver
 //! state the previous instance left (cloned afresh for every repeat, so every repeat sees
-//! the same start) with the previous working set shifted one step
-//! ([`kestrel_mpc::shifted_working_set`]).
+//! the same start) with the previous answer's working set, unchanged: the MPC's default
+//! warm start ([`kestrel_mpc::WarmStart::PreviousWorkingSet`]).
 
 use std::hint::black_box;
 use std::time::Instant;
 
 use kestrel_mpc::structured::StructuredSolver;
-use kestrel_mpc::{Flatness, FlatnessSettings, PaperMpc, TranslationalState, shifted_working_set};
+use kestrel_mpc::{Flatness, FlatnessSettings, PaperMpc, TranslationalState};
 use kestrel_qp::{
     ActiveSetSettings, ActiveSetSolver, AdmmSettings, AdmmSolver, Bounds, FallbackSettings,
     FallbackSolver, QpSolver, Solution, SolverKind, Status, WorkingSet,
@@ -40,17 +40,17 @@ pub enum Path {
     Floor,
     /// Dense 60-variable dual active set, cold.
     ActiveSetCold,
-    /// Dense active set warm started from the shifted previous working set (class e).
+    /// Dense active set warm started from the previous working set (class e).
     ActiveSetWarm,
     /// Dense ADMM, cold.
     Admm,
     /// Dense composed solver (active set, ADMM on a cap), cold.
     Composed,
-    /// Dense composed solver warm started, as `kestrel_mpc::Mpc` runs it (class e).
+    /// Dense composed solver warm started, as `kestrel_mpc::DensePaperMpc` runs it (class e).
     ComposedWarm,
     /// Structured path (three 20-variable composed solvers), cold.
     StructuredCold,
-    /// Structured path warm started per axis (class e).
+    /// Structured path warm started per axis, as `kestrel_mpc::PaperMpc` runs it (class e).
     StructuredWarm,
     /// Forming the QP (`Mpc::condensed_qp`: `f` and bounds) plus the structured warm
     /// solve: the best path's whole QP tick, comparable with the floor (class e).
@@ -215,14 +215,14 @@ fn status_name(status: Status) -> &'static str {
     }
 }
 
-/// The warm start the MPC would pass next: the shifted working set of a usable answer.
+/// The warm start the MPC passes next by default: the working set of a usable answer.
 fn next_warm_start(solution: &Solution<f64, NV, NV>) -> Option<WorkingSet<NV, NV>> {
     let usable = solution.x.iter().all(|v| v.is_finite())
         && !matches!(
             solution.certificate.status,
             Status::NumericalError | Status::PrimalInfeasible
         );
-    usable.then(|| shifted_working_set::<HORIZON, NV>(&solution.certificate.working_set))
+    usable.then_some(solution.certificate.working_set)
 }
 
 fn bounds_of(qp: &kestrel_mpc::CondensedQp<f64, NV>) -> Bounds<f64, NV, NV> {

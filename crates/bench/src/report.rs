@@ -335,7 +335,7 @@ pub fn render(input: &ReportInput<'_>) -> String {
         ),
         (
             Path::ActiveSetWarm,
-            "the same, warm started from the previous answer's working set shifted one step (class e, in order)",
+            "the same, warm started from the previous answer's working set (the MPC's default warm start; class e, in order)",
         ),
         (
             Path::Admm,
@@ -347,7 +347,7 @@ pub fn render(input: &ReportInput<'_>) -> String {
         ),
         (
             Path::ComposedWarm,
-            "the same, warm: exactly what `kestrel_mpc::Mpc` runs each tick (class e)",
+            "the same, warm: what the dense reference `kestrel_mpc::DensePaperMpc` runs each tick (class e)",
         ),
         (
             Path::StructuredCold,
@@ -355,7 +355,7 @@ pub fn render(input: &ReportInput<'_>) -> String {
         ),
         (
             Path::StructuredWarm,
-            "the same, warm started per axis (class e)",
+            "the same, warm started per axis: what `kestrel_mpc::PaperMpc` (the default path) runs each tick (class e)",
         ),
         (
             Path::StructuredWarmTick,
