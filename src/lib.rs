@@ -388,9 +388,9 @@ where
     ///
     /// This is [`Self::unconfigured`] followed by [`Self::reinit`] on a local value that is
     /// then returned: besides what `reinit` needs, the stack holds the object itself (about
-    /// 108 KB in `f32` at the paper's size) and whatever the caller's move of the result
-    /// costs. Firmware that keeps the controller in a `static` builds it there instead
-    /// (see [`Self::unconfigured`]).
+    /// 62 KB in `f32` at the paper's size: `cascade_state_bytes` of `cargo xtask firmware`)
+    /// and whatever the caller's move of the result costs. Firmware that keeps the
+    /// controller in a `static` builds it there instead (see [`Self::unconfigured`]).
     ///
     /// # Errors
     /// In this order: [`CascadeError::ZeroInnerTicks`]; an MPC setting out of range

@@ -672,11 +672,17 @@ fn memory_footprint_stays_within_budget() {
         core::mem::size_of::<PaperMpc<f64>>(),
         core::mem::size_of::<PaperMpc<f32>>(),
     );
+    let (dense_f64, dense_f32) = (
+        core::mem::size_of::<kestrel_mpc::DensePaperMpc<f64>>(),
+        core::mem::size_of::<kestrel_mpc::DensePaperMpc<f32>>(),
+    );
     eprintln!(
-        "size_of PaperMpc<f64> = {f64_size} B, PaperMpc<f32> = {f32_size} B, of which Condensing<f64, 20> = {} B",
+        "size_of PaperMpc<f64> = {f64_size} B, PaperMpc<f32> = {f32_size} B (dense path: {dense_f64} B, {dense_f32} B), of which Condensing<f64, 20> = {} B",
         core::mem::size_of::<kestrel_mpc::Condensing<f64, 20>>()
     );
-    assert!(f64_size < 256 * 1024 && f32_size < 128 * 1024);
+    // The default per-axis path fits 64 KiB in f32; the dense reference needs about twice.
+    assert!(f64_size < 128 * 1024 && f32_size < 64 * 1024);
+    assert!(dense_f32 > f32_size && dense_f32 < 128 * 1024);
 }
 
 /// Step responses of the MPC on its own prediction model (perfect attitude loop), x axis
