@@ -5,9 +5,10 @@
 //! method keeps `J = L⁻ᵀ Q` and an upper-triangular `R` (`q × q`) with
 //! `Jᵀ N_A = [R; 0]`. Then `H⁻¹ = J Jᵀ`, the primal step for a new normal `n` is
 //! `z = J₂ J₂ᵀ n`, and the dual step is `r = R⁻¹ J₁ᵀ n` (`J₁`: first `q` columns).
-//! Adding a constraint rotates `Jᵀ n` into `R` with `N − q − 1` Givens rotations of columns
-//! of `J`; dropping one restores the triangle of `R` with Givens rotations. Each costs
-//! `O(N²)`; no `N × N` temporary is ever formed.
+//! Adding a constraint rotates `Jᵀ n` into `R` with at most `N − q − 1` Givens rotations of
+//! columns of `J` (one per further non-zero entry of `J₂ᵀ n`); dropping one restores the
+//! triangle of `R` with Givens rotations. Each costs `O(N²)`; no `N × N` temporary is ever
+//! formed.
 //!
 //! # Simple bounds
 //! A bound `x_i ≥ l_i` has normal `e_i`, so `Jᵀ n` is row `i` of `J` (`O(N)`, no product),
@@ -26,7 +27,9 @@
 use nalgebra::{RealField, SMatrix, SVector};
 
 use crate::QpError;
-use crate::linalg::{axpy, col, col_mut, dot, forward_solve_lower, givens, rotate, two_cols_mut};
+use crate::linalg::{
+    axpy, col, col_mut, dot, forward_solve_lower, givens, rotate, swap_scaled, two_cols_mut,
+};
 use crate::problem::{Problem, downgrade_uncertified};
 use crate::types::{Activity, Bounds, QpSolver, Solution, SolverKind, Status, WorkingSet};
 
@@ -281,16 +284,27 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         };
         let (lo, hi) = (la.min(lb), ha.max(hb));
         let (ca, cb) = two_cols_mut(&mut self.j, a, b);
+        if cs == T::zero() {
+            // An exact swap (with a sign): moves over the two spans, no arithmetic beyond
+            // the sign, and the supports swap too. Disjoint spans (columns of different
+            // blocks) are moved one at a time, not over the gap between them.
+            if ha <= lb || hb <= la {
+                for (l, h) in [(la, ha), (lb, hb)] {
+                    if let (Some(ra), Some(rb)) = (ca.get_mut(l..h), cb.get_mut(l..h)) {
+                        swap_scaled(ra, rb, sn);
+                    }
+                }
+            } else if let (Some(ra), Some(rb)) = (ca.get_mut(lo..hi), cb.get_mut(lo..hi)) {
+                swap_scaled(ra, rb, sn);
+            }
+            self.jspan.swap(a, b);
+            return;
+        }
         if let (Some(ra), Some(rb)) = (ca.get_mut(lo..hi), cb.get_mut(lo..hi)) {
             rotate(ra, rb, cs, sn);
         }
-        if cs == T::zero() {
-            // An exact swap (with a sign): the supports swap too.
-            self.jspan.swap(a, b);
-        } else {
-            self.jspan[a] = (lo, hi);
-            self.jspan[b] = (lo, hi);
-        }
+        self.jspan[a] = (lo, hi);
+        self.jspan[b] = (lo, hi);
     }
 
     /// `d = Jᵀ n`: a row of `J` for a bound, `N` dot products for a row.
@@ -346,11 +360,32 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         if q >= N {
             return false;
         }
-        for c in ((q + 1)..N).rev() {
-            let (cs, sn, rr) = givens(self.d[c - 1], self.d[c]);
-            self.rotate_j(c - 1, c, cs, sn);
-            self.d[c - 1] = rr;
-            self.d[c] = T::zero();
+        // The columns `q..N` of `J` are only an orthonormal basis of the null space of the
+        // active normals: their order and any rotation among them are free. So only the
+        // columns with `d_c ≠ 0` are rotated (pairwise, from the last one upwards), and the
+        // one left is moved to position `q` by an exact swap; the columns with `d_c = 0`
+        // (in the MPC, those of the other axes and those whose span misses the constraint)
+        // are not touched at all.
+        let mut last: Option<usize> = None;
+        for c in (q..N).rev() {
+            let dc = self.d[c];
+            if dc == T::zero() {
+                continue;
+            }
+            if let Some(l) = last {
+                let (cs, sn, rr) = givens(dc, self.d[l]);
+                self.rotate_j(c, l, cs, sn);
+                self.d[c] = rr;
+                self.d[l] = T::zero();
+            }
+            last = Some(c);
+        }
+        if let Some(l) = last
+            && l != q
+        {
+            self.rotate_j(q, l, T::zero(), T::one());
+            self.d[q] = self.d[l];
+            self.d[l] = T::zero();
         }
         let rcol = col_mut(&mut self.r, q);
         for (dst, src) in rcol.iter_mut().zip(self.d.iter()).take(q + 1) {
@@ -526,6 +561,10 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
     /// Solves `R v = rhs` in place in the leading `q` entries (column-oriented).
     fn back_solve_r(r: &SMatrix<T, N, N>, v: &mut SVector<T, N>, q: usize) {
         for c in (0..q).rev() {
+            // An exact zero stays one (in the MPC: the slots of the other axes).
+            if v[c] == T::zero() {
+                continue;
+            }
             let rc = col(r, c);
             let diag = rc.get(c).copied().unwrap_or_else(T::one);
             let vc = v[c] / diag;

@@ -69,18 +69,44 @@ pub(crate) fn axpy<T: RealField + Copy>(y: &mut [T], alpha: T, x: &[T]) {
     }
 }
 
-/// A Givens rotation `(c, s)` with `[c s; -s c] [a; b] = [r; 0]`; `|r| = hypot(a, b)`.
+/// A Givens rotation `(c, s)` with `[c s; -s c] [a; b] = [r; 0]`, `|r| = √(a² + b²)`.
+///
+/// `b = 0` gives the identity and `a = 0` an exact swap (`c = 0`, `s = 1`, `r = b`): both
+/// keep exact zeros (and the block structure of `J`) intact. Otherwise the smaller of
+/// `|a|`, `|b|` is divided by the larger, so no square is formed and nothing overflows or
+/// underflows for finite input (`r` overflows only when `√(a² + b²)` does); no `hypot`.
 #[inline]
 pub(crate) fn givens<T: RealField + Copy>(a: T, b: T) -> (T, T, T) {
-    if b == T::zero() {
-        return (T::one(), T::zero(), a);
+    let zero = T::zero();
+    let one = T::one();
+    if b == zero {
+        return (one, zero, a);
     }
-    if a == T::zero() {
-        // An exact swap: keeps exact zeros (and the block structure of `J`) intact.
-        return (T::zero(), T::one(), b);
+    if a == zero {
+        return (zero, one, b);
     }
-    let r = a.hypot(b);
-    (a / r, b / r, r)
+    if a.abs() >= b.abs() {
+        // |t| ≤ 1, 1 ≤ u ≤ √2; r = a u carries the sign of a.
+        let t = b / a;
+        let u = (one + t * t).sqrt();
+        let c = one / u;
+        (c, t * c, a * u)
+    } else {
+        let t = a / b;
+        let u = (one + t * t).sqrt();
+        let s = one / u;
+        (t * s, s, b * u)
+    }
+}
+
+/// The exact swap `[0 s; -s 0]` (`s = ±1`) of the pairs `(x_k, y_k)`: `x ← s y`, `y ← −s x`.
+#[inline]
+pub(crate) fn swap_scaled<T: RealField + Copy>(x: &mut [T], y: &mut [T], s: T) {
+    for (xi, yi) in x.iter_mut().zip(y.iter_mut()) {
+        let a = *xi;
+        *xi = s * *yi;
+        *yi = -(s * a);
+    }
 }
 
 /// Applies `[c s; -s c]` to the pairs `(x_k, y_k)`.

@@ -150,8 +150,21 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
 
     /// `A x` into `out`.
     pub(crate) fn a_mul(&self, x: &SVector<T, N>, out: &mut SVector<T, M>) {
-        for j in 0..M {
-            out[j] = self.row_dot(j, x.as_slice());
+        let x = x.as_slice();
+        let rows = self.at.as_slice().chunks_exact(N.max(1));
+        let out = out.as_mut_slice().iter_mut().zip(rows).zip(self.span.iter());
+        for ((slot, column), &(start, end)) in out {
+            let (row, xs) = (
+                column.get(start..end).unwrap_or(&[]),
+                x.get(start..end).unwrap_or(&[]),
+            );
+            // Rows of one or two entries (the MPC's rate rows) written out: the same sums
+            // as `dot`, whose first partial sum takes the terms in this order.
+            *slot = match (row, xs) {
+                ([a0, a1], [x0, x1]) => *a0 * *x0 + *a1 * *x1,
+                ([a0], [x0]) => *a0 * *x0,
+                _ => dot(row, xs),
+            };
         }
     }
 
