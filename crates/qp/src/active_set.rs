@@ -122,7 +122,7 @@ pub(crate) struct ActiveSetCore<T, const N: usize, const M: usize> {
     z: SVector<T, N>,
     /// Dual step `r = R⁻¹ J₁ᵀ n`.
     step: SVector<T, N>,
-    /// `A x`.
+    /// `A x` in the rows that were inactive at the last search for a violated constraint.
     ax: SVector<T, M>,
 }
 
@@ -586,42 +586,56 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         let one = T::one();
         let mut best: Option<(usize, bool)> = None;
         let mut best_score = T::zero();
-        for i in 0..N {
-            if self.set.bounds[i] != Activity::Inactive {
+        // `best_score ≥ 0` and the tolerance tests are positive, so the cheap comparison
+        // with `best_score` goes first: it rejects every satisfied constraint.
+        let vars = self.set.bounds.iter().zip(self.x.as_slice());
+        let sides = bounds.lower.as_slice().iter().zip(bounds.upper.as_slice());
+        for (i, ((activity, &xi), (&l, &u))) in vars.zip(sides).enumerate() {
+            if *activity != Activity::Inactive {
                 continue;
             }
-            let (xi, l, u) = (self.x[i], bounds.lower[i], bounds.upper[i]);
             let below = l - xi;
-            if below > tol * (one + l.abs()) && below > best_score {
+            if below > best_score && below > tol * (one + l.abs()) {
                 best_score = below;
                 best = Some((i, false));
             }
             let above = xi - u;
-            if above > tol * (one + u.abs()) && above > best_score {
+            if above > best_score && above > tol * (one + u.abs()) {
                 best_score = above;
                 best = Some((i, true));
             }
         }
-        if M > 0 {
-            problem.a_mul(&self.x, &mut self.ax);
-        }
-        for j in 0..M {
-            if self.set.rows[j] != Activity::Inactive {
+        // Rows: `A_j x` only for the inactive ones.
+        let x = self.x.as_slice();
+        let rows = problem.at.as_slice().chunks_exact(N.max(1));
+        let rows = rows.zip(problem.span.iter()).zip(self.set.rows.iter());
+        let rows = rows.zip(self.ax.as_mut_slice().iter_mut());
+        let scales = problem.row_norm.as_slice().iter();
+        let scales = scales.zip(problem.row_inv_norm.as_slice());
+        let sides = bounds.row_lower.as_slice().iter();
+        let sides = sides.zip(bounds.row_upper.as_slice());
+        for (j, ((((column, &(start, end)), activity), ax), ((&norm, &s), (&l, &u)))) in
+            rows.zip(scales.zip(sides)).enumerate()
+        {
+            if *activity != Activity::Inactive {
                 continue;
             }
+            let v = crate::problem::span_dot(
+                column.get(start..end).unwrap_or(&[]),
+                x.get(start..end).unwrap_or(&[]),
+            );
+            *ax = v;
             // The test `(l − A_j x)/‖A_j‖ > tol (1 + |l|/‖A_j‖)` multiplied through by
             // ‖A_j‖: no bound is scaled, so a bound near the largest finite value cannot
             // overflow into a test that is never true. Only the score (for the choice among
             // violated constraints) is scaled.
-            let (norm, s) = (problem.row_norm[j], problem.row_inv_norm[j]);
-            let (v, l, u) = (self.ax[j], bounds.row_lower[j], bounds.row_upper[j]);
             let below = l - v;
-            if below > tol * (norm + l.abs()) && below * s > best_score {
+            if below * s > best_score && below > tol * (norm + l.abs()) {
                 best_score = below * s;
                 best = Some((N + j, false));
             }
             let above = v - u;
-            if above > tol * (norm + u.abs()) && above * s > best_score {
+            if above * s > best_score && above > tol * (norm + u.abs()) {
                 best_score = above * s;
                 best = Some((N + j, true));
             }

@@ -72,9 +72,11 @@ pub(crate) fn axpy<T: RealField + Copy>(y: &mut [T], alpha: T, x: &[T]) {
 /// A Givens rotation `(c, s)` with `[c s; -s c] [a; b] = [r; 0]`, `|r| = √(a² + b²)`.
 ///
 /// `b = 0` gives the identity and `a = 0` an exact swap (`c = 0`, `s = 1`, `r = b`): both
-/// keep exact zeros (and the block structure of `J`) intact. Otherwise the smaller of
-/// `|a|`, `|b|` is divided by the larger, so no square is formed and nothing overflows or
-/// underflows for finite input (`r` overflows only when `√(a² + b²)` does); no `hypot`.
+/// keep exact zeros (and the block structure of `J`) intact. Otherwise `√(a² + b²)` is
+/// formed directly when `a² + b²` is a normal finite number (then no square lost accuracy
+/// to overflow or gradual underflow), and else from the ratio of the smaller to the larger
+/// of `|a|`, `|b|`, which forms no square of either: nothing overflows or underflows for
+/// finite input (`r` overflows only when `√(a² + b²)` does). No `hypot`.
 #[inline]
 pub(crate) fn givens<T: RealField + Copy>(a: T, b: T) -> (T, T, T) {
     let zero = T::zero();
@@ -84,6 +86,16 @@ pub(crate) fn givens<T: RealField + Copy>(a: T, b: T) -> (T, T, T) {
     }
     if a == zero {
         return (zero, one, b);
+    }
+    let f2 = a * a + b * b;
+    // `8 / max` is just above the smallest normal number (about `2⁻¹²⁵` in f32 and
+    // `2⁻¹⁰²¹` in f64); it folds to a constant. NaN fails both tests.
+    if let Some(max) = T::max_value() {
+        let eight: T = nalgebra::convert(8.0);
+        if f2 >= eight / max && f2 <= max {
+            let r = f2.sqrt();
+            return (a / r, b / r, r);
+        }
     }
     if a.abs() >= b.abs() {
         // |t| ≤ 1, 1 ≤ u ≤ √2; r = a u carries the sign of a.

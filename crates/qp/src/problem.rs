@@ -158,13 +158,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
                 column.get(start..end).unwrap_or(&[]),
                 x.get(start..end).unwrap_or(&[]),
             );
-            // Rows of one or two entries (the MPC's rate rows) written out: the same sums
-            // as `dot`, whose first partial sum takes the terms in this order.
-            *slot = match (row, xs) {
-                ([a0, a1], [x0, x1]) => *a0 * *x0 + *a1 * *x1,
-                ([a0], [x0]) => *a0 * *x0,
-                _ => dot(row, xs),
-            };
+            *slot = span_dot(row, xs);
         }
     }
 
@@ -267,6 +261,18 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
             primal: primal_scale,
             dual: dual_scale,
         }
+    }
+}
+
+/// `rowᵀ x` over the span of a row: rows of one or two entries (the MPC's rate rows) are
+/// written out, with the same sums as [`dot`] (whose first partial sum takes the terms in
+/// this order).
+#[inline]
+pub(crate) fn span_dot<T: RealField + Copy>(row: &[T], x: &[T]) -> T {
+    match (row, x) {
+        ([a0, a1], [x0, x1]) => *a0 * *x0 + *a1 * *x1,
+        ([a0], [x0]) => *a0 * *x0,
+        _ => dot(row, x),
     }
 }
 
