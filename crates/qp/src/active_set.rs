@@ -30,7 +30,7 @@ use crate::QpError;
 use crate::linalg::{
     axpy, col, col_mut, dot, forward_solve_lower, givens, rotate, swap_scaled, two_cols_mut,
 };
-use crate::problem::{Problem, downgrade_uncertified};
+use crate::problem::{Problem, downgrade_uncertified, span_dot};
 use crate::types::{Activity, Bounds, QpSolver, Solution, SolverKind, Status, WorkingSet};
 
 /// Settings of the dual active-set method.
@@ -122,7 +122,7 @@ pub(crate) struct ActiveSetCore<T, const N: usize, const M: usize> {
     z: SVector<T, N>,
     /// Dual step `r = R⁻¹ J₁ᵀ n`.
     step: SVector<T, N>,
-    /// `A x` in the rows that were inactive at the last search for a violated constraint.
+    /// `A x`.
     ax: SVector<T, M>,
 }
 
@@ -309,30 +309,32 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
 
     /// `d = Jᵀ n`: a row of `J` for a bound, `N` dot products for a row.
     fn compute_d(&mut self, problem: &Problem<T, N, M>, k: usize, upper: bool) {
-        let j = self.j.as_slice();
+        let columns = self.j.as_slice().chunks_exact(N.max(1));
+        let out = self.d.as_mut_slice().iter_mut().zip(columns);
+        let out = out.zip(self.jspan.iter());
         if k < N {
-            for c in 0..N {
-                let (lo, hi) = self.jspan[c];
+            for ((dc, column), &(lo, hi)) in out {
                 let v = if lo <= k && k < hi {
-                    j.get(k + c * N).copied().unwrap_or_else(T::zero)
+                    column.get(k).copied().unwrap_or_else(T::zero)
                 } else {
                     T::zero()
                 };
-                self.d[c] = if upper { -v } else { v };
+                *dc = if upper { -v } else { v };
             }
         } else {
             let (a, start) = problem.row(k - N);
             let end = start + a.len();
-            for c in 0..N {
-                let (lo, hi) = self.jspan[c];
+            for ((dc, column), &(lo, hi)) in out {
                 let (from, to) = (lo.max(start), hi.min(end));
                 let v = if from < to {
-                    let jc = col(&self.j, c).get(from..to).unwrap_or(&[]);
-                    dot(jc, a.get(from - start..).unwrap_or(&[]))
+                    span_dot(
+                        column.get(from..to).unwrap_or(&[]),
+                        a.get(from - start..to - start).unwrap_or(&[]),
+                    )
                 } else {
                     T::zero()
                 };
-                self.d[c] = if upper { -v } else { v };
+                *dc = if upper { -v } else { v };
             }
         }
     }
@@ -347,7 +349,11 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
     }
 
     fn is_dependent(&self, settings: &ActiveSetSettings<T>) -> bool {
-        let (all, tail) = self.d_norms();
+        self.is_dependent_with(settings, self.d_norms())
+    }
+
+    /// [`Self::is_dependent`] with the norms `(‖d‖², ‖d₂‖²)` of [`Self::d_norms`] given.
+    fn is_dependent_with(&self, settings: &ActiveSetSettings<T>, (all, tail): (T, T)) -> bool {
         let tol = settings.dependence_tolerance;
         // NaN counts as dependent.
         let independent = tail > tol * tol * all;
@@ -586,58 +592,39 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         let one = T::one();
         let mut best: Option<(usize, bool)> = None;
         let mut best_score = T::zero();
-        // `best_score ≥ 0` and the tolerance tests are positive, so the cheap comparison
-        // with `best_score` goes first: it rejects every satisfied constraint.
-        let vars = self.set.bounds.iter().zip(self.x.as_slice());
-        let sides = bounds.lower.as_slice().iter().zip(bounds.upper.as_slice());
-        for (i, ((activity, &xi), (&l, &u))) in vars.zip(sides).enumerate() {
-            if *activity != Activity::Inactive {
-                continue;
-            }
-            let below = l - xi;
-            if below > best_score && below > tol * (one + l.abs()) {
-                best_score = below;
-                best = Some((i, false));
-            }
-            let above = xi - u;
-            if above > best_score && above > tol * (one + u.abs()) {
-                best_score = above;
-                best = Some((i, true));
+        // Written without a branch on the activity (a pattern no predictor learns): with
+        // `l ≤ u` (checked before the iterations) at most one of `l − v`, `v − u` is
+        // positive, so the larger one is the candidate; `best_score ≥ 0` and the tolerance
+        // tests are positive, so the cheap comparison with `best_score` goes first and
+        // rejects every satisfied or active constraint.
+        for i in 0..N {
+            let (xi, l, u) = (self.x[i], bounds.lower[i], bounds.upper[i]);
+            let (below, above) = (l - xi, xi - u);
+            let upper = above > below;
+            let (v, bound) = if upper { (above, u) } else { (below, l) };
+            let candidate = (self.set.bounds[i] == Activity::Inactive) & (v > best_score);
+            if candidate && v > tol * (one + bound.abs()) {
+                best_score = v;
+                best = Some((i, upper));
             }
         }
-        // Rows: `A_j x` only for the inactive ones.
-        let x = self.x.as_slice();
-        let rows = problem.at.as_slice().chunks_exact(N.max(1));
-        let rows = rows.zip(problem.span.iter()).zip(self.set.rows.iter());
-        let rows = rows.zip(self.ax.as_mut_slice().iter_mut());
-        let scales = problem.row_norm.as_slice().iter();
-        let scales = scales.zip(problem.row_inv_norm.as_slice());
-        let sides = bounds.row_lower.as_slice().iter();
-        let sides = sides.zip(bounds.row_upper.as_slice());
-        for (j, ((((column, &(start, end)), activity), ax), ((&norm, &s), (&l, &u)))) in
-            rows.zip(scales.zip(sides)).enumerate()
-        {
-            if *activity != Activity::Inactive {
-                continue;
-            }
-            let v = crate::problem::span_dot(
-                column.get(start..end).unwrap_or(&[]),
-                x.get(start..end).unwrap_or(&[]),
-            );
-            *ax = v;
+        if M > 0 {
+            problem.a_mul(&self.x, &mut self.ax);
+        }
+        for j in 0..M {
             // The test `(l − A_j x)/‖A_j‖ > tol (1 + |l|/‖A_j‖)` multiplied through by
             // ‖A_j‖: no bound is scaled, so a bound near the largest finite value cannot
             // overflow into a test that is never true. Only the score (for the choice among
             // violated constraints) is scaled.
-            let below = l - v;
-            if below * s > best_score && below > tol * (norm + l.abs()) {
-                best_score = below * s;
-                best = Some((N + j, false));
-            }
-            let above = v - u;
-            if above * s > best_score && above > tol * (norm + u.abs()) {
-                best_score = above * s;
-                best = Some((N + j, true));
+            let (v, l, u) = (self.ax[j], bounds.row_lower[j], bounds.row_upper[j]);
+            let (below, above) = (l - v, v - u);
+            let upper = above > below;
+            let (violation, bound) = if upper { (above, u) } else { (below, l) };
+            let score = violation * problem.row_inv_norm[j];
+            let candidate = (self.set.rows[j] == Activity::Inactive) & (score > best_score);
+            if candidate && violation > tol * (problem.row_norm[j] + bound.abs()) {
+                best_score = score;
+                best = Some((N + j, upper));
             }
         }
         best
@@ -707,7 +694,8 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                 }
                 iterations += 1;
                 let q = self.q;
-                let dependent = self.is_dependent(settings);
+                let norms = self.d_norms();
+                let dependent = self.is_dependent_with(settings, norms);
                 // Dual step r = R⁻¹ d₁.
                 for a in 0..q {
                     self.step[a] = self.d[a];
@@ -758,7 +746,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                     }
                 }
                 self.z = z;
-                let (_, tail) = self.d_norms();
+                let (_, tail) = norms;
                 let slack = Self::normal_dot(problem, k, upper, &self.x) - b;
                 let t2 = (-slack).max(T::zero()) / tail;
                 if !t2.is_finite() {
