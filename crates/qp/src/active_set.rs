@@ -308,33 +308,23 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
     }
 
     /// `d = Jᵀ n`: a row of `J` for a bound, `N` dot products for a row.
+    ///
+    /// `J` is exactly zero outside the spans, so the products run over the non-zeros of
+    /// `n` without looking at the spans (no branch per column): the terms outside a span
+    /// are exact zeros (in particular `d_c = 0` exactly when the spans do not meet).
     fn compute_d(&mut self, problem: &Problem<T, N, M>, k: usize, upper: bool) {
         let columns = self.j.as_slice().chunks_exact(N.max(1));
         let out = self.d.as_mut_slice().iter_mut().zip(columns);
-        let out = out.zip(self.jspan.iter());
+        let sign = if upper { -T::one() } else { T::one() };
         if k < N {
-            for ((dc, column), &(lo, hi)) in out {
-                let v = if lo <= k && k < hi {
-                    column.get(k).copied().unwrap_or_else(T::zero)
-                } else {
-                    T::zero()
-                };
-                *dc = if upper { -v } else { v };
+            for (dc, column) in out {
+                *dc = sign * column.get(k).copied().unwrap_or_else(T::zero);
             }
         } else {
             let (a, start) = problem.row(k - N);
             let end = start + a.len();
-            for ((dc, column), &(lo, hi)) in out {
-                let (from, to) = (lo.max(start), hi.min(end));
-                let v = if from < to {
-                    span_dot(
-                        column.get(from..to).unwrap_or(&[]),
-                        a.get(from - start..to - start).unwrap_or(&[]),
-                    )
-                } else {
-                    T::zero()
-                };
-                *dc = if upper { -v } else { v };
+            for (dc, column) in out {
+                *dc = sign * span_dot(a, column.get(start..end).unwrap_or(&[]));
             }
         }
     }
