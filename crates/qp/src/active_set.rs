@@ -329,6 +329,27 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         }
     }
 
+    /// The primal step `z = J₂ d₂` (only the columns with `d_c ≠ 0`, over their spans).
+    fn primal_step(&mut self) {
+        let z = self.z.as_mut_slice();
+        z.fill(T::zero());
+        // The columns with `d_c ≠ 0` are listed first (without a branch per column: in
+        // the MPC they are scattered among the others in no pattern a predictor learns).
+        let mut nonzero = [0usize; N];
+        let mut count = 0usize;
+        for c in self.q..N {
+            if let Some(slot) = nonzero.get_mut(count) {
+                *slot = c;
+            }
+            count += usize::from(self.d[c] != T::zero());
+        }
+        for &c in nonzero.get(..count).unwrap_or(&[]) {
+            let (lo, hi) = self.jspan.get(c).copied().unwrap_or((0, N));
+            let column = col(&self.j, c).get(lo..hi).unwrap_or(&[]);
+            axpy(z.get_mut(lo..).unwrap_or(&mut []), self.d[c], column);
+        }
+    }
+
     /// `(‖d‖², ‖d₂‖²)` with `d₂` the entries `q..N`.
     fn d_norms(&self) -> (T, T) {
         let d = self.d.as_slice();
@@ -728,14 +749,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                     continue;
                 }
                 // Primal step z = J₂ d₂.
-                let mut z = SVector::<T, N>::zeros();
-                for c in q..N {
-                    let dc = self.d[c];
-                    if dc != T::zero() {
-                        self.jcol_axpy(c, dc, &mut z);
-                    }
-                }
-                self.z = z;
+                self.primal_step();
                 let (_, tail) = norms;
                 let slack = Self::normal_dot(problem, k, upper, &self.x) - b;
                 let t2 = (-slack).max(T::zero()) / tail;
