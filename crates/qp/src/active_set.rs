@@ -603,18 +603,20 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         let one = T::one();
         let mut best: Option<(usize, bool)> = None;
         let mut best_score = T::zero();
-        // Written without a branch on the activity (a pattern no predictor learns): with
-        // `l ≤ u` (checked before the iterations) at most one of `l − v`, `v − u` is
-        // positive, so the larger one is the candidate; `best_score ≥ 0` and the tolerance
-        // tests are positive, so the cheap comparison with `best_score` goes first and
-        // rejects every satisfied or active constraint.
+        // With `l ≤ u` (checked before the iterations) at most one of `l − v`, `v − u` is
+        // positive, so the larger one is the candidate. `best_score ≥ 0` and the tolerance
+        // tests are positive, so the comparison with `best_score` goes first: it rejects
+        // nearly every constraint (satisfied or active) with one well-predicted branch,
+        // where a test of the activity first would branch in no pattern a predictor learns.
         for i in 0..N {
             let (xi, l, u) = (self.x[i], bounds.lower[i], bounds.upper[i]);
             let (below, above) = (l - xi, xi - u);
             let upper = above > below;
             let (v, bound) = if upper { (above, u) } else { (below, l) };
-            let candidate = (self.set.bounds[i] == Activity::Inactive) & (v > best_score);
-            if candidate && v > tol * (one + bound.abs()) {
+            if v > best_score
+                && self.set.bounds[i] == Activity::Inactive
+                && v > tol * (one + bound.abs())
+            {
                 best_score = v;
                 best = Some((i, upper));
             }
@@ -632,8 +634,10 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             let upper = above > below;
             let (violation, bound) = if upper { (above, u) } else { (below, l) };
             let score = violation * problem.row_inv_norm[j];
-            let candidate = (self.set.rows[j] == Activity::Inactive) & (score > best_score);
-            if candidate && violation > tol * (problem.row_norm[j] + bound.abs()) {
+            if score > best_score
+                && self.set.rows[j] == Activity::Inactive
+                && violation > tol * (problem.row_norm[j] + bound.abs())
+            {
                 best_score = score;
                 best = Some((N + j, upper));
             }
