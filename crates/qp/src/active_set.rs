@@ -404,8 +404,8 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             self.d[q] = self.d[l];
             self.d[l] = T::zero();
         }
-        let rcol = col_mut(&mut self.r, q);
-        for (dst, src) in rcol.iter_mut().zip(self.d.iter()).take(q + 1) {
+        let rcol = col_mut(&mut self.r, q).iter_mut();
+        for (dst, src) in rcol.zip(self.d.as_slice()).take(q + 1) {
             *dst = *src;
         }
         if let (Some(a), Some(u), Some(m)) = (
