@@ -152,7 +152,11 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
     pub(crate) fn a_mul(&self, x: &SVector<T, N>, out: &mut SVector<T, M>) {
         let x = x.as_slice();
         let rows = self.at.as_slice().chunks_exact(N.max(1));
-        let out = out.as_mut_slice().iter_mut().zip(rows).zip(self.span.iter());
+        let out = out
+            .as_mut_slice()
+            .iter_mut()
+            .zip(rows)
+            .zip(self.span.iter());
         for ((slot, column), &(start, end)) in out {
             let (row, xs) = (
                 column.get(start..end).unwrap_or(&[]),
