@@ -73,10 +73,11 @@ pub(crate) fn axpy<T: RealField + Copy>(y: &mut [T], alpha: T, x: &[T]) {
 ///
 /// `b = 0` gives the identity and `a = 0` an exact swap (`c = 0`, `s = 1`, `r = b`): both
 /// keep exact zeros (and the block structure of `J`) intact. Otherwise `√(a² + b²)` is
-/// formed directly when `a² + b²` is a normal finite number (then no square lost accuracy
-/// to overflow or gradual underflow), and else from the ratio of the smaller to the larger
-/// of `|a|`, `|b|`, which forms no square of either: nothing overflows or underflows for
-/// finite input (`r` overflows only when `√(a² + b²)` does). No `hypot`.
+/// formed directly when `a² + b²` is a normal finite number (nothing overflowed, and what a
+/// square may have lost to gradual underflow is below the rounding of the sum), and else
+/// from the ratio of the smaller to the larger of `|a|`, `|b|`, which forms no square of
+/// either: nothing overflows or underflows for finite input (`r` overflows only when
+/// `√(a² + b²)` does). No `hypot`.
 #[inline]
 pub(crate) fn givens<T: RealField + Copy>(a: T, b: T) -> (T, T, T) {
     let zero = T::zero();
