@@ -5,9 +5,10 @@
 //! method keeps `J = L⁻ᵀ Q` and an upper-triangular `R` (`q × q`) with
 //! `Jᵀ N_A = [R; 0]`. Then `H⁻¹ = J Jᵀ`, the primal step for a new normal `n` is
 //! `z = J₂ J₂ᵀ n`, and the dual step is `r = R⁻¹ J₁ᵀ n` (`J₁`: first `q` columns).
-//! Adding a constraint rotates `Jᵀ n` into `R` with `N − q − 1` Givens rotations of columns
-//! of `J`; dropping one restores the triangle of `R` with Givens rotations. Each costs
-//! `O(N²)`; no `N × N` temporary is ever formed.
+//! Adding a constraint rotates `Jᵀ n` into `R` with at most `N − q − 1` Givens rotations of
+//! columns of `J` (one per further non-zero entry of `J₂ᵀ n`); dropping one restores the
+//! triangle of `R` with Givens rotations. Each costs `O(N²)`; no `N × N` temporary is ever
+//! formed.
 //!
 //! # Simple bounds
 //! A bound `x_i ≥ l_i` has normal `e_i`, so `Jᵀ n` is row `i` of `J` (`O(N)`, no product),
@@ -26,8 +27,10 @@
 use nalgebra::{RealField, SMatrix, SVector};
 
 use crate::QpError;
-use crate::linalg::{axpy, col, col_mut, dot, forward_solve_lower, givens, rotate, two_cols_mut};
-use crate::problem::{Problem, downgrade_uncertified};
+use crate::linalg::{
+    axpy, col, col_mut, dot, forward_solve_lower, givens, rotate, swap_scaled, two_cols_mut,
+};
+use crate::problem::{Problem, downgrade_uncertified, span_dot};
 use crate::types::{Activity, Bounds, QpSolver, Solution, SolverKind, Status, WorkingSet};
 
 /// Settings of the dual active-set method.
@@ -281,45 +284,69 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         };
         let (lo, hi) = (la.min(lb), ha.max(hb));
         let (ca, cb) = two_cols_mut(&mut self.j, a, b);
+        if cs == T::zero() {
+            // An exact swap (with a sign): moves over the two spans, no arithmetic beyond
+            // the sign, and the supports swap too. Disjoint spans (columns of different
+            // blocks) are moved one at a time, not over the gap between them.
+            if ha <= lb || hb <= la {
+                for (l, h) in [(la, ha), (lb, hb)] {
+                    if let (Some(ra), Some(rb)) = (ca.get_mut(l..h), cb.get_mut(l..h)) {
+                        swap_scaled(ra, rb, sn);
+                    }
+                }
+            } else if let (Some(ra), Some(rb)) = (ca.get_mut(lo..hi), cb.get_mut(lo..hi)) {
+                swap_scaled(ra, rb, sn);
+            }
+            self.jspan.swap(a, b);
+            return;
+        }
         if let (Some(ra), Some(rb)) = (ca.get_mut(lo..hi), cb.get_mut(lo..hi)) {
             rotate(ra, rb, cs, sn);
         }
-        if cs == T::zero() {
-            // An exact swap (with a sign): the supports swap too.
-            self.jspan.swap(a, b);
-        } else {
-            self.jspan[a] = (lo, hi);
-            self.jspan[b] = (lo, hi);
-        }
+        self.jspan[a] = (lo, hi);
+        self.jspan[b] = (lo, hi);
     }
 
     /// `d = Jᵀ n`: a row of `J` for a bound, `N` dot products for a row.
+    ///
+    /// `J` is exactly zero outside the spans, so the products run over the non-zeros of
+    /// `n` without looking at the spans (no branch per column): the terms outside a span
+    /// are exact zeros (in particular `d_c = 0` exactly when the spans do not meet).
     fn compute_d(&mut self, problem: &Problem<T, N, M>, k: usize, upper: bool) {
-        let j = self.j.as_slice();
+        let columns = self.j.as_slice().chunks_exact(N.max(1));
+        let out = self.d.as_mut_slice().iter_mut().zip(columns);
+        let sign = if upper { -T::one() } else { T::one() };
         if k < N {
-            for c in 0..N {
-                let (lo, hi) = self.jspan[c];
-                let v = if lo <= k && k < hi {
-                    j.get(k + c * N).copied().unwrap_or_else(T::zero)
-                } else {
-                    T::zero()
-                };
-                self.d[c] = if upper { -v } else { v };
+            for (dc, column) in out {
+                *dc = sign * column.get(k).copied().unwrap_or_else(T::zero);
             }
         } else {
             let (a, start) = problem.row(k - N);
             let end = start + a.len();
-            for c in 0..N {
-                let (lo, hi) = self.jspan[c];
-                let (from, to) = (lo.max(start), hi.min(end));
-                let v = if from < to {
-                    let jc = col(&self.j, c).get(from..to).unwrap_or(&[]);
-                    dot(jc, a.get(from - start..).unwrap_or(&[]))
-                } else {
-                    T::zero()
-                };
-                self.d[c] = if upper { -v } else { v };
+            for (dc, column) in out {
+                *dc = sign * span_dot(a, column.get(start..end).unwrap_or(&[]));
             }
+        }
+    }
+
+    /// The primal step `z = J₂ d₂` (only the columns with `d_c ≠ 0`, over their spans).
+    fn primal_step(&mut self) {
+        let z = self.z.as_mut_slice();
+        z.fill(T::zero());
+        // The columns with `d_c ≠ 0` are listed first (without a branch per column: in
+        // the MPC they are scattered among the others in no pattern a predictor learns).
+        let mut nonzero = [0usize; N];
+        let mut count = 0usize;
+        for c in self.q..N {
+            if let Some(slot) = nonzero.get_mut(count) {
+                *slot = c;
+            }
+            count += usize::from(self.d[c] != T::zero());
+        }
+        for &c in nonzero.get(..count).unwrap_or(&[]) {
+            let (lo, hi) = self.jspan.get(c).copied().unwrap_or((0, N));
+            let column = col(&self.j, c).get(lo..hi).unwrap_or(&[]);
+            axpy(z.get_mut(lo..).unwrap_or(&mut []), self.d[c], column);
         }
     }
 
@@ -333,7 +360,11 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
     }
 
     fn is_dependent(&self, settings: &ActiveSetSettings<T>) -> bool {
-        let (all, tail) = self.d_norms();
+        self.is_dependent_with(settings, self.d_norms())
+    }
+
+    /// [`Self::is_dependent`] with the norms `(‖d‖², ‖d₂‖²)` of [`Self::d_norms`] given.
+    fn is_dependent_with(&self, settings: &ActiveSetSettings<T>, (all, tail): (T, T)) -> bool {
         let tol = settings.dependence_tolerance;
         // NaN counts as dependent.
         let independent = tail > tol * tol * all;
@@ -346,14 +377,35 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         if q >= N {
             return false;
         }
-        for c in ((q + 1)..N).rev() {
-            let (cs, sn, rr) = givens(self.d[c - 1], self.d[c]);
-            self.rotate_j(c - 1, c, cs, sn);
-            self.d[c - 1] = rr;
-            self.d[c] = T::zero();
+        // The columns `q..N` of `J` are only an orthonormal basis of the null space of the
+        // active normals: their order and any rotation among them are free. So only the
+        // columns with `d_c ≠ 0` are rotated (pairwise, from the last one upwards), and the
+        // one left is moved to position `q` by an exact swap; the columns with `d_c = 0`
+        // (in the MPC, those of the other axes and those whose span misses the constraint)
+        // are not touched at all.
+        let mut last: Option<usize> = None;
+        for c in (q..N).rev() {
+            let dc = self.d[c];
+            if dc == T::zero() {
+                continue;
+            }
+            if let Some(l) = last {
+                let (cs, sn, rr) = givens(dc, self.d[l]);
+                self.rotate_j(c, l, cs, sn);
+                self.d[c] = rr;
+                self.d[l] = T::zero();
+            }
+            last = Some(c);
         }
-        let rcol = col_mut(&mut self.r, q);
-        for (dst, src) in rcol.iter_mut().zip(self.d.iter()).take(q + 1) {
+        if let Some(l) = last
+            && l != q
+        {
+            self.rotate_j(q, l, T::zero(), T::one());
+            self.d[q] = self.d[l];
+            self.d[l] = T::zero();
+        }
+        let rcol = col_mut(&mut self.r, q).iter_mut();
+        for (dst, src) in rcol.zip(self.d.as_slice()).take(q + 1) {
             *dst = *src;
         }
         if let (Some(a), Some(u), Some(m)) = (
@@ -526,6 +578,10 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
     /// Solves `R v = rhs` in place in the leading `q` entries (column-oriented).
     fn back_solve_r(r: &SMatrix<T, N, N>, v: &mut SVector<T, N>, q: usize) {
         for c in (0..q).rev() {
+            // An exact zero stays one (in the MPC: the slots of the other axes).
+            if v[c] == T::zero() {
+                continue;
+            }
             let rc = col(r, c);
             let diag = rc.get(c).copied().unwrap_or_else(T::one);
             let vc = v[c] / diag;
@@ -547,44 +603,43 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         let one = T::one();
         let mut best: Option<(usize, bool)> = None;
         let mut best_score = T::zero();
+        // With `l ≤ u` (checked before the iterations) at most one of `l − v`, `v − u` is
+        // positive, so the larger one is the candidate. `best_score ≥ 0` and the tolerance
+        // tests are positive, so the comparison with `best_score` goes first: it rejects
+        // nearly every constraint (satisfied or active) with one well-predicted branch,
+        // where a test of the activity first would branch in no pattern a predictor learns.
         for i in 0..N {
-            if self.set.bounds[i] != Activity::Inactive {
-                continue;
-            }
             let (xi, l, u) = (self.x[i], bounds.lower[i], bounds.upper[i]);
-            let below = l - xi;
-            if below > tol * (one + l.abs()) && below > best_score {
-                best_score = below;
-                best = Some((i, false));
-            }
-            let above = xi - u;
-            if above > tol * (one + u.abs()) && above > best_score {
-                best_score = above;
-                best = Some((i, true));
+            let (below, above) = (l - xi, xi - u);
+            let upper = above > below;
+            let (v, bound) = if upper { (above, u) } else { (below, l) };
+            if v > best_score
+                && self.set.bounds[i] == Activity::Inactive
+                && v > tol * (one + bound.abs())
+            {
+                best_score = v;
+                best = Some((i, upper));
             }
         }
         if M > 0 {
             problem.a_mul(&self.x, &mut self.ax);
         }
         for j in 0..M {
-            if self.set.rows[j] != Activity::Inactive {
-                continue;
-            }
             // The test `(l − A_j x)/‖A_j‖ > tol (1 + |l|/‖A_j‖)` multiplied through by
             // ‖A_j‖: no bound is scaled, so a bound near the largest finite value cannot
             // overflow into a test that is never true. Only the score (for the choice among
             // violated constraints) is scaled.
-            let (norm, s) = (problem.row_norm[j], problem.row_inv_norm[j]);
             let (v, l, u) = (self.ax[j], bounds.row_lower[j], bounds.row_upper[j]);
-            let below = l - v;
-            if below > tol * (norm + l.abs()) && below * s > best_score {
-                best_score = below * s;
-                best = Some((N + j, false));
-            }
-            let above = v - u;
-            if above > tol * (norm + u.abs()) && above * s > best_score {
-                best_score = above * s;
-                best = Some((N + j, true));
+            let (below, above) = (l - v, v - u);
+            let upper = above > below;
+            let (violation, bound) = if upper { (above, u) } else { (below, l) };
+            let score = violation * problem.row_inv_norm[j];
+            if score > best_score
+                && self.set.rows[j] == Activity::Inactive
+                && violation > tol * (problem.row_norm[j] + bound.abs())
+            {
+                best_score = score;
+                best = Some((N + j, upper));
             }
         }
         best
@@ -654,7 +709,8 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                 }
                 iterations += 1;
                 let q = self.q;
-                let dependent = self.is_dependent(settings);
+                let norms = self.d_norms();
+                let dependent = self.is_dependent_with(settings, norms);
                 // Dual step r = R⁻¹ d₁.
                 for a in 0..q {
                     self.step[a] = self.d[a];
@@ -697,15 +753,8 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                     continue;
                 }
                 // Primal step z = J₂ d₂.
-                let mut z = SVector::<T, N>::zeros();
-                for c in q..N {
-                    let dc = self.d[c];
-                    if dc != T::zero() {
-                        self.jcol_axpy(c, dc, &mut z);
-                    }
-                }
-                self.z = z;
-                let (_, tail) = self.d_norms();
+                self.primal_step();
+                let (_, tail) = norms;
                 let slack = Self::normal_dot(problem, k, upper, &self.x) - b;
                 let t2 = (-slack).max(T::zero()) / tail;
                 if !t2.is_finite() {
