@@ -219,9 +219,10 @@ where
     /// condensing, no factorization, all matrices zero) and `settings` are stored
     /// unchecked; it exists as the initial value of storage that [`Mpc::reinit`] then
     /// fills in place.
-    // Out of line: keeps its temporaries (or its by-value result) out of the
-    // caller's frame on the construction path (`construction_stack_bytes`).
-    #[inline(never)]
+    // Inlined into its caller, which builds the controller in place: as a call of its own
+    // its frame held a second copy of the solver (measured with the size-first firmware
+    // profile: `construction_stack_bytes` 228 804 B out of line, 167 164 B inlined).
+    #[inline(always)]
     pub fn unconfigured(settings: MpcSettings<T>) -> Self {
         let [min_x, min_y, min_z] = settings.acceleration_min;
         let [max_x, max_y, max_z] = settings.acceleration_max;
