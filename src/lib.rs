@@ -18,6 +18,11 @@
 //! here (20 inner ticks per outer tick) and [`CascadeSettings::inner_ticks_per_outer`] sets
 //! it.
 //!
+//! Firmware that runs the MPC in a lower-priority task than the attitude loop takes the
+//! two loops apart with [`FlightController::split_mut`]: [`OuterLoop::tick`] every `T_s`,
+//! [`InnerLoop::tick`] every inner period, and the [`Setpoint`] (a small `Copy` value)
+//! handed from one to the other; [`FlightController::step`] is exactly the two in turn.
+//!
 //! # Real-time safety
 //! - No heap, no `alloc`: every buffer is a fixed-size `nalgebra` matrix inside the
 //!   controller, sized by const generics (`HORIZON`, `NV = 3·HORIZON`).

@@ -55,8 +55,11 @@ pub struct InnerOutput<T: RealField + Copy> {
     pub faults: Faults,
 }
 
-/// The outer loop: the translational MPC and the flatness mapping. Built as part of a
-/// [`FlightController`](crate::FlightController); see the [module docs](self).
+/// The outer loop: the translational MPC, eq. (8)–(10), and the flatness mapping,
+/// eq. (11)–(13), every `T_s`. Built as part of a
+/// [`FlightController`](crate::FlightController) and handed out by
+/// [`FlightController::split_mut`](crate::FlightController::split_mut); its output, the
+/// [`Setpoint`], is held until its next tick.
 #[derive(Clone, Debug)]
 pub struct OuterLoop<
     T: RealField + Copy,
@@ -179,9 +182,10 @@ where
     }
 }
 
-/// The inner loop: the attitude controller of eq. (14)–(21) (ASMC or the SMC baseline).
-/// Built as part of a [`FlightController`](crate::FlightController); see the
-/// [module docs](self).
+/// The inner loop: the attitude controller of eq. (14)–(21) (ASMC or the SMC baseline),
+/// every inner period, tracking the latest [`Setpoint`]. Built as part of a
+/// [`FlightController`](crate::FlightController) and handed out by
+/// [`FlightController::split_mut`](crate::FlightController::split_mut).
 #[derive(Clone, Debug)]
 pub struct InnerLoop<T: RealField + Copy> {
     pub(crate) attitude: AttitudeController<T>,
