@@ -4,30 +4,11 @@
 //! size-optimized firmware build they become out-of-line calls with a `dot` per entry
 //! (measured: the largest single cost of a paper outer tick with `opt-level = "s"`). These
 //! loops are the same arithmetic on contiguous columns with four partial sums, which costs
-//! about the same at every optimization level. No allocation, no indexing that can panic.
+//! about the same at every optimization level (the dot product is `kestrel-qp`'s). No
+//! allocation, no indexing that can panic.
 
+use kestrel_qp::dot;
 use nalgebra::{RealField, SMatrix, SVector};
-
-/// `aᵀ b` with four partial sums (the shorter slice decides the length).
-#[inline]
-pub(crate) fn dot<T: RealField + Copy>(a: &[T], b: &[T]) -> T {
-    let zero = T::zero();
-    let (mut s0, mut s1, mut s2, mut s3) = (zero, zero, zero, zero);
-    let mut ca = a.chunks_exact(4);
-    let mut cb = b.chunks_exact(4);
-    for (x, y) in (&mut ca).zip(&mut cb) {
-        if let ([x0, x1, x2, x3], [y0, y1, y2, y3]) = (x, y) {
-            s0 += *x0 * *y0;
-            s1 += *x1 * *y1;
-            s2 += *x2 * *y2;
-            s3 += *x3 * *y3;
-        }
-    }
-    for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
-        s0 += *x * *y;
-    }
-    (s0 + s1) + (s2 + s3)
-}
 
 /// `Mᵀ x` (one column dot product per entry); equal to `M x` for a symmetric `M`.
 #[inline]

@@ -165,6 +165,7 @@ pub use active_set::{ActiveSetSettings, ActiveSetSolver};
 pub use admm::{AdmmSettings, AdmmSolver};
 pub use error::QpError;
 pub use fallback::{FallbackSettings, FallbackSolver};
+pub use linalg::dot;
 pub use types::{
     Activity, BOUND_INFINITY, Bounds, Certificate, KktResiduals, QpSolver, Solution, SolverKind,
     Status, WorkingSet,

@@ -38,9 +38,11 @@ pub(crate) fn two_cols_mut<T, const R: usize, const C: usize>(
     }
 }
 
-/// `aᵀ b` with four partial sums (shorter slice decides the length).
+/// `aᵀ b` with four partial sums (the shorter slice decides the length): the dot product
+/// every kernel of the solvers uses, exported for callers that form QP data each tick
+/// (`kestrel-mpc`) so that they run the same loop. No allocation, no panic.
 #[inline]
-pub(crate) fn dot<T: RealField + Copy>(a: &[T], b: &[T]) -> T {
+pub fn dot<T: RealField + Copy>(a: &[T], b: &[T]) -> T {
     let zero = T::zero();
     let n = a.len().min(b.len());
     let (a, b) = (a.get(..n).unwrap_or(&[]), b.get(..n).unwrap_or(&[]));
