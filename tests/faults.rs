@@ -528,6 +528,29 @@ fn nan_attitude_with_huge_body_rate_gives_a_finite_torque() {
     });
 }
 
+#[test]
+fn implausible_attitude_does_not_mask_an_implausible_position() {
+    with_large_stack(|| {
+        let mut c = controller::<f64>(ControllerKind::Asmc);
+        let mut bad = State::hover_at(hover_point());
+        bad.attitude.x = 1e4; // beyond the default 1e3 rad
+        bad.position.x = 1e6; // beyond the default 1e4 m
+        let out = c.step(&bad, &Ref64::hold(hover_point(), 0.0));
+        assert!(out.outer_ran);
+        // Both checks apply: the attitude loop gives zero torque, and the outer loop does
+        // not run the QP on the implausible position (its safe acceleration instead).
+        assert_eq!(out.faults.input, Some(kestrel::InputFault::Attitude));
+        assert_eq!(out.outer.mpc, None);
+        assert_eq!(out.outer.acceleration, Vector3::zeros());
+        assert_eq!(out.command.torque, Vector3::zeros());
+        // The outer loop used alone reports its own fault.
+        let (outer, _) = c.split_mut();
+        let alone = outer.tick(&bad, &Ref64::hold(hover_point(), 0.0));
+        assert_eq!(alone.faults.input, Some(kestrel::InputFault::Position));
+        assert_eq!(alone.decision.mpc, None);
+    });
+}
+
 // ---------------------------------------------------------------------------------------
 // Closed loop against the plant.
 
