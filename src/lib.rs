@@ -27,8 +27,8 @@
 //! - No heap, no `alloc`: every buffer is a fixed-size `nalgebra` matrix inside the
 //!   controller, sized by const generics (`HORIZON`, `NV = 3·HORIZON`).
 //! - Bounded time: the outer tick is a fixed amount of linear algebra plus one QP solve
-//!   whose active-set and ADMM iteration caps bound it; the inner tick is a fixed number of
-//!   floating-point operations.
+//!   whose active-set and ADMM iteration caps bound it ([`CascadeSettings::qp`]); the inner
+//!   tick is a fixed number of floating-point operations.
 //! - Never panics: a non-finite measurement or reference, an attitude near the Euler
 //!   singularity, or a QP that fails gives a defined command (see [`FlightController::step`])
 //!   and a [`Faults`] report; good input afterwards recovers on its own.
@@ -111,6 +111,11 @@ pub struct CascadeSettings<T: RealField + Copy> {
     /// Inner ticks per outer tick, ≥ 1. The inner period is `T_s / inner_ticks_per_outer`.
     /// Default: 20 (1 kHz with `T_s = 0.02 s`).
     pub inner_ticks_per_outer: u32,
+    /// The MPC's QP solvers (per axis on the default path): the active set's iteration cap
+    /// and tolerances, and those of the ADMM fallback. The caps bound the outer tick's
+    /// time; firmware sizes them for its outer period (see `docs/firmware.md`).
+    /// Default: [`FallbackSettings::default`].
+    pub qp: FallbackSettings<T>,
 }
 
 impl<T: RealField + Copy> CascadeSettings<T> {
@@ -126,6 +131,7 @@ impl<T: RealField + Copy> CascadeSettings<T> {
                 ControllerKind::Smc => AsmcSettings::smc(),
             },
             inner_ticks_per_outer: 20,
+            qp: FallbackSettings::default(),
         }
     }
 
@@ -399,7 +405,8 @@ where
     ///
     /// # Errors
     /// In this order: [`CascadeError::ZeroInnerTicks`]; an MPC setting out of range
-    /// ([`CascadeError::Mpc`]); [`CascadeError::Flatness`];
+    /// ([`CascadeError::Mpc`]); a QP solver setting out of range
+    /// ([`CascadeError::Mpc`] with [`MpcError::Solver`]); [`CascadeError::Flatness`];
     /// [`CascadeError::InconsistentLimits`]; [`CascadeError::Attitude`]; a condensed
     /// Hessian that is not positive definite or a failed QP factorization
     /// ([`CascadeError::Mpc`]).
@@ -408,7 +415,7 @@ where
         controller
             .outer
             .mpc
-            .reinit(settings.mpc, FallbackSettings::default())
+            .reinit(settings.mpc, settings.qp)
             .map_err(CascadeError::Mpc)?;
         Ok(controller)
     }
@@ -455,7 +462,8 @@ where
     ///
     /// # Errors
     /// [`CascadeError::ZeroInnerTicks`], an MPC setting out of range
-    /// ([`CascadeError::Mpc`]), [`CascadeError::Flatness`],
+    /// ([`CascadeError::Mpc`]), a QP solver setting out of range ([`CascadeError::Mpc`]
+    /// with [`MpcError::Solver`]), [`CascadeError::Flatness`],
     /// [`CascadeError::InconsistentLimits`], [`CascadeError::Attitude`], in this order.
     pub fn unconfigured(settings: &CascadeSettings<T>) -> Result<Self, CascadeError> {
         match Self::validated_parts(settings) {
@@ -480,7 +488,7 @@ where
         let outer = &mut self.outer;
         outer
             .mpc
-            .reinit(settings.mpc, FallbackSettings::default())
+            .reinit(settings.mpc, settings.qp)
             .map_err(CascadeError::Mpc)?;
         outer.flatness = flatness;
         outer.last_acceleration = Vector3::zeros();
@@ -510,6 +518,10 @@ where
             return Err(CascadeError::ZeroInnerTicks);
         }
         settings.mpc.validate().map_err(CascadeError::Mpc)?;
+        settings
+            .qp
+            .validate()
+            .map_err(|e| CascadeError::Mpc(MpcError::Solver(e)))?;
         let flatness_settings = FlatnessSettings {
             mass: settings.vehicle.mass,
             gravity: settings.vehicle.gravity,

@@ -551,6 +551,42 @@ fn implausible_attitude_does_not_mask_an_implausible_position() {
     });
 }
 
+#[test]
+fn qp_iteration_caps_of_the_cascade_settings_bound_the_solve() {
+    with_large_stack(|| {
+        // A 2 m step needs 26 active-set iterations on the x axis; cap them at 3 per axis
+        // and the ADMM fallback at 20: the tick stops at the caps and applies a command in
+        // the box (the fallback's answer, reported), instead of iterating on.
+        let mut settings = paper(ControllerKind::Asmc);
+        settings.qp.active_set.max_iterations = 3;
+        settings.qp.admm.max_iterations = 20;
+        let mut c = PaperFlightController::<f64>::new(&settings).unwrap();
+        let hover = hover_point::<f64>();
+        let out = c.step(
+            &State::hover_at(hover),
+            &Ref64::hold(hover + Vector3::new(2.0, 0.0, 0.0), 0.0),
+        );
+        let mpc = out
+            .outer
+            .mpc
+            .expect("the capped solve is an answer, not a fault");
+        assert_eq!(mpc.active_set_outcome.0, Status::MaxIterations);
+        assert!(mpc.active_set_outcome.1 <= 3 * 3, "{mpc:?}");
+        assert_eq!(mpc.solver, kestrel::kestrel_qp::SolverKind::Admm);
+        assert!(mpc.iterations <= 3 * 20, "{mpc:?}");
+        assert!(out.outer.acceleration.x > 0.0 && out.outer.acceleration.amax() <= 4.0 + 1e-9);
+        assert!(out.faults.is_empty(), "{:?}", out.faults);
+
+        // A cap of zero is rejected when the cascade is built.
+        let mut zero = paper(ControllerKind::Asmc);
+        zero.qp.active_set.max_iterations = 0;
+        assert!(matches!(
+            PaperFlightController::<f64>::new(&zero),
+            Err(CascadeError::Mpc(MpcError::Solver(_)))
+        ));
+    });
+}
+
 // ---------------------------------------------------------------------------------------
 // Closed loop against the plant.
 
