@@ -58,7 +58,9 @@ fn main() -> Result<()> {
     };
     let mut scenario = Scenario::paper()?;
     if scenario.sensor_noise.enabled {
-        return Err("the paper scenario has sensor noise on: logged states are not measurements".into());
+        return Err(
+            "the paper scenario has sensor noise on: logged states are not measurements".into(),
+        );
     }
     let rates = scenario.rates;
     let inner_period = rates.inner_period();
@@ -71,7 +73,9 @@ fn main() -> Result<()> {
     scenario.duration = WINDOWS.iter().map(|(s, l)| s + l).fold(0.0, f64::max) + 0.1;
     let paper64 = CascadeSettings::<f64>::paper(kind);
     if cascade_settings::<f64>(&scenario, sim_kind) != paper64 {
-        eprintln!("note: the scenario's cascade settings differ from CascadeSettings::paper({kind:?}) (the recording loop uses the scenario's; the replays use paper())");
+        eprintln!(
+            "note: the scenario's cascade settings differ from CascadeSettings::paper({kind:?}) (the recording loop uses the scenario's; the replays use paper())"
+        );
     }
     let result = run::run(&scenario, sim_kind)?;
     if !result.summary.in_control {
@@ -154,7 +158,8 @@ fn main() -> Result<()> {
         );
     }
     eprintln!(
-        "largest |host f32 - host f64| per GF channel [U_z N, tau_phi, tau_theta, tau_psi N m]: {:.3e} {:.3e} {:.3e} {:.3e}", deviation[0], deviation[1], deviation[2], deviation[3]
+        "largest |host f32 - host f64| per GF channel [U_z N, tau_phi, tau_theta, tau_psi N m]: {:.3e} {:.3e} {:.3e} {:.3e}",
+        deviation[0], deviation[1], deviation[2], deviation[3]
     );
     fs::write(&out, &bytes)?;
     eprintln!("wrote {} bytes to {out}", bytes.len());

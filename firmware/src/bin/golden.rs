@@ -130,153 +130,155 @@ fn main() -> ! {
     let mut ticks_total = 0u32;
     let mut windows_total = 0u32;
     for (file, &data) in GOLDEN.iter().enumerate() {
-    let mut r = Reader { data, at: 0 };
-    if r.bytes::<4>() != Some(*b"KGV1") {
-        fail(format_args!("golden file {file}: bad magic"))
-    }
-    let (Some(horizon), Some(per_outer), Some(windows), Some(inner_period), Some(kind)) =
-        (r.u32(), r.u32(), r.u32(), r.f32(), r.u32())
-    else {
-        truncated()
-    };
-    let kind = match kind {
-        0 => ControllerKind::Asmc,
-        1 => ControllerKind::Smc,
-        other => fail(format_args!("golden file {file}: unknown controller {other}")),
-    };
-    let settings = CascadeSettings::<f32>::paper(kind);
-    if horizon as usize != PAPER_HORIZON
-        || per_outer != settings.inner_ticks_per_outer
-        || (inner_period - settings.inner_period()).abs() > 1e-6 * inner_period
-    {
-        fail(format_args!(
-            "golden file {file} is for another cascade (N = {horizon}, R = {per_outer})"
-        ))
-    }
-    windows_total += windows;
-    for window in 0..windows {
-        let (Some(ticks), Some(start)) = (r.u32(), r.f32()) else {
-            truncated()
-        };
-        let outer_ticks = ticks.div_ceil(per_outer) as usize;
-        let references = r.at;
-        r.at += (outer_ticks + PAPER_HORIZON - 1) * REFERENCE_BYTES;
-        if data.len() < r.at + ticks as usize * TICK_BYTES {
-            truncated()
+        let mut r = Reader { data, at: 0 };
+        if r.bytes::<4>() != Some(*b"KGV1") {
+            fail(format_args!("golden file {file}: bad magic"))
         }
-        let Ok(mut controller) = PaperFlightController::<f32>::new(&settings) else {
-            fail(format_args!("the paper cascade settings were rejected"))
+        let (Some(horizon), Some(per_outer), Some(windows), Some(inner_period), Some(kind)) =
+            (r.u32(), r.u32(), r.u32(), r.f32(), r.u32())
+        else {
+            truncated()
         };
-        let mut reference = Reference::<f32, PAPER_HORIZON>::hold(Vector3::zeros(), 0.0);
-        let ticks = if trace_mode {
-            ticks.min(TRACE_TICKS)
-        } else {
-            ticks
+        let kind = match kind {
+            0 => ControllerKind::Asmc,
+            1 => ControllerKind::Smc,
+            other => fail(format_args!(
+                "golden file {file}: unknown controller {other}"
+            )),
         };
-        for k in 0..ticks {
-            let outer_due = k % per_outer == 0;
-            if outer_due {
-                let j = (k / per_outer) as usize;
-                reference.preview = ReferencePreview::from_fn(|i| {
-                    let mut at = Reader {
-                        data,
-                        at: references + (j + i) * REFERENCE_BYTES,
-                    };
-                    let nan = Vector3::repeat(f32::NAN);
-                    (at.vector().unwrap_or(nan), at.vector().unwrap_or(nan))
-                });
-            }
-            let (Some(p), Some(v), Some(eta), Some(omega)) =
-                (r.vector(), r.vector(), r.vector(), r.vector())
-            else {
+        let settings = CascadeSettings::<f32>::paper(kind);
+        if horizon as usize != PAPER_HORIZON
+            || per_outer != settings.inner_ticks_per_outer
+            || (inner_period - settings.inner_period()).abs() > 1e-6 * inner_period
+        {
+            fail(format_args!(
+                "golden file {file} is for another cascade (N = {horizon}, R = {per_outer})"
+            ))
+        }
+        windows_total += windows;
+        for window in 0..windows {
+            let (Some(ticks), Some(start)) = (r.u32(), r.f32()) else {
                 truncated()
             };
-            let measured = State {
-                position: p,
-                velocity: v,
-                attitude: eta,
-                body_rate: omega,
+            let outer_ticks = ticks.div_ceil(per_outer) as usize;
+            let references = r.at;
+            r.at += (outer_ticks + PAPER_HORIZON - 1) * REFERENCE_BYTES;
+            if data.len() < r.at + ticks as usize * TICK_BYTES {
+                truncated()
+            }
+            let Ok(mut controller) = PaperFlightController::<f32>::new(&settings) else {
+                fail(format_args!("the paper cascade settings were rejected"))
             };
-            let mut host32 = [0.0f32; 4];
-            for x in &mut host32 {
-                *x = r.f32().unwrap_or_else(|| truncated());
-            }
-            let mut host64 = [0.0f64; 4];
-            for x in &mut host64 {
-                *x = r.f64().unwrap_or_else(|| truncated());
-            }
-
-            let out = match clock.as_mut() {
-                Some(clock) => {
-                    let (out, instructions) =
-                        meter.tick(clock, None, || controller.step(&measured, &reference));
-                    if out.outer_ran {
-                        outer.record(instructions);
-                    } else {
-                        inner.record(instructions);
-                    }
-                    out
-                }
-                None => match k {
-                    TRACED_OUTER_TICK => probe::traced("paper_outer_tick", || {
-                        controller.step(&measured, &reference)
-                    }),
-                    TRACED_INNER_TICK => probe::traced("paper_inner_tick", || {
-                        controller.step(&measured, &reference)
-                    }),
-                    _ => controller.step(&measured, &reference),
-                },
-            };
-            if out.outer_ran != outer_due {
-                fail(format_args!(
-                    "window {window} tick {k}: outer loop out of phase"
-                ))
-            }
-            ticks_total += 1;
-
-            let gf = out.command.to_array();
-            let mut bad = !out.faults.is_empty();
-            not_bit_identical += u32::from(gf != host32);
-            for c in 0..4 {
-                let e32 = (gf[c] - host32[c]).abs();
-                let e64 = (f64::from(gf[c]) - host64[c]).abs();
-                dev32.update(f64::from(e32), file, window, k, c);
-                dev64.update(e64, file, window, k, c);
-                let ok32 = e32 <= ATOL_F32 + RTOL_F32 * host32[c].abs();
-                let ok64 = e64 <= ATOL_F64 + RTOL_F64 * host64[c].abs();
-                bad |= !(ok32 && ok64);
-            }
-            if bad {
-                if mismatches < 5 {
-                    cortex_m_semihosting::hprintln!(
-                        "MISMATCH file {} window {} (t0 = {} s) tick {}: mcu {:?} host f32 {:?} host f64 {:?} faults {:?}",
-                        file,
-                        window,
-                        start,
-                        k,
-                        gf,
-                        host32,
-                        host64,
-                        out.faults
-                    );
-                }
-                mismatches += 1;
-            }
-        }
-        if trace_mode {
-            report::exit(if mismatches == 0 {
-                EXIT_OK
+            let mut reference = Reference::<f32, PAPER_HORIZON>::hold(Vector3::zeros(), 0.0);
+            let ticks = if trace_mode {
+                ticks.min(TRACE_TICKS)
             } else {
-                EXIT_CHECK_FAILED
-            })
+                ticks
+            };
+            for k in 0..ticks {
+                let outer_due = k % per_outer == 0;
+                if outer_due {
+                    let j = (k / per_outer) as usize;
+                    reference.preview = ReferencePreview::from_fn(|i| {
+                        let mut at = Reader {
+                            data,
+                            at: references + (j + i) * REFERENCE_BYTES,
+                        };
+                        let nan = Vector3::repeat(f32::NAN);
+                        (at.vector().unwrap_or(nan), at.vector().unwrap_or(nan))
+                    });
+                }
+                let (Some(p), Some(v), Some(eta), Some(omega)) =
+                    (r.vector(), r.vector(), r.vector(), r.vector())
+                else {
+                    truncated()
+                };
+                let measured = State {
+                    position: p,
+                    velocity: v,
+                    attitude: eta,
+                    body_rate: omega,
+                };
+                let mut host32 = [0.0f32; 4];
+                for x in &mut host32 {
+                    *x = r.f32().unwrap_or_else(|| truncated());
+                }
+                let mut host64 = [0.0f64; 4];
+                for x in &mut host64 {
+                    *x = r.f64().unwrap_or_else(|| truncated());
+                }
+
+                let out = match clock.as_mut() {
+                    Some(clock) => {
+                        let (out, instructions) =
+                            meter.tick(clock, None, || controller.step(&measured, &reference));
+                        if out.outer_ran {
+                            outer.record(instructions);
+                        } else {
+                            inner.record(instructions);
+                        }
+                        out
+                    }
+                    None => match k {
+                        TRACED_OUTER_TICK => probe::traced("paper_outer_tick", || {
+                            controller.step(&measured, &reference)
+                        }),
+                        TRACED_INNER_TICK => probe::traced("paper_inner_tick", || {
+                            controller.step(&measured, &reference)
+                        }),
+                        _ => controller.step(&measured, &reference),
+                    },
+                };
+                if out.outer_ran != outer_due {
+                    fail(format_args!(
+                        "window {window} tick {k}: outer loop out of phase"
+                    ))
+                }
+                ticks_total += 1;
+
+                let gf = out.command.to_array();
+                let mut bad = !out.faults.is_empty();
+                not_bit_identical += u32::from(gf != host32);
+                for c in 0..4 {
+                    let e32 = (gf[c] - host32[c]).abs();
+                    let e64 = (f64::from(gf[c]) - host64[c]).abs();
+                    dev32.update(f64::from(e32), file, window, k, c);
+                    dev64.update(e64, file, window, k, c);
+                    let ok32 = e32 <= ATOL_F32 + RTOL_F32 * host32[c].abs();
+                    let ok64 = e64 <= ATOL_F64 + RTOL_F64 * host64[c].abs();
+                    bad |= !(ok32 && ok64);
+                }
+                if bad {
+                    if mismatches < 5 {
+                        cortex_m_semihosting::hprintln!(
+                            "MISMATCH file {} window {} (t0 = {} s) tick {}: mcu {:?} host f32 {:?} host f64 {:?} faults {:?}",
+                            file,
+                            window,
+                            start,
+                            k,
+                            gf,
+                            host32,
+                            host64,
+                            out.faults
+                        );
+                    }
+                    mismatches += 1;
+                }
+            }
+            if trace_mode {
+                report::exit(if mismatches == 0 {
+                    EXIT_OK
+                } else {
+                    EXIT_CHECK_FAILED
+                })
+            }
         }
-    }
-    if r.at != data.len() {
-        fail(format_args!(
-            "golden file {file}: {} trailing bytes",
-            data.len() - r.at
-        ))
-    }
+        if r.at != data.len() {
+            fail(format_args!(
+                "golden file {file}: {} trailing bytes",
+                data.len() - r.at
+            ))
+        }
     }
 
     for (label, d) in [("host f32", dev32), ("host f64", dev64)] {
