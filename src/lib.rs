@@ -276,6 +276,19 @@ impl<T: RealField + Copy> InputBounds<T> {
         }
     }
 
+    /// What the outer loop rejects: the first of position and velocity beyond the bounds,
+    /// else the reference if any part of it is.
+    fn check_outer<const HORIZON: usize>(
+        &self,
+        state: &State<T>,
+        reference: &Reference<T, HORIZON>,
+    ) -> Option<InputFault> {
+        self.check_translational(state).or_else(|| {
+            self.reference_beyond(reference)
+                .then_some(InputFault::Reference)
+        })
+    }
+
     /// Whether any part of the reference is finite but beyond the bounds.
     fn reference_beyond<const HORIZON: usize>(&self, reference: &Reference<T, HORIZON>) -> bool {
         let preview = &reference.preview;
@@ -669,11 +682,7 @@ where
         let translational = self.input_bounds.check_translational(measured);
         let outer_ran = self.phase == 0;
         if outer_ran {
-            let rejected = translational.or_else(|| {
-                self.input_bounds
-                    .reference_beyond(reference)
-                    .then_some(InputFault::Reference)
-            });
+            let rejected = self.input_bounds.check_outer(measured, reference);
             self.outer.run(measured, reference, rejected);
         }
         self.phase += 1;

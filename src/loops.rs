@@ -93,11 +93,7 @@ where
         measured: &State<T>,
         reference: &Reference<T, HORIZON>,
     ) -> OuterOutput<T> {
-        let rejected = self.input_bounds.check_translational(measured).or_else(|| {
-            self.input_bounds
-                .reference_beyond(reference)
-                .then_some(InputFault::Reference)
-        });
+        let rejected = self.input_bounds.check_outer(measured, reference);
         self.run(measured, reference, rejected);
         self.output()
     }
