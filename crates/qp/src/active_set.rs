@@ -52,6 +52,37 @@ pub struct ActiveSetSettings<T> {
     /// `‖J₂ᵀ n‖ ≤ dependence_tolerance · ‖Jᵀ n‖` (the sine of its angle to their span in the
     /// `H⁻¹` metric). Dimensionless. Default: `ε^0.6` (≈ 4e-10 in f64, ≈ 7e-5 in f32).
     pub dependence_tolerance: T,
+    /// Which violated constraint enters the working set next. Default:
+    /// [`Selection::LargestDualGain`].
+    pub selection: Selection,
+}
+
+/// The rule that picks the violated constraint the dual method adds next.
+///
+/// Any violated constraint keeps the method finite and exact (the dual objective rises
+/// strictly at every full step); the rule only changes how many additions and drops it
+/// takes. On the condensed MPC QP of eq. (10) (box plus acceleration-rate rows
+/// `u_i − u_{i−1}`, `‖A_j‖ = √2`) the largest raw violation takes 13 % (q_p = 10) and 12 %
+/// (q_p = 100) fewer iterations in total over the hard and random classes of the benchmark
+/// corpus, and 11 % and 13 % fewer on the worst instance, than the largest distance
+/// (`cargo xtask bench-report`, iterations columns).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Selection {
+    /// The largest violation `l − aᵀx` or `aᵀx − u`, in the units of the bounds: bounds
+    /// and rows compete as written. Suits rows whose bounds share the units of the simple
+    /// bounds (such as rate rows). Not invariant to scaling a row.
+    LargestViolation,
+    /// The largest Euclidean distance to the violated half-space: a row's violation is
+    /// divided by `‖A_j‖`. Invariant to scaling a row; the choice when rows are scaled
+    /// arbitrarily against one another.
+    LargestDistance,
+    /// The largest gain of the dual objective for a full step on the constraint,
+    /// `violation² / ‖J₂ᵀ n‖²` (the squared violation over the curvature of the dual
+    /// along it, with `J₂` the null-space basis of the active normals in the `H⁻¹`
+    /// metric). Invariant to scaling a row; costs an update of the curvatures per
+    /// addition and drop, `O(span)` for banded rows.
+    #[default]
+    LargestDualGain,
 }
 
 impl<T: RealField + Copy> Default for ActiveSetSettings<T> {
@@ -62,6 +93,7 @@ impl<T: RealField + Copy> Default for ActiveSetSettings<T> {
             primal_tolerance: eps.powf(nalgebra::convert(0.7)),
             dual_tolerance: eps.powf(nalgebra::convert(0.7)),
             dependence_tolerance: eps.powf(nalgebra::convert(0.6)),
+            selection: Selection::LargestDualGain,
         }
     }
 }
@@ -122,8 +154,22 @@ pub(crate) struct ActiveSetCore<T, const N: usize, const M: usize> {
     z: SVector<T, N>,
     /// Dual step `r = R⁻¹ J₁ᵀ n`.
     step: SVector<T, N>,
-    /// `A x`.
+    /// `A x`, up to date outside the entries of `x` in `stale`.
     ax: SVector<T, M>,
+    /// Range `[lo, hi)` of the entries of `x` changed since `ax` was last formed (empty
+    /// when `lo ≥ hi`): only the rows whose span meets it are formed again.
+    stale: (usize, usize),
+    /// Range `[lo, hi)` outside which the primal step `z` is exactly zero.
+    z_span: (usize, usize),
+    /// `‖J₂ᵀ e_i‖²` per bound and `‖J₂ᵀ A_jᵀ‖²` per row: the curvature of the dual along
+    /// each constraint, for [`Selection::LargestDualGain`]. Kept up to date by `add` and
+    /// `drop_slot` (rotations inside `J₂` leave it unchanged).
+    gain_bounds: SVector<T, N>,
+    gain_rows: SVector<T, M>,
+    /// The same with the empty working set (`J₂ = L⁻ᵀ`: the diagonal of `H⁻¹` and
+    /// `A_j H⁻¹ A_jᵀ`), loaded by `reset`.
+    gain_bounds0: SVector<T, N>,
+    gain_rows0: SVector<T, M>,
 }
 
 impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M> {
@@ -158,6 +204,12 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             z: SVector::zeros(),
             step: SVector::zeros(),
             ax: SVector::zeros(),
+            stale: (0, N),
+            z_span: (0, N),
+            gain_bounds: SVector::zeros(),
+            gain_rows: SVector::zeros(),
+            gain_bounds0: SVector::zeros(),
+            gain_rows0: SVector::zeros(),
         }
     }
 
@@ -181,6 +233,8 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         self.z.fill(T::zero());
         self.step.fill(T::zero());
         self.ax.fill(T::zero());
+        self.stale = (0, N);
+        self.z_span = (0, N);
         // L into `j`, then the columns of L⁻¹ (= rows of L⁻ᵀ) one at a time through `d`.
         if !crate::linalg::cholesky_in_place(&mut self.j) {
             return Err(QpError::HessianNotPositiveDefinite);
@@ -205,14 +259,49 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                 _ => (c, c + 1),
             };
         }
+        self.gain_bounds0.fill(T::zero());
+        self.gain_rows0.fill(T::zero());
+        for c in 0..N {
+            let column = col(&self.linv_t, c);
+            for (g, &v) in self.gain_bounds0.iter_mut().zip(column) {
+                *g += v * v;
+            }
+            for (j, g) in self.gain_rows0.iter_mut().enumerate() {
+                let v = problem.row_dot_span(j, column);
+                *g += v * v;
+            }
+        }
         self.reset();
         Ok(())
+    }
+
+    /// `gain += sign · (Jᵀ n)_c²` for every constraint `n` that meets column `c` of `J`
+    /// (the column joins `J₂` with `sign = 1`, leaves it with `sign = −1`).
+    fn update_gains(&mut self, problem: &Problem<T, N, M>, c: usize, sign: T) {
+        let (lo, hi) = self.jspan.get(c).copied().unwrap_or((0, N));
+        let column = col(&self.j, c);
+        let gains = self
+            .gain_bounds
+            .as_mut_slice()
+            .get_mut(lo..hi)
+            .unwrap_or(&mut []);
+        for (g, &v) in gains.iter_mut().zip(column.get(lo..hi).unwrap_or(&[])) {
+            *g += sign * (v * v);
+        }
+        let rows = problem.rows_meeting(lo, hi);
+        let gains = self.gain_rows.as_mut_slice().iter_mut().enumerate();
+        for (j, g) in gains.take(rows.end).skip(rows.start) {
+            let v = problem.row_dot_span(j, column);
+            *g += sign * (v * v);
+        }
     }
 
     /// Empty working set, `J = L⁻ᵀ`.
     fn reset(&mut self) {
         self.j.copy_from(&self.linv_t);
         self.jspan = self.linv_span;
+        self.gain_bounds = self.gain_bounds0;
+        self.gain_rows = self.gain_rows0;
         self.q = 0;
         self.set = WorkingSet::empty();
         self.mult.fill(T::zero());
@@ -331,22 +420,51 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
 
     /// The primal step `z = J₂ d₂` (only the columns with `d_c ≠ 0`, over their spans).
     fn primal_step(&mut self) {
+        // The columns with `d_c ≠ 0` are listed first.
+        let mut nonzero = [0usize; N];
+        let count = self.list_nonzero_tail(&mut nonzero);
         let z = self.z.as_mut_slice();
         z.fill(T::zero());
-        // The columns with `d_c ≠ 0` are listed first (without a branch per column: in
-        // the MPC they are scattered among the others in no pattern a predictor learns).
-        let mut nonzero = [0usize; N];
-        let mut count = 0usize;
-        for c in self.q..N {
-            if let Some(slot) = nonzero.get_mut(count) {
-                *slot = c;
-            }
-            count += usize::from(self.d[c] != T::zero());
-        }
+        let (mut z_lo, mut z_hi) = (N, 0);
         for &c in nonzero.get(..count).unwrap_or(&[]) {
             let (lo, hi) = self.jspan.get(c).copied().unwrap_or((0, N));
             let column = col(&self.j, c).get(lo..hi).unwrap_or(&[]);
             axpy(z.get_mut(lo..).unwrap_or(&mut []), self.d[c], column);
+            (z_lo, z_hi) = (z_lo.min(lo), z_hi.max(hi));
+        }
+        self.z_span = (z_lo, z_hi);
+    }
+
+    /// Lists the columns `c ≥ q` with `d_c ≠ 0` in increasing order; returns how many.
+    /// Without a branch per column: in the MPC they are scattered among the others in no
+    /// pattern a predictor learns.
+    #[inline]
+    fn list_nonzero_tail(&self, list: &mut [usize; N]) -> usize {
+        let mut count = 0usize;
+        for c in self.q..N {
+            if let Some(slot) = list.get_mut(count) {
+                *slot = c;
+            }
+            count += usize::from(self.d[c] != T::zero());
+        }
+        count
+    }
+
+    /// `x += t z` over the span of `z`, which marks those entries of `x` stale for `A x`.
+    fn primal_move(&mut self, t: T) {
+        let (lo, hi) = self.z_span;
+        if let (Some(x), Some(z)) = (
+            self.x.as_mut_slice().get_mut(lo..hi),
+            self.z.as_slice().get(lo..hi),
+        ) {
+            axpy(x, t, z);
+        }
+        if lo < hi {
+            self.stale = if self.stale.0 < self.stale.1 {
+                (self.stale.0.min(lo), self.stale.1.max(hi))
+            } else {
+                (lo, hi)
+            };
         }
     }
 
@@ -372,7 +490,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
     }
 
     /// Adds constraint `k` (whose `Jᵀ n` is in `d`) with multiplier `value`.
-    fn add(&mut self, k: usize, upper: bool, value: T) -> bool {
+    fn add(&mut self, problem: &Problem<T, N, M>, k: usize, upper: bool, value: T) -> bool {
         let q = self.q;
         if q >= N {
             return false;
@@ -383,12 +501,11 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         // one left is moved to position `q` by an exact swap; the columns with `d_c = 0`
         // (in the MPC, those of the other axes and those whose span misses the constraint)
         // are not touched at all.
+        let mut nonzero = [0usize; N];
+        let count = self.list_nonzero_tail(&mut nonzero);
         let mut last: Option<usize> = None;
-        for c in (q..N).rev() {
+        for &c in nonzero.get(..count).unwrap_or(&[]).iter().rev() {
             let dc = self.d[c];
-            if dc == T::zero() {
-                continue;
-            }
             if let Some(l) = last {
                 let (cs, sn, rr) = givens(dc, self.d[l]);
                 self.rotate_j(c, l, cs, sn);
@@ -418,6 +535,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             *m = value;
         }
         self.q = q + 1;
+        self.update_gains(problem, q, -T::one());
         self.set_activity(
             k,
             if upper {
@@ -430,7 +548,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
     }
 
     /// Drops the active slot `pos` and restores the triangle of `R`.
-    fn drop_slot(&mut self, pos: usize) {
+    fn drop_slot(&mut self, problem: &Problem<T, N, M>, pos: usize) {
         let q = self.q;
         if pos >= q {
             return;
@@ -462,6 +580,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             }
         }
         self.q = q - 1;
+        self.update_gains(problem, q - 1, T::one());
         self.mult[q - 1] = T::zero();
     }
 
@@ -490,7 +609,12 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
 
     /// Drops the held constraints that `warm` does not hold on the same side (last slot
     /// first, the cheapest order); returns the number of drops (at most `max_iterations`).
-    fn drop_outside(&mut self, settings: &ActiveSetSettings<T>, warm: &WorkingSet<N, M>) -> usize {
+    fn drop_outside(
+        &mut self,
+        problem: &Problem<T, N, M>,
+        settings: &ActiveSetSettings<T>,
+        warm: &WorkingSet<N, M>,
+    ) -> usize {
         let mut updates = 0usize;
         for pos in (0..self.q).rev() {
             if updates >= settings.max_iterations {
@@ -503,7 +627,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                 Activity::Lower
             };
             if Self::activity_in(warm, k) != side {
-                self.drop_slot(pos);
+                self.drop_slot(problem, pos);
                 updates += 1;
             }
         }
@@ -536,7 +660,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                 continue;
             }
             self.compute_d(problem, k, upper);
-            if !self.is_dependent(settings) && self.add(k, upper, T::zero()) {
+            if !self.is_dependent(settings) && self.add(problem, k, upper, T::zero()) {
                 updates += 1;
             }
         }
@@ -573,6 +697,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             self.jcol_axpy(c, w, &mut x);
         }
         self.x = x;
+        self.stale = (0, N);
     }
 
     /// Solves `R v = rhs` in place in the leading `q` entries (column-oriented).
@@ -599,6 +724,14 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         settings: &ActiveSetSettings<T>,
         bounds: &Bounds<T, N, M>,
     ) -> Option<(usize, bool)> {
+        if M > 0 {
+            let (lo, hi) = self.stale;
+            problem.a_mul_rows_meeting(&self.x, &mut self.ax, lo, hi);
+            self.stale = (N, 0);
+        }
+        if settings.selection == Selection::LargestDualGain {
+            return self.best_dual_gain(problem, settings, bounds);
+        }
         let tol = settings.primal_tolerance;
         let one = T::one();
         let mut best: Option<(usize, bool)> = None;
@@ -621,25 +754,90 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                 best = Some((i, upper));
             }
         }
-        if M > 0 {
-            problem.a_mul(&self.x, &mut self.ax);
-        }
+        let distance = settings.selection == Selection::LargestDistance;
         for j in 0..M {
             // The test `(l − A_j x)/‖A_j‖ > tol (1 + |l|/‖A_j‖)` multiplied through by
             // ‖A_j‖: no bound is scaled, so a bound near the largest finite value cannot
             // overflow into a test that is never true. Only the score (for the choice among
-            // violated constraints) is scaled.
+            // violated constraints) is scaled, and only under `LargestDistance`.
             let (v, l, u) = (self.ax[j], bounds.row_lower[j], bounds.row_upper[j]);
             let (below, above) = (l - v, v - u);
             let upper = above > below;
             let (violation, bound) = if upper { (above, u) } else { (below, l) };
-            let score = violation * problem.row_inv_norm[j];
+            let score = if distance {
+                violation * problem.row_inv_norm[j]
+            } else {
+                violation
+            };
             if score > best_score
                 && self.set.rows[j] == Activity::Inactive
                 && violation > tol * (problem.row_norm[j] + bound.abs())
             {
                 best_score = score;
                 best = Some((N + j, upper));
+            }
+        }
+        best
+    }
+
+    /// [`Selection::LargestDualGain`]: the violated constraint with the largest
+    /// `violation² / curvature`, compared as `violation² > best · curvature` (no division
+    /// per constraint). A curvature that is zero or below (a constraint dependent on the
+    /// active ones, or rounding) makes the first such constraint win; the dual-only step
+    /// then handles it.
+    fn best_dual_gain(
+        &self,
+        problem: &Problem<T, N, M>,
+        settings: &ActiveSetSettings<T>,
+        bounds: &Bounds<T, N, M>,
+    ) -> Option<(usize, bool)> {
+        let tol = settings.primal_tolerance;
+        let (zero, one) = (T::zero(), T::one());
+        let mut best: Option<(usize, bool)> = None;
+        // `best_gain` is `violation² / curvature` of `best`; once `best` has no positive
+        // curvature (`dependent`), nothing replaces it.
+        let mut best_gain = zero;
+        let mut dependent = false;
+        for i in 0..N {
+            let (xi, l, u) = (self.x[i], bounds.lower[i], bounds.upper[i]);
+            let (below, above) = (l - xi, xi - u);
+            let upper = above > below;
+            let (v, bound) = if upper { (above, u) } else { (below, l) };
+            if v > zero
+                && v > tol * (one + bound.abs())
+                && self.set.bounds[i] == Activity::Inactive
+                && !dependent
+            {
+                let curvature = self.gain_bounds[i];
+                let positive = curvature > zero;
+                if !positive {
+                    dependent = true;
+                    best = Some((i, upper));
+                } else if best.is_none() || v * v > best_gain * curvature {
+                    best_gain = v * v / curvature;
+                    best = Some((i, upper));
+                }
+            }
+        }
+        for j in 0..M {
+            let (v, l, u) = (self.ax[j], bounds.row_lower[j], bounds.row_upper[j]);
+            let (below, above) = (l - v, v - u);
+            let upper = above > below;
+            let (violation, bound) = if upper { (above, u) } else { (below, l) };
+            if violation > zero
+                && violation > tol * (problem.row_norm[j] + bound.abs())
+                && self.set.rows[j] == Activity::Inactive
+                && !dependent
+            {
+                let curvature = self.gain_rows[j];
+                let positive = curvature > zero;
+                if !positive {
+                    dependent = true;
+                    best = Some((N + j, upper));
+                } else if best.is_none() || violation * violation > best_gain * curvature {
+                    best_gain = violation * violation / curvature;
+                    best = Some((N + j, upper));
+                }
             }
         }
         best
@@ -662,7 +860,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             // A nearby set (e.g. the previous one shifted by a tick): edit the held factors
             // when that takes fewer updates than loading the whole set afresh.
             Some(w) if self.valid && self.edit_cost(w) < w.len() => {
-                iterations = self.drop_outside(settings, w);
+                iterations = self.drop_outside(problem, settings, w);
                 iterations += self.load(problem, settings, w, iterations);
             }
             Some(w) => {
@@ -676,7 +874,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             return (Status::PrimalInfeasible, iterations);
         }
         // Make the starting pair dual feasible (only a warm start can violate this).
-        if !self.dual_feasible_from_factor(settings, f, bounds, &mut iterations) {
+        if !self.dual_feasible_from_factor(problem, settings, f, bounds, &mut iterations) {
             return self.finish(Status::MaxIterations, iterations);
         }
         let eps = T::default_epsilon();
@@ -693,7 +891,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                 // Recompute x and the multipliers from the factors (removes the drift of
                 // the step updates) and check once more; a multiplier that comes out
                 // negative beyond rounding is dropped as in a warm start.
-                if !self.dual_feasible_from_factor(settings, f, bounds, &mut iterations) {
+                if !self.dual_feasible_from_factor(problem, settings, f, bounds, &mut iterations) {
                     return self.finish(Status::MaxIterations, iterations);
                 }
                 refined = true;
@@ -740,7 +938,13 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                         }
                         // Confirm the violation on the iterate recomputed from the factors
                         // before calling the problem infeasible.
-                        if !self.dual_feasible_from_factor(settings, f, bounds, &mut iterations) {
+                        if !self.dual_feasible_from_factor(
+                            problem,
+                            settings,
+                            f,
+                            bounds,
+                            &mut iterations,
+                        ) {
                             return self.finish(Status::MaxIterations, iterations);
                         }
                         refined = true;
@@ -748,7 +952,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                     };
                     self.dual_step(t1);
                     added_mult += t1;
-                    self.drop_slot(pos);
+                    self.drop_slot(problem, pos);
                     refined = false;
                     continue;
                 }
@@ -763,16 +967,16 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                 refined = false;
                 match blocking {
                     Some((pos, t1)) if t1 < t2 => {
-                        self.x.axpy(t1, &self.z, T::one());
+                        self.primal_move(t1);
                         self.dual_step(t1);
                         added_mult += t1;
-                        self.drop_slot(pos);
+                        self.drop_slot(problem, pos);
                     }
                     _ => {
-                        self.x.axpy(t2, &self.z, T::one());
+                        self.primal_move(t2);
                         self.dual_step(t2);
                         added_mult += t2;
-                        if !self.add(k, upper, added_mult) {
+                        if !self.add(problem, k, upper, added_mult) {
                             return self.fail(iterations);
                         }
                         break;
@@ -787,6 +991,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
     /// multipliers are clamped at zero. Each drop is an iteration; `false` at the cap.
     fn dual_feasible_from_factor(
         &mut self,
+        problem: &Problem<T, N, M>,
         settings: &ActiveSetSettings<T>,
         f: &SVector<T, N>,
         bounds: &Bounds<T, N, M>,
@@ -807,7 +1012,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                 return false;
             }
             *iterations += 1;
-            self.drop_slot(pos);
+            self.drop_slot(problem, pos);
         }
         for a in 0..self.q {
             self.mult[a] = self.mult[a].max(T::zero());
@@ -980,5 +1185,135 @@ impl<T: RealField + Copy, const N: usize, const M: usize> QpSolver<T, N, M>
             &mut self.scratch_m,
         );
         Ok(&self.solution)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A small xorshift stream in `[-1, 1)`.
+    struct Draw(u64);
+
+    impl Draw {
+        fn next(&mut self) -> f64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            (self.0 >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        }
+    }
+
+    /// `‖J₂ᵀ e_i‖²` and `‖J₂ᵀ A_jᵀ‖²` formed afresh from the held `J`.
+    fn recomputed<const N: usize, const M: usize>(
+        core: &ActiveSetCore<f64, N, M>,
+        problem: &Problem<f64, N, M>,
+    ) -> ([f64; N], [f64; M]) {
+        let mut bounds = [0.0; N];
+        let mut rows = [0.0; M];
+        for c in core.q..N {
+            let column = col(&core.j, c);
+            for (g, v) in bounds.iter_mut().zip(column) {
+                *g += v * v;
+            }
+            for (j, g) in rows.iter_mut().enumerate() {
+                let v = dot(col(&problem.at, j), column);
+                *g += v * v;
+            }
+        }
+        (bounds, rows)
+    }
+
+    /// Solves a drifting sequence (cold, warm from the previous answer, warm from an
+    /// arbitrary set) and checks after every solve that the curvatures the solver keeps
+    /// match the ones formed from its factors.
+    fn curvatures_follow_the_factors<const N: usize, const M: usize>(
+        h: &SMatrix<f64, N, N>,
+        a: &SMatrix<f64, M, N>,
+        seed: u64,
+    ) {
+        let mut solver = ActiveSetSolver::new(h, a, ActiveSetSettings::default()).unwrap();
+        let mut draw = Draw(seed);
+        let mut warm: Option<WorkingSet<N, M>> = None;
+        let mut changed = 0;
+        for tick in 0..40 {
+            let f = SVector::<f64, N>::from_fn(|_, _| 6.0 * draw.next());
+            let bounds = Bounds::new(
+                SVector::repeat(-1.0),
+                SVector::repeat(1.0),
+                SVector::repeat(-0.3),
+                SVector::repeat(0.3),
+            );
+            if tick % 7 == 3 {
+                // An arbitrary guess: every other bound at its upper side.
+                let mut guess = WorkingSet::empty();
+                for i in (0..N).step_by(2) {
+                    guess.bounds[i] = Activity::Upper;
+                }
+                warm = Some(guess);
+            }
+            let sol = *solver.solve(&f, &bounds, warm.as_ref()).unwrap();
+            assert_eq!(sol.certificate.status, Status::Optimal);
+            changed += sol.certificate.iterations;
+            warm = Some(sol.certificate.working_set);
+            let (kb, kr) = (&solver.core.gain_bounds, &solver.core.gain_rows);
+            let (eb, er) = recomputed(&solver.core, &solver.problem);
+            let scale = solver
+                .core
+                .gain_bounds0
+                .amax()
+                .max(solver.core.gain_rows0.amax());
+            for (k, e) in kb.iter().zip(eb).chain(kr.iter().zip(er)) {
+                assert!(
+                    (k - e).abs() <= 1e-12 * scale,
+                    "tick {tick}: kept {k}, formed {e}"
+                );
+            }
+        }
+        assert!(
+            changed > 40,
+            "the sequence exercised the updates: {changed}"
+        );
+    }
+
+    #[test]
+    fn kept_curvatures_match_the_factors_with_banded_rows() {
+        // Two blocks of six (as two axes of the MPC), rate rows within each block.
+        let h = SMatrix::<f64, 12, 12>::from_fn(|r, c| {
+            if r == c {
+                3.0
+            } else if r / 6 == c / 6 && r.abs_diff(c) == 1 {
+                -1.0
+            } else {
+                0.0
+            }
+        });
+        let a = SMatrix::<f64, 12, 12>::from_fn(|r, c| {
+            if r == c {
+                1.0
+            } else if c + 1 == r && r % 6 != 0 {
+                -1.0
+            } else {
+                0.0
+            }
+        });
+        let problem = Problem::new(&h, &a).unwrap();
+        assert!(problem.rows_banded);
+        curvatures_follow_the_factors(&h, &a, 0x9e37_79b9_7f4a_7c15);
+    }
+
+    #[test]
+    fn kept_curvatures_match_the_factors_with_dense_rows() {
+        let mut draw = Draw(0x2545_f491_4f6c_dd1d);
+        let g = SMatrix::<f64, 8, 8>::from_fn(|_, _| draw.next());
+        let h = g * g.transpose() + SMatrix::<f64, 8, 8>::identity();
+        // Spans (0, 4), (3, 8), (0, 8), ...: not banded, so every row is visited.
+        let a = SMatrix::<f64, 5, 8>::from_fn(|r, c| match (r, c) {
+            (0, 4..) | (1, ..3) => 0.0,
+            _ => draw.next(),
+        });
+        let problem = Problem::new(&h, &a).unwrap();
+        assert!(!problem.rows_banded);
+        curvatures_follow_the_factors(&h, &a, 0x1234_5678_9abc_def1);
     }
 }

@@ -98,18 +98,18 @@
 //!
 //! | type (`N = M = 60`)       | `f32`     | `f64`      |
 //! |---------------------------|-----------|------------|
-//! | [`ActiveSetSolver`]       | 79 816 B  | 154 960 B  |
-//! | [`AdmmSolver`]            | 49 184 B  | 96 272 B   |
-//! | [`FallbackSolver`]        | 96 456 B  | 188 200 B  |
+//! | [`ActiveSetSolver`]       | 81 048 B  | 157 168 B  |
+//! | [`AdmmSolver`]            | 49 424 B  | 96 520 B   |
+//! | [`FallbackSolver`]        | 97 688 B  | 190 408 B  |
 //! | [`WorkingSet`]            | 120 B     | 120 B      |
 //!
 //! - Measured iteration counts (`cargo test -p kestrel-qp --test api warm_start --
 //!   --nocapture`): on a fixed 60-variable, 60-row rate-limited problem with 59 active
-//!   constraints, a cold solve takes 107 iterations, a warm start from the previous working
+//!   constraints, a cold solve takes 113 iterations, a warm start from the previous working
 //!   set with the factors still held takes 0, and the same warm start into a fresh solver
 //!   takes 59 (one per loaded constraint). Over 20 ticks of a drifting linear cost on a
-//!   block-structured (three-axis) 60-variable problem, warm starts take 98 iterations in
-//!   total against 1 915 cold (`cargo test -p kestrel-qp --test api sequence --
+//!   block-structured (three-axis) 60-variable problem, warm starts take 94 iterations in
+//!   total against 1 805 cold (`cargo test -p kestrel-qp --test api sequence --
 //!   --nocapture`).
 //!
 //! # Example
@@ -161,7 +161,7 @@ mod linalg;
 mod problem;
 mod types;
 
-pub use active_set::{ActiveSetSettings, ActiveSetSolver};
+pub use active_set::{ActiveSetSettings, ActiveSetSolver, Selection};
 pub use admm::{AdmmSettings, AdmmSolver};
 pub use error::QpError;
 pub use fallback::{FallbackSettings, FallbackSolver};

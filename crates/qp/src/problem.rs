@@ -23,6 +23,14 @@ pub(crate) struct Problem<T, const N: usize, const M: usize> {
     /// row). Banded rows such as the MPC's rate rows `x_i − x_{i−1}` then cost `O(width)`
     /// per product instead of `O(N)`.
     pub(crate) span: [(usize, usize); M],
+    /// Every row has a non-empty span, and the starts and the ends of the spans never
+    /// decrease from a row to the next (banded rows such as the MPC's): the rows that
+    /// meet a column range are then one range of rows ([`Problem::rows_meeting`]).
+    pub(crate) rows_banded: bool,
+    /// For banded rows: `row_from[c]` is the first row whose span ends after column `c`,
+    /// `row_to[c]` the number of rows whose span starts at or before column `c`.
+    pub(crate) row_from: [u16; N],
+    pub(crate) row_to: [u16; N],
     /// Row range `[start, end)` of the non-zeros of column `c` of `H` (block-diagonal
     /// Hessians then cost a fraction of `N²` per product).
     pub(crate) h_span: [(usize, usize); N],
@@ -47,6 +55,9 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
             row_norm: SVector::repeat(T::one()),
             acceptance: acceptance_tolerance(),
             span: [(0, 0); M],
+            rows_banded: false,
+            row_from: [0; N],
+            row_to: [0; N],
             h_span: [(0, 0); N],
         }
     }
@@ -109,6 +120,18 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
                 _ => (0, 0),
             };
         }
+        self.rows_banded = self.span.iter().all(|&(start, end)| start < end)
+            && self
+                .span
+                .windows(2)
+                .all(|w| matches!(w, [a, b] if a.0 <= b.0 && a.1 <= b.1))
+            && u16::try_from(M).is_ok();
+        for c in 0..N {
+            let from = self.span.partition_point(|&(_, end)| end <= c);
+            let to = self.span.partition_point(|&(start, _)| start <= c);
+            self.row_from[c] = u16::try_from(from).unwrap_or(u16::MAX);
+            self.row_to[c] = u16::try_from(to).unwrap_or(u16::MAX);
+        }
         for j in 0..M {
             let column = col(&self.at, j);
             let norm = dot(column, column).sqrt();
@@ -129,6 +152,14 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
     pub(crate) fn row(&self, j: usize) -> (&[T], usize) {
         let (start, end) = self.span.get(j).copied().unwrap_or((0, 0));
         (col(&self.at, j).get(start..end).unwrap_or(&[]), start)
+    }
+
+    /// `A_j v` over the span of row `j`, for a full-length `v` (the sums of
+    /// [`span_dot`]).
+    #[inline]
+    pub(crate) fn row_dot_span(&self, j: usize, v: &[T]) -> T {
+        let (row, start) = self.row(j);
+        span_dot(row, v.get(start..start + row.len()).unwrap_or(&[]))
     }
 
     /// `A_j v` over the non-zero span of row `j`.
@@ -163,6 +194,53 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
                 x.get(start..end).unwrap_or(&[]),
             );
             *slot = span_dot(row, xs);
+        }
+    }
+
+    /// A range of rows that holds every row whose span meets the columns `[lo, hi)`:
+    /// exactly those rows for banded rows (two binary searches), all rows otherwise.
+    #[inline]
+    pub(crate) fn rows_meeting(&self, lo: usize, hi: usize) -> core::ops::Range<usize> {
+        if self.rows_banded && lo < hi {
+            let first = self.row_from.get(lo).map_or(M, |&r| usize::from(r));
+            let last = self.row_to.get(hi - 1).map_or(M, |&r| usize::from(r));
+            first..last.max(first)
+        } else if lo >= hi {
+            0..0
+        } else {
+            0..M
+        }
+    }
+
+    /// `out_j = A_j x` for the rows whose span meets the columns `[lo, hi)`; the other
+    /// entries of `out` are left as they are. With `A x` in `out` for an earlier `x` that
+    /// differs only in `[lo, hi)`, the result is `A x` exactly (the same sums as
+    /// [`Problem::a_mul`]). An empty range (`lo ≥ hi`) forms nothing.
+    pub(crate) fn a_mul_rows_meeting(
+        &self,
+        x: &SVector<T, N>,
+        out: &mut SVector<T, M>,
+        lo: usize,
+        hi: usize,
+    ) {
+        let x = x.as_slice();
+        let range = self.rows_meeting(lo, hi);
+        let rows = self.at.as_slice().chunks_exact(N.max(1));
+        let out = out
+            .as_mut_slice()
+            .iter_mut()
+            .zip(rows)
+            .zip(self.span.iter())
+            .take(range.end)
+            .skip(range.start);
+        for ((slot, column), &(start, end)) in out {
+            if start < hi && lo < end {
+                let (row, xs) = (
+                    column.get(start..end).unwrap_or(&[]),
+                    x.get(start..end).unwrap_or(&[]),
+                );
+                *slot = span_dot(row, xs);
+            }
         }
     }
 
@@ -384,5 +462,38 @@ mod tests {
         sol.certificate.status = Status::MaxIterations;
         downgrade_uncertified(&mut sol, scales, tol);
         assert_eq!(sol.certificate.status, Status::MaxIterations);
+    }
+
+    #[test]
+    fn rows_meeting_a_column_range_are_one_range_for_banded_rows() {
+        // Rate rows x_i − x_{i−1} in two blocks of five, and a first row per block.
+        let h = SMatrix::<f64, 10, 10>::identity();
+        let a = SMatrix::<f64, 10, 10>::from_fn(|r, c| {
+            if r == c {
+                1.0
+            } else if c + 1 == r && r % 5 != 0 {
+                -1.0
+            } else {
+                0.0
+            }
+        });
+        let p = Problem::new(&h, &a).unwrap();
+        assert!(p.rows_banded);
+        for lo in 0..10 {
+            for hi in lo + 1..=10 {
+                let meeting: Vec<usize> = (0..10)
+                    .filter(|&j| p.span[j].0 < hi && lo < p.span[j].1)
+                    .collect();
+                let range: Vec<usize> = p.rows_meeting(lo, hi).collect();
+                assert_eq!(range, meeting, "columns {lo}..{hi}");
+            }
+        }
+        assert_eq!(p.rows_meeting(4, 4), 0..0);
+        // A zero row is not banded: every row is visited.
+        let mut a0 = a;
+        a0.row_mut(3).fill(0.0);
+        let p0 = Problem::new(&h, &a0).unwrap();
+        assert!(!p0.rows_banded);
+        assert_eq!(p0.rows_meeting(0, 2), 0..10);
     }
 }

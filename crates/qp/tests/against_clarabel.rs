@@ -6,7 +6,7 @@ mod common;
 use common::{Class, RandomQp, RefStatus, Reference, clarabel_reference, objective, random_qp};
 use kestrel_qp::{
     ActiveSetSettings, ActiveSetSolver, AdmmSettings, AdmmSolver, Bounds, FallbackSettings,
-    FallbackSolver, QpSolver, SolverKind, Status,
+    FallbackSolver, QpSolver, Selection, SolverKind, Status,
 };
 use nalgebra::{SMatrix, SVector};
 
@@ -74,9 +74,34 @@ fn check_active_set<const N: usize, const M: usize>(
     qp: &RandomQp<N, M>,
     reference: &Reference,
 ) -> Result<SVector<f64, N>, TestCaseError> {
+    // Every selection rule reaches the same verdict and optimum; the default's answer is
+    // returned.
+    for selection in [
+        Selection::LargestViolation,
+        Selection::LargestDistance,
+        Selection::LargestDualGain,
+    ] {
+        let settings = ActiveSetSettings {
+            selection,
+            ..ActiveSetSettings::default()
+        };
+        let mut active = ActiveSetSolver::new(&qp.h, &qp.a, settings).expect("valid QP");
+        let sol = active.solve(&qp.f, &qp.bounds, None).expect("finite data");
+        check_against_reference(qp, reference, sol)?;
+    }
     let mut active =
         ActiveSetSolver::new(&qp.h, &qp.a, ActiveSetSettings::default()).expect("valid QP");
     let sol = active.solve(&qp.f, &qp.bounds, None).expect("finite data");
+    Ok(sol.x)
+}
+
+/// The active set's answer against clarabel's: same verdict; when solved, the objective,
+/// the KKT residuals and the violation within the f64 tolerances.
+fn check_against_reference<const N: usize, const M: usize>(
+    qp: &RandomQp<N, M>,
+    reference: &Reference,
+    sol: &kestrel_qp::Solution<f64, N, M>,
+) -> Result<(), TestCaseError> {
     let cert = sol.certificate;
     match reference.status {
         RefStatus::Solved => {
@@ -104,7 +129,7 @@ fn check_active_set<const N: usize, const M: usize>(
         }
         RefStatus::Other => unreachable!(),
     }
-    Ok(sol.x)
+    Ok(())
 }
 
 #[inline(never)]

@@ -522,32 +522,32 @@ fn documented_sizes_for_60_variables_and_60_rows() {
         (
             "ActiveSetSolver<f32>",
             size_of::<ActiveSetSolver<f32, 60, 60>>(),
-            79_816,
+            81_048,
         ),
         (
             "ActiveSetSolver<f64>",
             size_of::<ActiveSetSolver<f64, 60, 60>>(),
-            154_960,
+            157_168,
         ),
         (
             "AdmmSolver<f32>",
             size_of::<AdmmSolver<f32, 60, 60>>(),
-            49_184,
+            49_424,
         ),
         (
             "AdmmSolver<f64>",
             size_of::<AdmmSolver<f64, 60, 60>>(),
-            96_272,
+            96_520,
         ),
         (
             "FallbackSolver<f32>",
             size_of::<FallbackSolver<f32, 60, 60>>(),
-            96_456,
+            97_688,
         ),
         (
             "FallbackSolver<f64>",
             size_of::<FallbackSolver<f64, 60, 60>>(),
-            188_200,
+            190_408,
         ),
         (
             "Solution<f64>",
@@ -712,8 +712,9 @@ fn near_antiparallel_rows_give_huge_duals_and_the_active_set_keeps_the_exact_opt
     let c = &exact.certificate;
     assert_eq!(c.status, Status::Optimal);
     assert!(exact.x.amax() < 1e-10, "{}", exact.x);
+    // Residuals at the rounding level that duals of order 1e5 set (ε ‖y‖₁ ≈ 2e-11).
     assert!(
-        c.residuals.stationarity < 1e-9 && c.residuals.primal < 1e-12,
+        c.residuals.stationarity < 1e-9 && c.residuals.primal < 1e-11,
         "{c:?}"
     );
     let y_l1: f64 = exact.row_duals.iter().map(|y| y.abs()).sum();
