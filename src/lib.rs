@@ -114,7 +114,7 @@ pub struct CascadeSettings<T: RealField + Copy> {
     /// The MPC's QP solvers (per axis on the default path): the active set's iteration cap
     /// and tolerances, and those of the ADMM fallback. The caps bound the outer tick's
     /// time; firmware sizes them for its outer period (see `docs/firmware.md`).
-    /// Default: [`FallbackSettings::default`].
+    /// Default: [`kestrel_mpc::default_qp_settings`].
     pub qp: FallbackSettings<T>,
 }
 
@@ -131,7 +131,7 @@ impl<T: RealField + Copy> CascadeSettings<T> {
                 ControllerKind::Smc => AsmcSettings::smc(),
             },
             inner_ticks_per_outer: 20,
-            qp: FallbackSettings::default(),
+            qp: kestrel_mpc::default_qp_settings(),
         }
     }
 

@@ -46,7 +46,7 @@ pub enum Path {
     Admm,
     /// Dense composed solver (active set, ADMM on a cap), cold.
     Composed,
-    /// Dense composed solver warm started, as `kestrel_mpc::DensePaperMpc` runs it (class e).
+    /// Dense composed solver warm started as `kestrel_mpc::DensePaperMpc` does (class e).
     ComposedWarm,
     /// Structured path (three 20-variable composed solvers), cold.
     StructuredCold,
@@ -497,8 +497,10 @@ pub fn run_paths(
     let mut active_set = ActiveSetSolver::new(h, a, ActiveSetSettings::default())?;
     let mut admm = AdmmSolver::new(h, a, AdmmSettings::default())?;
     let mut composed = FallbackSolver::new(h, a, FallbackSettings::default())?;
-    let mut structured =
-        StructuredSolver::<_, f64, HORIZON, NV>::fallback(condensing, FallbackSettings::default())?;
+    let mut structured = StructuredSolver::<_, f64, HORIZON, NV>::fallback(
+        condensing,
+        kestrel_mpc::default_qp_settings(),
+    )?;
     let own = |_: &ActiveSetSolver<f64, NV, NV>, s: &Solution<f64, NV, NV>| {
         (s.certificate.status, s.certificate.iterations)
     };

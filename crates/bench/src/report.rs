@@ -331,7 +331,7 @@ pub fn render(input: &ReportInput<'_>) -> String {
         ),
         (
             Path::ActiveSetCold,
-            "`kestrel_qp::ActiveSetSolver<f64, 60, 60>`, cold (empty working set)",
+            "`kestrel_qp::ActiveSetSolver<f64, 60, 60>` with kestrel-qp's default settings (selection by largest dual gain), cold (empty working set)",
         ),
         (
             Path::ActiveSetWarm,
@@ -347,11 +347,11 @@ pub fn render(input: &ReportInput<'_>) -> String {
         ),
         (
             Path::ComposedWarm,
-            "the same, warm: what the dense reference `kestrel_mpc::DensePaperMpc` runs each tick (class e)",
+            "the same, warm, as the dense reference `kestrel_mpc::DensePaperMpc` warm starts it (class e); `DensePaperMpc` itself runs the MPC's settings, `kestrel_mpc::default_qp_settings`",
         ),
         (
             Path::StructuredCold,
-            "`kestrel_mpc::structured::StructuredSolver`: three 20-variable `FallbackSolver`s behind the per-axis unconstrained check, cold",
+            "`kestrel_mpc::structured::StructuredSolver`: three 20-variable `FallbackSolver`s behind the per-axis unconstrained check, with the MPC's settings (`kestrel_mpc::default_qp_settings`: selection by largest violation), cold",
         ),
         (
             Path::StructuredWarm,

@@ -40,6 +40,24 @@ pub type DenseQp<T, const NV: usize> = FallbackSolver<T, NV, NV>;
 pub type StructuredQp<T, const HORIZON: usize, const NV: usize> =
     StructuredSolver<FallbackSolver<T, HORIZON, HORIZON>, T, HORIZON, NV>;
 
+/// The QP solver settings the MPC uses unless told otherwise:
+/// [`FallbackSettings::default`] with the active set choosing the constraint of largest
+/// violation ([`kestrel_qp::Selection::LargestViolation`]) instead of kestrel-qp's default
+/// (largest dual gain).
+///
+/// On the condensed QP of eq. (10) the bounds and the acceleration-rate rows share their
+/// units (m/s²), which is what the raw violation needs, and the per-axis 20-variable
+/// solves of the default path take as many iterations with it as with the dual-gain rule
+/// (22 on the firmware's 2 m step) while skipping the curvature updates that rule keeps.
+/// Measured with `cargo xtask firmware` on the Cortex-M4F: worst outer tick of the 2 m
+/// step 349 778 instructions against 382 953 with the dual-gain rule, and of the paper
+/// windows 122 541 against 127 094.
+pub fn default_qp_settings<T: RealField + Copy>() -> FallbackSettings<T> {
+    let mut settings = FallbackSettings::default();
+    settings.active_set.selection = kestrel_qp::Selection::LargestViolation;
+    settings
+}
+
 /// A QP solver an [`Mpc`] can run each tick: a [`QpSolver`] on the condensed problem that
 /// can be built in place from a [`Condensing`] (so firmware never holds a second copy on
 /// the stack), and that reports the active set's own outcome.
@@ -192,9 +210,9 @@ where
     T: RealField + Copy,
     S: MpcSolver<T, HORIZON, NV>,
 {
-    /// Builds the MPC with the default QP solver settings.
+    /// Builds the MPC with the MPC's default QP solver settings, [`default_qp_settings`].
     pub fn new(settings: MpcSettings<T>) -> Result<Self, MpcError> {
-        Self::with_solver_settings(settings, FallbackSettings::default())
+        Self::with_solver_settings(settings, default_qp_settings())
     }
 
     /// Builds the MPC: validates `settings`, condenses eq. (10), and factorizes the QP
@@ -232,7 +250,7 @@ where
             acceleration_min: Vector3::new(min_x, min_y, min_z),
             acceleration_max: Vector3::new(max_x, max_y, max_z),
             condensing: Condensing::zeroed(),
-            solver: S::unfactorized(FallbackSettings::default()),
+            solver: S::unfactorized(default_qp_settings()),
             warm_start_policy: WarmStart::default(),
             previous_working_set: None,
             planned: SVector::zeros(),

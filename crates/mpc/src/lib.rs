@@ -96,7 +96,7 @@ pub use condense::{
 };
 pub use controller::{
     CondensedQp, DensePaperMpc, DenseQp, Mpc, MpcDiagnostics, MpcOutput, MpcSolver, PAPER_HORIZON,
-    PaperMpc, StructuredQp, WarmStart, shifted_working_set,
+    PaperMpc, StructuredQp, WarmStart, default_qp_settings, shifted_working_set,
 };
 pub use error::{FlatnessError, MpcError, MpcFault};
 pub use flatness::{

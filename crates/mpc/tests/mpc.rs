@@ -10,7 +10,7 @@ use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeCone
 use common::{eq10_cost, input_at, simulate, unconstrained_optimum, with_large_stack};
 use kestrel_mpc::{
     CondensedQp, FallbackSettings, Mpc, MpcError, MpcSettings, PaperMpc, ReferencePreview,
-    SolverKind, Status, TranslationalState, WarmStart,
+    SolverKind, Status, TranslationalState, WarmStart, default_qp_settings,
 };
 use nalgebra::{SMatrix, SVector, Vector3};
 use proptest::prelude::*;
@@ -216,7 +216,16 @@ fn active_constraints_match_clarabel_and_respect_bounds() {
             let (u_ref, obj_ref) = clarabel_solve(&mpc.hessian(), &mpc.rate_matrix(), &qp);
             let objective = out.diagnostics.cost - qp.constant;
             prop_assert!((objective - obj_ref).abs() <= 1e-8 * (1.0 + obj_ref.abs()), "{objective} vs {obj_ref}");
-            prop_assert!((u - u_ref).amax() < 1e-5, "max |u - u_clarabel| = {}", (u - u_ref).amax());
+            // The optimum is unique (H ≻ 0) but clarabel's point is only as close to it as
+            // its objective: for the optimum u and a feasible u_ref of a convex QP,
+            // ½ ‖u_ref − u‖²_H ≤ J(u_ref) − J(u). (A plain 1e-5 bound on |u − u_ref| failed
+            // on rare cases where clarabel's point is 1e-5 off along a flat direction.)
+            let h = mpc.hessian();
+            let du = u_ref - u;
+            let j = |x: &SVector<f64, NV>| 0.5 * x.dot(&(h * x)) + qp.linear.dot(x);
+            let slack = 1e-9 * (1.0 + j(&u).abs());
+            prop_assert!(0.5 * du.dot(&(h * du)) <= j(&u_ref) - j(&u) + slack,
+                "½‖Δu‖²_H = {:e}, J(u_ref) − J(u) = {:e}", 0.5 * du.dot(&(h * du)), j(&u_ref) - j(&u));
             // The applied command is the first input and lies in the u_0 feasible set.
             prop_assert!((out.acceleration - input_at::<N, NV>(&u, 0)).amax() < 1e-9);
 
@@ -774,7 +783,7 @@ fn reinit_rebuilds_exactly_what_new_builds() {
 
         let mut from_placeholder = PaperMpc::<f64>::unconfigured(settings);
         from_placeholder
-            .reinit(settings, FallbackSettings::default())
+            .reinit(settings, default_qp_settings())
             .unwrap();
         assert_eq!(tick_bits(&mut from_placeholder), expected);
 
@@ -782,9 +791,7 @@ fn reinit_rebuilds_exactly_what_new_builds() {
         let mut reused = PaperMpc::<f64>::new(MpcSettings::default()).unwrap();
         reused.set_warm_start(WarmStart::Cold);
         tick_bits(&mut reused);
-        reused
-            .reinit(settings, FallbackSettings::default())
-            .unwrap();
+        reused.reinit(settings, default_qp_settings()).unwrap();
         assert_eq!(reused.warm_start(), WarmStart::default());
         assert_eq!(
             reused.hessian(),

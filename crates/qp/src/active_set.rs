@@ -170,6 +170,9 @@ pub(crate) struct ActiveSetCore<T, const N: usize, const M: usize> {
     /// `A_j H⁻¹ A_jᵀ`), loaded by `reset`.
     gain_bounds0: SVector<T, N>,
     gain_rows0: SVector<T, M>,
+    /// The curvatures are kept (the settings ask for [`Selection::LargestDualGain`]);
+    /// otherwise `add` and `drop_slot` skip their update.
+    track_gains: bool,
 }
 
 impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M> {
@@ -210,6 +213,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             gain_rows: SVector::zeros(),
             gain_bounds0: SVector::zeros(),
             gain_rows0: SVector::zeros(),
+            track_gains: false,
         }
     }
 
@@ -278,6 +282,9 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
     /// `gain += sign · (Jᵀ n)_c²` for every constraint `n` that meets column `c` of `J`
     /// (the column joins `J₂` with `sign = 1`, leaves it with `sign = −1`).
     fn update_gains(&mut self, problem: &Problem<T, N, M>, c: usize, sign: T) {
+        if !self.track_gains {
+            return;
+        }
         let (lo, hi) = self.jspan.get(c).copied().unwrap_or((0, N));
         let column = col(&self.j, c);
         let gains = self
@@ -288,11 +295,12 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         for (g, &v) in gains.iter_mut().zip(column.get(lo..hi).unwrap_or(&[])) {
             *g += sign * (v * v);
         }
-        let rows = problem.rows_meeting(lo, hi);
-        let gains = self.gain_rows.as_mut_slice().iter_mut().enumerate();
-        for (j, g) in gains.take(rows.end).skip(rows.start) {
-            let v = problem.row_dot_span(j, column);
-            *g += sign * (v * v);
+        let gains = self.gain_rows.as_mut_slice();
+        for j in problem.rows_meeting(lo, hi) {
+            if let Some(g) = gains.get_mut(j) {
+                let v = problem.row_dot_span(j, column);
+                *g += sign * (v * v);
+            }
         }
     }
 
@@ -795,7 +803,9 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         let (zero, one) = (T::zero(), T::one());
         let mut best: Option<(usize, bool)> = None;
         // `best_gain` is `violation² / curvature` of `best`; once `best` has no positive
-        // curvature (`dependent`), nothing replaces it.
+        // curvature (`dependent`), nothing replaces it. The comparison with the best so
+        // far goes before the tolerance and activity tests: it rejects most violated
+        // constraints with one multiplication (a non-positive curvature always passes).
         let mut best_gain = zero;
         let mut dependent = false;
         for i in 0..N {
@@ -803,18 +813,18 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             let (below, above) = (l - xi, xi - u);
             let upper = above > below;
             let (v, bound) = if upper { (above, u) } else { (below, l) };
-            if v > zero
-                && v > tol * (one + bound.abs())
-                && self.set.bounds[i] == Activity::Inactive
-                && !dependent
-            {
+            if v > zero {
                 let curvature = self.gain_bounds[i];
-                let positive = curvature > zero;
-                if !positive {
-                    dependent = true;
-                    best = Some((i, upper));
-                } else if best.is_none() || v * v > best_gain * curvature {
-                    best_gain = v * v / curvature;
+                if (best.is_none() || v * v > best_gain * curvature)
+                    && !dependent
+                    && v > tol * (one + bound.abs())
+                    && self.set.bounds[i] == Activity::Inactive
+                {
+                    let positive = curvature > zero;
+                    dependent = !positive;
+                    if positive {
+                        best_gain = v * v / curvature;
+                    }
                     best = Some((i, upper));
                 }
             }
@@ -824,18 +834,18 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             let (below, above) = (l - v, v - u);
             let upper = above > below;
             let (violation, bound) = if upper { (above, u) } else { (below, l) };
-            if violation > zero
-                && violation > tol * (problem.row_norm[j] + bound.abs())
-                && self.set.rows[j] == Activity::Inactive
-                && !dependent
-            {
+            if violation > zero {
                 let curvature = self.gain_rows[j];
-                let positive = curvature > zero;
-                if !positive {
-                    dependent = true;
-                    best = Some((N + j, upper));
-                } else if best.is_none() || violation * violation > best_gain * curvature {
-                    best_gain = violation * violation / curvature;
+                if (best.is_none() || violation * violation > best_gain * curvature)
+                    && !dependent
+                    && violation > tol * (problem.row_norm[j] + bound.abs())
+                    && self.set.rows[j] == Activity::Inactive
+                {
+                    let positive = curvature > zero;
+                    dependent = !positive;
+                    if positive {
+                        best_gain = violation * violation / curvature;
+                    }
                     best = Some((N + j, upper));
                 }
             }
@@ -854,6 +864,12 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
     ) -> (Status, usize) {
         let max_iter = settings.max_iterations;
         let mut iterations = 0usize;
+        let track = settings.selection == Selection::LargestDualGain;
+        if track != self.track_gains {
+            // The held curvatures are not those of the held factors: start from `L⁻ᵀ`.
+            self.track_gains = track;
+            self.valid = false;
+        }
         match warm {
             // Same set as the held factors: nothing to do.
             Some(w) if self.valid && *w == self.set => {}
@@ -1252,10 +1268,25 @@ mod tests {
                 }
                 warm = Some(guess);
             }
+            // A few ticks under another rule (no curvatures kept), then back.
+            let selection = if (20..25).contains(&tick) {
+                Selection::LargestViolation
+            } else {
+                Selection::LargestDualGain
+            };
+            solver
+                .set_settings(ActiveSetSettings {
+                    selection,
+                    ..ActiveSetSettings::default()
+                })
+                .unwrap();
             let sol = *solver.solve(&f, &bounds, warm.as_ref()).unwrap();
             assert_eq!(sol.certificate.status, Status::Optimal);
             changed += sol.certificate.iterations;
             warm = Some(sol.certificate.working_set);
+            if selection != Selection::LargestDualGain {
+                continue;
+            }
             let (kb, kr) = (&solver.core.gain_bounds, &solver.core.gain_rows);
             let (eb, er) = recomputed(&solver.core, &solver.problem);
             let scale = solver

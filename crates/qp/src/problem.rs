@@ -224,22 +224,13 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
         hi: usize,
     ) {
         let x = x.as_slice();
-        let range = self.rows_meeting(lo, hi);
-        let rows = self.at.as_slice().chunks_exact(N.max(1));
-        let out = out
-            .as_mut_slice()
-            .iter_mut()
-            .zip(rows)
-            .zip(self.span.iter())
-            .take(range.end)
-            .skip(range.start);
-        for ((slot, column), &(start, end)) in out {
-            if start < hi && lo < end {
-                let (row, xs) = (
-                    column.get(start..end).unwrap_or(&[]),
-                    x.get(start..end).unwrap_or(&[]),
-                );
-                *slot = span_dot(row, xs);
+        let out = out.as_mut_slice();
+        for j in self.rows_meeting(lo, hi) {
+            if let (Some(slot), Some(&(start, end))) = (out.get_mut(j), self.span.get(j))
+                && start < hi
+                && lo < end
+            {
+                *slot = self.row_dot_span(j, x);
             }
         }
     }

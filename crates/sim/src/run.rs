@@ -356,7 +356,7 @@ pub fn cascade_settings<T: RealField + Copy>(
         attitude,
         inner_ticks_per_outer: u32::try_from(scenario.rates.inner_ticks_per_outer())
             .unwrap_or(u32::MAX),
-        qp: kestrel::kestrel_qp::FallbackSettings::default(),
+        qp: kestrel::kestrel_mpc::default_qp_settings(),
     }
 }
 
