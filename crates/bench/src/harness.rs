@@ -24,7 +24,7 @@ use kestrel_mpc::structured::StructuredSolver;
 use kestrel_mpc::{Flatness, FlatnessSettings, PaperMpc, TranslationalState};
 use kestrel_qp::{
     ActiveSetSettings, ActiveSetSolver, AdmmSettings, AdmmSolver, Bounds, FallbackSettings,
-    FallbackSolver, QpSolver, Solution, SolverKind, Status, WorkingSet,
+    FallbackSolver, QpSolver, Selection, Solution, SolverKind, Status, WorkingSet,
 };
 use nalgebra::{RealField, Vector3};
 
@@ -556,6 +556,60 @@ pub fn run_paths(
         }
     }
     Ok(runs)
+}
+
+/// Iterations of the dense cold active set on one class under one selection rule.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SelectionCount {
+    /// The rule.
+    pub selection: Selection,
+    /// The class.
+    pub class: Class,
+    /// Iterations summed over the class.
+    pub total: usize,
+    /// Median over the instances.
+    pub median: usize,
+    /// Largest over the instances.
+    pub max: usize,
+}
+
+/// The selection rules of [`kestrel_qp::Selection`], in the order the report lists them.
+pub const SELECTIONS: [Selection; 3] = [
+    Selection::LargestDistance,
+    Selection::LargestViolation,
+    Selection::LargestDualGain,
+];
+
+/// Iteration counts (untimed) of the dense 60-variable active set, cold, under every
+/// selection rule, on classes b, c and d: how much of its work each rule saves.
+///
+/// # Errors
+/// A solver error (none is expected on the corpus).
+pub fn selection_iterations(corpus: &Corpus) -> Result<Vec<SelectionCount>, BenchError> {
+    let mut counts = Vec::new();
+    for selection in SELECTIONS {
+        let settings = ActiveSetSettings {
+            selection,
+            ..ActiveSetSettings::default()
+        };
+        let mut solver = ActiveSetSolver::new(&corpus.hessian, &corpus.rate_matrix, settings)?;
+        for class in [Class::Step, Class::Hard, Class::Random] {
+            let mut iterations = Vec::new();
+            for instance in corpus.class(class) {
+                let sol = solver.solve(&instance.linear, &instance.bounds, None)?;
+                iterations.push(sol.certificate.iterations);
+            }
+            iterations.sort_unstable();
+            counts.push(SelectionCount {
+                selection,
+                class,
+                total: iterations.iter().sum(),
+                median: iterations.get(iterations.len() / 2).copied().unwrap_or(0),
+                max: iterations.last().copied().unwrap_or(0),
+            });
+        }
+    }
+    Ok(counts)
 }
 
 /// Per-tick times of one control tick over the closed-loop sequence.

@@ -10,6 +10,7 @@ use clap::{Args, Parser, Subcommand};
 use kestrel_bench::corpus::{Class, Corpus, CorpusConfig, Weighting};
 use kestrel_bench::harness::{
     CorpusResults, Path, PathRun, merge_min, reference_answers, run_paths, run_ticks,
+    selection_iterations,
 };
 use kestrel_bench::report::{self, Machine, ReportInput};
 use kestrel_bench::{BenchError, export};
@@ -155,6 +156,11 @@ fn try_main() -> Result<(), BenchError> {
                     merge_min(&mut r.runs, runs);
                 }
             }
+            eprintln!("counting iterations per selection rule");
+            let selection = corpora
+                .iter()
+                .map(selection_iterations)
+                .collect::<Result<Vec<_>, _>>()?;
             eprintln!("timing the control ticks");
             let ticks = match corpora.first() {
                 Some(c) => run_ticks(c, repeats)?,
@@ -188,6 +194,7 @@ fn try_main() -> Result<(), BenchError> {
                 repeats,
                 command,
                 floor_drift,
+                selection: &selection,
             });
             let previous = std::fs::read_to_string(&out).ok();
             let text = report::with_kept_notes(&rendered, previous.as_deref());

@@ -4,7 +4,7 @@
 use std::fmt::Write as _;
 
 use crate::corpus::{Class, Corpus, Weighting};
-use crate::harness::{CorpusResults, Path, PathRun, TickRun, objective_error};
+use crate::harness::{CorpusResults, Path, PathRun, SelectionCount, TickRun, objective_error};
 
 /// The line after which a report file keeps its hand-written notes across runs.
 pub const NOTES_MARKER: &str =
@@ -200,6 +200,9 @@ pub struct ReportInput<'a> {
     pub command: String,
     /// Floor medians (class e, soft) of the first and the last round, ns.
     pub floor_drift: Option<(f64, f64)>,
+    /// Iterations of the dense cold active set per selection rule, aligned with `corpora`
+    /// (empty: the section is left out).
+    pub selection: &'a [Vec<SelectionCount>],
 }
 
 struct Lookup<'a> {
@@ -612,6 +615,41 @@ pub fn render(input: &ReportInput<'_>) -> String {
             md,
             "| weighting | path | class | instance | answered by | status | objective error |\n|---|---|---|---:|---|---|---:|\n{caps}"
         );
+    }
+
+    // Selection rules.
+    if input.selection.iter().any(|c| !c.is_empty()) {
+        let _ = writeln!(
+            md,
+            "## Selection rules of the dense active set
+"
+        );
+        let _ = writeln!(
+            md,
+            "Iterations (untimed) of `kestrel_qp::ActiveSetSolver<f64, 60, 60>`, cold, under \
+             each `kestrel_qp::Selection` rule: the rule changes the path, not the optimum. \
+             `LargestDualGain` is kestrel-qp's default; `kestrel_mpc::default_qp_settings` \
+             (the MPC's per-axis QPs) uses `LargestViolation`.\n"
+        );
+        let _ = writeln!(
+            md,
+            "| weighting | rule | class | total | median | max |\n|---|---|---|---:|---:|---:|"
+        );
+        for (corpus, counts) in input.corpora.iter().zip(input.selection) {
+            for c in counts {
+                let _ = writeln!(
+                    md,
+                    "| {} | `{:?}` | {} | {} | {} | {} |",
+                    weighting_label(corpus.weighting),
+                    c.selection,
+                    c.class.id(),
+                    c.total,
+                    c.median,
+                    c.max
+                );
+            }
+        }
+        let _ = writeln!(md);
     }
 
     // Ticks.

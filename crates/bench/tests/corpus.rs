@@ -264,6 +264,11 @@ fn harness_and_report_cover_every_path() {
                 }
             }
         }
+        let selection = kestrel_bench::harness::selection_iterations(&corpus).unwrap();
+        // Every rule reaches the same optimum: the same number of instances per class, and
+        // no rule hit the cap.
+        assert_eq!(selection.len(), 9);
+        assert!(selection.iter().all(|c| c.max < 300 && c.total > 0));
         let corpora = [corpus];
         let text = report::render(&report::ReportInput {
             corpora: &corpora,
@@ -281,9 +286,11 @@ fn harness_and_report_cover_every_path() {
             repeats: 1,
             command: "test".into(),
             floor_drift: None,
+            selection: &[selection],
         });
         assert!(text.contains("| `structured-warm+qp` | e |"));
         assert!(text.contains("## Goals"));
+        assert!(text.contains("| `LargestDualGain` | c |"));
         let kept = report::with_kept_notes(
             &text,
             Some(

@@ -61,11 +61,20 @@ pub struct ActiveSetSettings<T> {
 ///
 /// Any violated constraint keeps the method finite and exact (the dual objective rises
 /// strictly at every full step); the rule only changes how many additions and drops it
-/// takes. On the condensed MPC QP of eq. (10) (box plus acceleration-rate rows
-/// `u_i − u_{i−1}`, `‖A_j‖ = √2`) the largest raw violation takes 13 % (q_p = 10) and 12 %
-/// (q_p = 100) fewer iterations in total over the hard and random classes of the benchmark
-/// corpus, and 11 % and 13 % fewer on the worst instance, than the largest distance
-/// (`cargo xtask bench-report`, iterations columns).
+/// takes, and what each iteration costs. Measured on the condensed MPC QP of eq. (10)
+/// (60 variables, box plus acceleration-rate rows `u_i − u_{i−1}`), dense cold solves over
+/// the 1 200 hard and random instances of the benchmark corpus (`cargo xtask
+/// bench-report`), total iterations and the worst instance's, q_p = 10 / q_p = 100:
+///
+/// | rule | total | worst |
+/// |---|---:|---:|
+/// | [`Selection::LargestDistance`] | 85 397 / 96 468 | 104 / 115 |
+/// | [`Selection::LargestViolation`] | 76 031 / 88 234 | 95 / 104 |
+/// | [`Selection::LargestDualGain`] | 71 475 / 81 526 | 84 / 90 |
+///
+/// The dual-gain rule keeps a curvature per constraint, updated at each addition and
+/// drop; on the small per-axis QPs of the MPC that update costs more than the iterations
+/// it saves, which is why `kestrel-mpc` selects by largest violation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Selection {
     /// The largest violation `l − aᵀx` or `aᵀx − u`, in the units of the bounds: bounds
