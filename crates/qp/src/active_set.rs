@@ -734,7 +734,8 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         }
     }
 
-    /// The most violated inactive constraint `(id, upper)` at `x`, if any.
+    /// The violated inactive constraint `(id, upper)` at `x` that the selection rule
+    /// picks, if any.
     fn most_violated(
         &mut self,
         problem: &Problem<T, N, M>,

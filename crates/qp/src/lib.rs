@@ -25,8 +25,10 @@
 //!   `J = L⁻ᵀ Q` and a triangular `R` for the active constraints and updates them with
 //!   Givens rotations when a constraint is added or dropped (`O(N²)` each, never a
 //!   refactorization). It starts from the unconstrained minimum `−H⁻¹ f`, repeatedly adds
-//!   the most violated constraint (a partial step may first drop a constraint whose
-//!   multiplier would turn negative), and stops when nothing is violated: the point is then
+//!   a violated constraint, chosen by [`ActiveSetSettings::selection`] (default: the one
+//!   whose full step gains the dual objective most, [`Selection`]; a partial step may first
+//!   drop a constraint whose multiplier would turn negative), and stops when nothing is
+//!   violated: the point is then
 //!   optimal to rounding, and the certificate says so with KKT residuals. It detects
 //!   infeasibility when a violated constraint is linearly dependent on the active ones and
 //!   no multiplier limits the dual step. Simple bounds are unit rows: their `Jᵀ n` is a row
