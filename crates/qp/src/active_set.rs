@@ -184,6 +184,41 @@ pub(crate) struct ActiveSetCore<T, const N: usize, const M: usize> {
     track_gains: bool,
 }
 
+/// The running choice of [`ActiveSetCore::best_dual_gain`]: the constraint with the
+/// largest `violation² / curvature` so far (`gain`); once it has no positive curvature
+/// (`dependent`: it depends on the active constraints, or rounding made it so), nothing
+/// replaces it.
+struct GainChoice<T> {
+    best: Option<(usize, bool)>,
+    gain: T,
+    dependent: bool,
+}
+
+impl<T: RealField + Copy> GainChoice<T> {
+    /// Offers a violated constraint (`v > 0`). The comparison with the best so far goes
+    /// first: it rejects most violated constraints with one multiplication (a curvature
+    /// that is not positive always passes it); `eligible` (the tolerance and activity
+    /// tests) is evaluated only for a constraint that would win.
+    #[inline(always)]
+    fn offer(
+        &mut self,
+        id: usize,
+        upper: bool,
+        v: T,
+        curvature: T,
+        eligible: impl FnOnce() -> bool,
+    ) {
+        if (self.best.is_none() || v * v > self.gain * curvature) && !self.dependent && eligible() {
+            let positive = curvature > T::zero();
+            self.dependent = !positive;
+            if positive {
+                self.gain = v * v / curvature;
+            }
+            self.best = Some((id, upper));
+        }
+    }
+}
+
 impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M> {
     pub(crate) fn new(problem: &Problem<T, N, M>) -> Result<Self, QpError> {
         let mut core = Self::zeroed();
@@ -811,32 +846,20 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
     ) -> Option<(usize, bool)> {
         let tol = settings.primal_tolerance;
         let (zero, one) = (T::zero(), T::one());
-        let mut best: Option<(usize, bool)> = None;
-        // `best_gain` is `violation² / curvature` of `best`; once `best` has no positive
-        // curvature (`dependent`), nothing replaces it. The comparison with the best so
-        // far goes before the tolerance and activity tests: it rejects most violated
-        // constraints with one multiplication (a non-positive curvature always passes).
-        let mut best_gain = zero;
-        let mut dependent = false;
+        let mut choice = GainChoice {
+            best: None,
+            gain: zero,
+            dependent: false,
+        };
         for i in 0..N {
             let (xi, l, u) = (self.x[i], bounds.lower[i], bounds.upper[i]);
             let (below, above) = (l - xi, xi - u);
             let upper = above > below;
             let (v, bound) = if upper { (above, u) } else { (below, l) };
             if v > zero {
-                let curvature = self.gain_bounds[i];
-                if (best.is_none() || v * v > best_gain * curvature)
-                    && !dependent
-                    && v > tol * (one + bound.abs())
-                    && self.set.bounds[i] == Activity::Inactive
-                {
-                    let positive = curvature > zero;
-                    dependent = !positive;
-                    if positive {
-                        best_gain = v * v / curvature;
-                    }
-                    best = Some((i, upper));
-                }
+                choice.offer(i, upper, v, self.gain_bounds[i], || {
+                    v > tol * (one + bound.abs()) && self.set.bounds[i] == Activity::Inactive
+                });
             }
         }
         for j in 0..M {
@@ -845,22 +868,13 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             let upper = above > below;
             let (violation, bound) = if upper { (above, u) } else { (below, l) };
             if violation > zero {
-                let curvature = self.gain_rows[j];
-                if (best.is_none() || violation * violation > best_gain * curvature)
-                    && !dependent
-                    && violation > tol * (problem.row_norm[j] + bound.abs())
-                    && self.set.rows[j] == Activity::Inactive
-                {
-                    let positive = curvature > zero;
-                    dependent = !positive;
-                    if positive {
-                        best_gain = violation * violation / curvature;
-                    }
-                    best = Some((N + j, upper));
-                }
+                choice.offer(N + j, upper, violation, self.gain_rows[j], || {
+                    violation > tol * (problem.row_norm[j] + bound.abs())
+                        && self.set.rows[j] == Activity::Inactive
+                });
             }
         }
-        best
+        choice.best
     }
 
     /// Runs the method; returns the outcome and the iteration count.
