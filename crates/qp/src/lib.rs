@@ -96,8 +96,9 @@
 //! - No `N × N` temporary is formed during a solve; the stack use of a solve is a few
 //!   scalars, loop state and an index list of `N` entries (the columns a step touches;
 //!   the firmware measures the stack of a whole tick, `docs/firmware.md`). The solvers
-//!   themselves are large and belong in static or long-lived storage. Sizes for `N = M = 60` on a 64-bit host (the test
-//!   `documented_sizes_for_60_variables_and_60_rows` in `tests/api.rs` asserts them):
+//!   themselves are large and belong in static or long-lived storage. Sizes for
+//!   `N = M = 60` on a 64-bit host (the test `documented_sizes_for_60_variables_and_60_rows`
+//!   in `tests/api.rs` asserts them):
 //!
 //! | type (`N = M = 60`)       | `f32`     | `f64`      |
 //! |---------------------------|-----------|------------|
