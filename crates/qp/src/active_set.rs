@@ -553,11 +553,12 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         // one left is moved to position `q` by an exact swap; the columns with `d_c = 0`
         // (in the MPC, those of the other axes and those whose span misses the constraint)
         // are not touched at all.
-        let mut nonzero = [0usize; N];
-        let count = self.list_nonzero_tail(&mut nonzero);
         let mut last: Option<usize> = None;
-        for &c in nonzero.get(..count).unwrap_or(&[]).iter().rev() {
+        for c in (q..N).rev() {
             let dc = self.d[c];
+            if dc == T::zero() {
+                continue;
+            }
             if let Some(l) = last {
                 let (cs, sn, rr) = givens(dc, self.d[l]);
                 self.rotate_j(c, l, cs, sn);
