@@ -223,14 +223,29 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
         lo: usize,
         hi: usize,
     ) {
+        if lo == 0 && hi >= N {
+            // All of `x` moved: the whole product, without the range lookups.
+            self.a_mul(x, out);
+            return;
+        }
         let x = x.as_slice();
-        let out = out.as_mut_slice();
-        for j in self.rows_meeting(lo, hi) {
-            if let (Some(slot), Some(&(start, end))) = (out.get_mut(j), self.span.get(j))
-                && start < hi
-                && lo < end
-            {
-                *slot = self.row_dot_span(j, x);
+        let range = self.rows_meeting(lo, hi);
+        let (first, count) = (range.start, range.len());
+        let out = out.as_mut_slice().get_mut(range.clone()).unwrap_or(&mut []);
+        let spans = self.span.get(range).unwrap_or(&[]);
+        let rows = self
+            .at
+            .as_slice()
+            .chunks_exact(N.max(1))
+            .skip(first)
+            .take(count);
+        for ((slot, column), &(start, end)) in out.iter_mut().zip(rows).zip(spans) {
+            if start < hi && lo < end {
+                let (row, xs) = (
+                    column.get(start..end).unwrap_or(&[]),
+                    x.get(start..end).unwrap_or(&[]),
+                );
+                *slot = span_dot(row, xs);
             }
         }
     }
