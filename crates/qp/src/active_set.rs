@@ -325,10 +325,17 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
 
     /// `gain += sign · (Jᵀ n)_c²` for every constraint `n` that meets column `c` of `J`
     /// (the column joins `J₂` with `sign = 1`, leaves it with `sign = −1`).
+    #[inline]
     fn update_gains(&mut self, problem: &Problem<T, N, M>, c: usize, sign: T) {
-        if !self.track_gains {
-            return;
+        if self.track_gains {
+            self.update_tracked_gains(problem, c, sign);
         }
+    }
+
+    /// [`Self::update_gains`] when the curvatures are kept. Out of line, as
+    /// [`Self::best_dual_gain`]: the other rules' code around it stays compact.
+    #[inline(never)]
+    fn update_tracked_gains(&mut self, problem: &Problem<T, N, M>, c: usize, sign: T) {
         let (lo, hi) = self.jspan.get(c).copied().unwrap_or((0, N));
         let column = col(&self.j, c);
         let gains = self
@@ -839,6 +846,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
     /// per constraint). A curvature that is zero or below (a constraint dependent on the
     /// active ones, or rounding) makes the first such constraint win; the dual-only step
     /// then handles it.
+    #[inline(never)]
     fn best_dual_gain(
         &self,
         problem: &Problem<T, N, M>,

@@ -216,6 +216,10 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
     /// entries of `out` are left as they are. With `A x` in `out` for an earlier `x` that
     /// differs only in `[lo, hi)`, the result is `A x` exactly (the same sums as
     /// [`Problem::a_mul`]). An empty range (`lo ≥ hi`) forms nothing.
+    // Out of line: inlined into the violation scan it made the solve's code larger, and a
+    // solve after many ticks without one (the first constrained tick of an axis) slower
+    // on the host; on the Cortex-M4F it also saves flash and stack.
+    #[inline(never)]
     pub(crate) fn a_mul_rows_meeting(
         &self,
         x: &SVector<T, N>,
