@@ -50,8 +50,8 @@ pub type StructuredQp<T, const HORIZON: usize, const NV: usize> =
 /// solves of the default path take as many iterations with it as with the dual-gain rule
 /// (22 on the firmware's 2 m step) while skipping the curvature updates that rule keeps.
 /// Measured with `cargo xtask firmware` on the Cortex-M4F: worst outer tick of the 2 m
-/// step 330 462 instructions against 363 886 with the dual-gain rule, and of the paper
-/// windows 120 106 against 124 659.
+/// step 331 279 instructions against 362 989 with the dual-gain rule, and of the paper
+/// windows 120 456 against 124 861.
 pub fn default_qp_settings<T: RealField + Copy>() -> FallbackSettings<T> {
     let mut settings = FallbackSettings::default();
     settings.active_set.selection = kestrel_qp::Selection::LargestViolation;
