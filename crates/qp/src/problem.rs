@@ -198,7 +198,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
     }
 
     /// A range of rows that holds every row whose span meets the columns `[lo, hi)`:
-    /// exactly those rows for banded rows (two binary searches), all rows otherwise.
+    /// exactly those rows for banded rows (two table lookups), all rows otherwise.
     #[inline]
     pub(crate) fn rows_meeting(&self, lo: usize, hi: usize) -> core::ops::Range<usize> {
         if self.rows_banded && lo < hi {
