@@ -315,7 +315,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                 *g += v * v;
             }
             for (j, g) in self.gain_rows0.iter_mut().enumerate() {
-                let v = problem.row_dot_span(j, column);
+                let v = problem.row_dot(j, column);
                 *g += v * v;
             }
         }
@@ -349,7 +349,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         let gains = self.gain_rows.as_mut_slice();
         for j in problem.rows_meeting(lo, hi) {
             if let Some(g) = gains.get_mut(j) {
-                let v = problem.row_dot_span(j, column);
+                let v = problem.row_dot(j, column);
                 *g += sign * (v * v);
             }
         }

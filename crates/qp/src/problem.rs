@@ -154,14 +154,6 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
         (col(&self.at, j).get(start..end).unwrap_or(&[]), start)
     }
 
-    /// `A_j v` over the span of row `j`, for a full-length `v` (the sums of
-    /// [`span_dot`]).
-    #[inline]
-    pub(crate) fn row_dot_span(&self, j: usize, v: &[T]) -> T {
-        let (row, start) = self.row(j);
-        span_dot(row, v.get(start..start + row.len()).unwrap_or(&[]))
-    }
-
     /// `A_j v` over the non-zero span of row `j`.
     #[inline]
     pub(crate) fn row_dot(&self, j: usize, v: &[T]) -> T {
