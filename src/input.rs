@@ -1,0 +1,186 @@
+//! What the cascade reads each tick and what it says about it: the [`Reference`], the
+//! plausibility [`InputBounds`] on measurements and references, and the [`Faults`] of a
+//! tick.
+
+use core::fmt;
+
+use kestrel_asmc::AsmcError;
+use kestrel_mpc::{FlatnessError, MpcError, ReferencePreview};
+use nalgebra::{RealField, Vector3};
+
+use crate::{CascadeError, State};
+
+/// The reference for one tick: the MPC preview and the yaw command.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reference<T, const HORIZON: usize> {
+    /// Reference positions and velocities at `k+1 … k+N` (outer-loop samples), eq. (10).
+    pub preview: ReferencePreview<T, HORIZON>,
+    /// Desired yaw `ψ_d`, rad.
+    pub yaw: T,
+    /// Desired yaw rate `ψ̇_d`, rad/s.
+    pub yaw_rate: T,
+}
+
+impl<T: RealField + Copy, const HORIZON: usize> Reference<T, HORIZON> {
+    /// Hold `position` at `yaw`: zero velocities and yaw rate.
+    pub fn hold(position: Vector3<T>, yaw: T) -> Self {
+        Self {
+            preview: ReferencePreview::hold(position),
+            yaw,
+            yaw_rate: T::zero(),
+        }
+    }
+}
+
+/// Plausibility bounds on the cascade's input: a finite value beyond them is no measurement
+/// of a flying vehicle (a glitched sensor, a corrupted estimator), and acting on it would
+/// only feed absurd numbers into the MPC and the adaptation law.
+///
+/// Non-finite values are not this check's business: each stage rejects them itself with
+/// its own typed error. These bounds are deliberately loose (orders of magnitude beyond any
+/// flight); tighten them to the sensor ranges of a real vehicle with
+/// [`FlightController::set_input_bounds`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InputBounds<T> {
+    /// Largest |position| component, measured or referenced, m. Default 1e4.
+    pub position: T,
+    /// Largest |velocity| component, measured or referenced, m/s. Default 100.
+    pub velocity: T,
+    /// Largest |Euler angle| (φ, θ, ψ, and ψ_d), rad. Default 1e3 (angles are wrapped
+    /// downstream, so unwrapped yaw is fine).
+    pub angle: T,
+    /// Largest |body rate| component and |ψ̇_d|, rad/s. Default 100 (about 5700 °/s, beyond
+    /// common gyro full scales).
+    pub rate: T,
+}
+
+impl<T: RealField + Copy> Default for InputBounds<T> {
+    fn default() -> Self {
+        Self {
+            position: nalgebra::convert(1.0e4),
+            velocity: nalgebra::convert(100.0),
+            angle: nalgebra::convert(1.0e3),
+            rate: nalgebra::convert(100.0),
+        }
+    }
+}
+
+impl<T: RealField + Copy> InputBounds<T> {
+    /// Each bound must be finite and positive.
+    pub fn validate(&self) -> Result<(), CascadeError> {
+        let ok = |x: T| x.is_finite() && x > T::zero();
+        if ok(self.position) && ok(self.velocity) && ok(self.angle) && ok(self.rate) {
+            Ok(())
+        } else {
+            Err(CascadeError::InvalidInputBounds)
+        }
+    }
+
+    /// The first of attitude and body rate that is finite but beyond the bounds.
+    pub(crate) fn check_rotational(&self, state: &State<T>) -> Option<InputFault> {
+        if beyond(&state.attitude, self.angle) {
+            Some(InputFault::Attitude)
+        } else if beyond(&state.body_rate, self.rate) {
+            Some(InputFault::BodyRate)
+        } else {
+            None
+        }
+    }
+
+    /// The first of position and velocity that is finite but beyond the bounds.
+    pub(crate) fn check_translational(&self, state: &State<T>) -> Option<InputFault> {
+        if beyond(&state.position, self.position) {
+            Some(InputFault::Position)
+        } else if beyond(&state.velocity, self.velocity) {
+            Some(InputFault::Velocity)
+        } else {
+            None
+        }
+    }
+
+    /// What the outer loop rejects: the first of position and velocity beyond the bounds,
+    /// else the reference if any part of it is.
+    pub(crate) fn check_outer<const HORIZON: usize>(
+        &self,
+        state: &State<T>,
+        reference: &Reference<T, HORIZON>,
+    ) -> Option<InputFault> {
+        self.check_translational(state).or_else(|| {
+            self.reference_beyond(reference)
+                .then_some(InputFault::Reference)
+        })
+    }
+
+    /// Whether any part of the reference is finite but beyond the bounds.
+    fn reference_beyond<const HORIZON: usize>(&self, reference: &Reference<T, HORIZON>) -> bool {
+        let preview = &reference.preview;
+        preview.position.iter().any(|p| beyond(p, self.position))
+            || preview.velocity.iter().any(|v| beyond(v, self.velocity))
+            || beyond_scalar(reference.yaw, self.angle)
+            || beyond_scalar(reference.yaw_rate, self.rate)
+    }
+}
+
+fn beyond_scalar<T: RealField + Copy>(x: T, bound: T) -> bool {
+    x.is_finite() && x.abs() > bound
+}
+
+fn beyond<T: RealField + Copy>(v: &Vector3<T>, bound: T) -> bool {
+    v.iter().any(|&x| beyond_scalar(x, bound))
+}
+
+/// Which input was finite but beyond [`InputBounds`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum InputFault {
+    /// Measured position: the outer loop applied the MPC's safe acceleration.
+    Position,
+    /// Measured velocity: the outer loop applied the MPC's safe acceleration.
+    Velocity,
+    /// Measured Euler attitude: zero torque, adaptation frozen.
+    Attitude,
+    /// Measured body rate: zero torque, adaptation frozen.
+    BodyRate,
+    /// Reference preview, yaw or yaw rate: the outer loop applied the MPC's safe
+    /// acceleration at the previous yaw reference.
+    Reference,
+}
+
+impl fmt::Display for InputFault {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::Position => "measured position beyond its plausibility bound",
+            Self::Velocity => "measured velocity beyond its plausibility bound",
+            Self::Attitude => "measured attitude beyond its plausibility bound",
+            Self::BodyRate => "measured body rate beyond its plausibility bound",
+            Self::Reference => "reference beyond its plausibility bounds",
+        })
+    }
+}
+
+/// Faults seen on one tick. Empty when everything was nominal.
+///
+/// Each field is the error of one stage; the stage still produced its defined output.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Faults {
+    /// A finite measurement or reference beyond [`InputBounds`]: see
+    /// [`FlightController::step`] for what was applied instead.
+    pub input: Option<InputFault>,
+    /// The outer loop could not use the measurement or reference, or its QP failed: the
+    /// MPC's safe acceleration was used (and the warm start dropped).
+    pub mpc: Option<MpcError>,
+    /// The flatness mapping got a non-finite input: the hover reference was used.
+    pub flatness: Option<FlatnessError>,
+    /// The attitude loop got bad input (non-finite, or near the Euler singularity).
+    pub attitude: Option<AsmcError>,
+}
+
+impl Faults {
+    /// No fault on this tick.
+    pub fn is_empty(&self) -> bool {
+        self.input.is_none()
+            && self.mpc.is_none()
+            && self.flatness.is_none()
+            && self.attitude.is_none()
+    }
+}
