@@ -24,7 +24,7 @@ use std::time::Duration;
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use kestrel_bench::corpus::{Class, Corpus, CorpusConfig, HORIZON, Instance, NV, Weighting};
 use kestrel_bench::oracle::{ClarabelQp, timing_settings};
-use kestrel_mpc::structured::StructuredSolver;
+use kestrel_bench::split::SplitQp;
 use kestrel_mpc::{Flatness, FlatnessSettings, PaperMpc, ReferencePreview, TranslationalState};
 use kestrel_qp::{
     ActiveSetSettings, ActiveSetSolver, AdmmSettings, AdmmSolver, FallbackSettings, FallbackSolver,
@@ -58,9 +58,9 @@ fn corpora() -> Vec<Corpus> {
 }
 
 fn next_warm(solution: &Solution<f64, NV, NV>) -> Option<WorkingSet<NV, NV>> {
-    solution
-        .is_optimal()
-        .then(|| kestrel_mpc::shifted_working_set::<HORIZON, NV>(&solution.certificate.working_set))
+    solution.is_optimal().then(|| {
+        kestrel_mpc::dense::shifted_working_set::<HORIZON, NV>(&solution.certificate.working_set)
+    })
 }
 
 fn cold<S: QpSolver<f64, NV, NV>>(
@@ -119,11 +119,8 @@ fn qp_benches(c: &mut Criterion) {
         let mut active_set = ActiveSetSolver::new(h, a, ActiveSetSettings::default()).unwrap();
         let mut admm = AdmmSolver::new(h, a, AdmmSettings::default()).unwrap();
         let mut composed = FallbackSolver::new(h, a, FallbackSettings::default()).unwrap();
-        let mut structured = StructuredSolver::<_, f64, HORIZON, NV>::fallback(
-            corpus.mpc.condensing(),
-            FallbackSettings::default(),
-        )
-        .unwrap();
+        let mut structured =
+            SplitQp::new(corpus.mpc.condensing(), FallbackSettings::default()).unwrap();
         let mut clarabel = ClarabelQp::<NV, NV>::new(h, a, timing_settings()).unwrap();
         let neg_inverse = -h.try_inverse().unwrap();
         let condensing = corpus.mpc.condensing();

@@ -183,4 +183,60 @@ impl Faults {
             && self.flatness.is_none()
             && self.attitude.is_none()
     }
+
+    /// The stages that reported a fault, joined by `+` in the order input, mpc, flatness,
+    /// attitude (`"input+mpc"`), or `"none"`: a fixed label for logs.
+    pub fn label(&self) -> &'static str {
+        const LABELS: [&str; 16] = [
+            "none",
+            "input",
+            "mpc",
+            "input+mpc",
+            "flatness",
+            "input+flatness",
+            "mpc+flatness",
+            "input+mpc+flatness",
+            "attitude",
+            "input+attitude",
+            "mpc+attitude",
+            "input+mpc+attitude",
+            "flatness+attitude",
+            "input+flatness+attitude",
+            "mpc+flatness+attitude",
+            "input+mpc+flatness+attitude",
+        ];
+        let index = usize::from(self.input.is_some())
+            | usize::from(self.mpc.is_some()) << 1
+            | usize::from(self.flatness.is_some()) << 2
+            | usize::from(self.attitude.is_some()) << 3;
+        LABELS.get(index).copied().unwrap_or("none")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_fault_combination_has_its_label() {
+        let mut seen = std::collections::BTreeSet::new();
+        for bits in 0..16u8 {
+            let faults = Faults {
+                input: (bits & 1 != 0).then_some(InputFault::Reference),
+                mpc: (bits & 2 != 0).then_some(MpcError::SolverFailure),
+                flatness: (bits & 4 != 0).then_some(FlatnessError::NonFiniteInput),
+                attitude: (bits & 8 != 0).then_some(AsmcError::NonFiniteAttitude),
+            };
+            let label = faults.label();
+            assert_eq!(label == "none", faults.is_empty(), "{bits}");
+            for (bit, stage) in [(1, "input"), (2, "mpc"), (4, "flatness"), (8, "attitude")] {
+                assert_eq!(
+                    label.split('+').any(|s| s == stage),
+                    bits & bit != 0,
+                    "{label}"
+                );
+            }
+            assert!(seen.insert(label), "{label} twice");
+        }
+    }
 }

@@ -25,7 +25,7 @@
 //!
 //! # Real-time safety
 //! - No heap, no `alloc`: every buffer is a fixed-size `nalgebra` matrix inside the
-//!   controller, sized by const generics (`HORIZON`, `NV = 3·HORIZON`).
+//!   controller, sized by the const generic `HORIZON`.
 //! - Bounded time: the outer tick is a fixed amount of linear algebra plus one QP solve
 //!   whose active-set and ADMM iteration caps bound it ([`CascadeSettings::qp`]); the inner
 //!   tick is a fixed number of floating-point operations.
@@ -36,7 +36,7 @@
 //! # Example
 //! ```
 //! use kestrel::{CascadeSettings, ControllerKind, PaperFlightController, Reference};
-//! use kestrel_plant::State;
+//! use kestrel::State;
 //! use nalgebra::Vector3;
 //!
 //! let settings = CascadeSettings::<f64>::paper(ControllerKind::Asmc);
@@ -61,15 +61,16 @@
 #![deny(missing_docs)]
 
 use kestrel_asmc::{AsmcDiagnostics, AttitudeController};
-use kestrel_mpc::{Flatness, FlatnessSettings, MpcError, MpcSolver, StructuredQp};
+use kestrel_mpc::{Flatness, FlatnessSettings, MpcError};
 use nalgebra::{RealField, Vector3};
 
 pub use kestrel_asmc;
+pub use kestrel_core;
+pub use kestrel_core::{GeneralizedInput, Mixer, State, Vehicle};
 pub use kestrel_mpc;
 pub use kestrel_mpc::{AttitudeReference as ThrustAttitudeReference, ReferencePreview};
-pub use kestrel_plant;
-pub use kestrel_plant::{GeneralizedInput, State, Vehicle};
 pub use kestrel_qp;
+pub use nalgebra;
 
 mod input;
 mod loops;
@@ -82,7 +83,7 @@ pub use settings::{CascadeError, CascadeSettings, ControllerKind};
 pub const PAPER_HORIZON: usize = kestrel_mpc::PAPER_HORIZON;
 
 /// The cascade at the paper's size: `N = 20`, 60 decision variables.
-pub type PaperFlightController<T> = FlightController<T, PAPER_HORIZON, { 3 * PAPER_HORIZON }>;
+pub type PaperFlightController<T> = FlightController<T, PAPER_HORIZON>;
 
 /// The result of one inner tick.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -102,21 +103,14 @@ pub struct TickOutput<T: RealField + Copy> {
 
 /// The cascaded MPC–ASMC (or MPC–SMC) flight controller; see the crate docs.
 ///
-/// `HORIZON` is the MPC horizon `N` and `NV = 3·HORIZON` the number of QP variables (stable
-/// Rust cannot write `3 * HORIZON` in a type; a mismatch fails to compile). `S` is the
-/// MPC's QP solver: the per-axis [`kestrel_mpc::StructuredQp`] by default, or the dense
-/// [`kestrel_mpc::DenseQp`] reference.
+/// `HORIZON` is the MPC horizon `N`; the MPC solves three `N`-variable axis QPs
+/// ([`kestrel_mpc::AxisQp`]) per outer tick.
 ///
 /// It is an [`OuterLoop`] and an [`InnerLoop`] with a scheduler: [`Self::step`] runs both
 /// at their rates from one call, [`Self::split_mut`] hands them out separately.
 #[derive(Clone, Debug)]
-pub struct FlightController<
-    T: RealField + Copy,
-    const HORIZON: usize,
-    const NV: usize,
-    S = StructuredQp<T, HORIZON, NV>,
-> {
-    outer: OuterLoop<T, HORIZON, NV, S>,
+pub struct FlightController<T: RealField + Copy, const HORIZON: usize> {
+    outer: OuterLoop<T, HORIZON>,
     inner: InnerLoop<T>,
     inner_ticks_per_outer: u32,
     /// Inner ticks since the last outer tick; the outer loop runs when it is 0.
@@ -124,11 +118,7 @@ pub struct FlightController<
     input_bounds: InputBounds<T>,
 }
 
-impl<T, const HORIZON: usize, const NV: usize, S> FlightController<T, HORIZON, NV, S>
-where
-    T: RealField + Copy,
-    S: MpcSolver<T, HORIZON, NV>,
-{
+impl<T: RealField + Copy, const HORIZON: usize> FlightController<T, HORIZON> {
     /// Builds the cascade: validates every setting, condenses and factorizes the MPC's QP.
     ///
     /// This is [`Self::unconfigured`] followed by [`Self::reinit`] on a local value that is
@@ -207,10 +197,10 @@ where
     }
 
     /// Rebuilds the cascade in place for new settings: the same validation, QP factors
-    /// and state as [`Self::new`] (input bounds back to [`InputBounds::default`]), written
-    /// into the existing object. Its stack does not include the object, only the
-    /// per-axis condensed blocks and their temporaries (the `NV × NV` QP data are read
-    /// entry by entry, never copied).
+    /// and state as [`Self::new`], written into the existing object. The plausibility
+    /// bounds set with [`Self::set_input_bounds`] and the MPC's warm-start policy are kept:
+    /// they are not part of [`CascadeSettings`]. Its stack does not include the object,
+    /// only the per-axis condensed blocks and their temporaries.
     ///
     /// # Errors
     /// As [`Self::new`]. Every error except a failed QP factorization is found before
@@ -232,15 +222,13 @@ where
             mpc: None,
         };
         outer.faults = Faults::default();
-        outer.input_bounds = InputBounds::default();
         self.inner = InnerLoop {
             attitude,
             period: settings.inner_period(),
-            input_bounds: InputBounds::default(),
+            input_bounds: self.input_bounds,
         };
         self.inner_ticks_per_outer = settings.inner_ticks_per_outer;
         self.phase = 0;
-        self.input_bounds = InputBounds::default();
         Ok(())
     }
 
@@ -323,6 +311,31 @@ where
         Ok(())
     }
 
+    /// Changes the MPC's acceleration box in flight; see [`OuterLoop::set_acceleration_limits`].
+    ///
+    /// # Errors
+    /// As [`OuterLoop::set_acceleration_limits`]; nothing changes.
+    pub fn set_acceleration_limits(
+        &mut self,
+        min: [T; 3],
+        max: [T; 3],
+    ) -> Result<(), CascadeError> {
+        self.outer.set_acceleration_limits(min, max)
+    }
+
+    /// Changes the MPC's acceleration-rate limit in flight; see [`OuterLoop::set_jerk_limits`].
+    ///
+    /// # Errors
+    /// As [`OuterLoop::set_jerk_limits`]; nothing changes.
+    pub fn set_jerk_limits(&mut self, jerk_max: [T; 3]) -> Result<(), CascadeError> {
+        self.outer.set_jerk_limits(jerk_max)
+    }
+
+    /// Chooses the MPC's warm-start policy in flight; see [`OuterLoop::set_warm_start`].
+    pub fn set_warm_start(&mut self, policy: kestrel_mpc::WarmStart) {
+        self.outer.set_warm_start(policy);
+    }
+
     /// The plausibility bounds in use.
     pub fn input_bounds(&self) -> &InputBounds<T> {
         &self.input_bounds
@@ -347,7 +360,7 @@ where
     }
 
     /// The MPC (for its settings and diagnostics).
-    pub fn mpc(&self) -> &kestrel_mpc::Mpc<T, HORIZON, NV, S> {
+    pub fn mpc(&self) -> &kestrel_mpc::Mpc<T, HORIZON> {
         &self.outer.mpc
     }
 
@@ -357,7 +370,7 @@ where
     }
 
     /// The outer loop (for its held decision).
-    pub fn outer_loop(&self) -> &OuterLoop<T, HORIZON, NV, S> {
+    pub fn outer_loop(&self) -> &OuterLoop<T, HORIZON> {
         &self.outer
     }
 
@@ -375,7 +388,7 @@ where
     ///
     /// The parts share nothing but the setpoint; the controller's phase counter is not
     /// used (the caller's scheduler sets the rates).
-    pub fn split_mut(&mut self) -> (&mut OuterLoop<T, HORIZON, NV, S>, &mut InnerLoop<T>) {
+    pub fn split_mut(&mut self) -> (&mut OuterLoop<T, HORIZON>, &mut InnerLoop<T>) {
         (&mut self.outer, &mut self.inner)
     }
 
@@ -476,8 +489,19 @@ mod tests {
                 .unwrap();
             outputs(&mut reused);
             reused.reinit(&settings).unwrap();
-            assert_eq!(*reused.input_bounds(), InputBounds::default());
+            // The user's bounds survive the rebuild, in both loops.
+            let kept = InputBounds {
+                position: 10.0,
+                ..InputBounds::default()
+            };
+            assert_eq!(*reused.input_bounds(), kept);
+            assert_eq!(reused.outer_loop().input_bounds, kept);
+            assert_eq!(reused.inner_loop().input_bounds, kept);
             assert_eq!(outputs(&mut reused), expected);
+            // ...and are used: a position beyond them is rejected after the rebuild.
+            let far = State::hover_at(Vector3::new(20.0, 0.0, 1.0));
+            let out = reused.step(&far, &Reference::hold(Vector3::new(0.0, 0.0, 1.0), 0.0));
+            assert_eq!(out.faults.input, Some(InputFault::Position));
         });
     }
 

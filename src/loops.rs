@@ -11,10 +11,10 @@
 //! turn; split use gives the same commands bit for bit (tested).
 
 use kestrel_asmc::{AsmcDiagnostics, AttitudeController};
-use kestrel_mpc::{Flatness, Mpc, MpcDiagnostics, MpcSolver, StructuredQp, TranslationalState};
+use kestrel_mpc::{Flatness, Mpc, MpcDiagnostics, TranslationalState, WarmStart};
 use nalgebra::{RealField, Vector3};
 
-use crate::{Faults, GeneralizedInput, InputBounds, InputFault, Reference, State};
+use crate::{CascadeError, Faults, GeneralizedInput, InputBounds, InputFault, Reference, State};
 
 /// What the outer loop hands the inner loop: the hover-relative thrust `U_z` and the
 /// attitude reference with its rates (the flatness output of eq. (11)–(13)).
@@ -61,13 +61,8 @@ pub struct InnerOutput<T: RealField + Copy> {
 /// [`FlightController::split_mut`](crate::FlightController::split_mut); its output, the
 /// [`Setpoint`], is held until its next tick.
 #[derive(Clone, Debug)]
-pub struct OuterLoop<
-    T: RealField + Copy,
-    const HORIZON: usize,
-    const NV: usize,
-    S = StructuredQp<T, HORIZON, NV>,
-> {
-    pub(crate) mpc: Mpc<T, HORIZON, NV, S>,
+pub struct OuterLoop<T: RealField + Copy, const HORIZON: usize> {
+    pub(crate) mpc: Mpc<T, HORIZON>,
     pub(crate) flatness: Flatness<T>,
     /// The acceleration last sent on, for the Δu₀ term of eq. (10).
     pub(crate) last_acceleration: Vector3<T>,
@@ -76,11 +71,7 @@ pub struct OuterLoop<
     pub(crate) input_bounds: InputBounds<T>,
 }
 
-impl<T, const HORIZON: usize, const NV: usize, S> OuterLoop<T, HORIZON, NV, S>
-where
-    T: RealField + Copy,
-    S: MpcSolver<T, HORIZON, NV>,
-{
+impl<T: RealField + Copy, const HORIZON: usize> OuterLoop<T, HORIZON> {
     /// One outer tick, every `T_s`: MPC on the measured position and velocity and the
     /// reference preview, then flatness. Reads only `measured.position` and
     /// `measured.velocity`. Defined output on bad input as for
@@ -111,9 +102,58 @@ where
         &self.decision.reference
     }
 
+    /// The acceleration the next outer tick takes as the last applied one (`u_{m,k−1}` of
+    /// the Δu₀ term of eq. (10) and of the first rate row), m/s².
+    pub fn last_acceleration(&self) -> Vector3<T> {
+        self.last_acceleration
+    }
+
     /// The MPC (for its settings and diagnostics).
-    pub fn mpc(&self) -> &Mpc<T, HORIZON, NV, S> {
+    pub fn mpc(&self) -> &Mpc<T, HORIZON> {
         &self.mpc
+    }
+
+    /// Changes the MPC's acceleration box (m/s², per axis x, y, z) in flight; takes effect
+    /// on the next outer tick. The box must contain hover (0 on every axis), as at
+    /// construction.
+    ///
+    /// # Errors
+    /// [`CascadeError::InconsistentLimits`] for a box without 0, [`CascadeError::Mpc`] for
+    /// one that is not finite or has `min > max`; nothing changes.
+    pub fn set_acceleration_limits(
+        &mut self,
+        min: [T; 3],
+        max: [T; 3],
+    ) -> Result<(), CascadeError> {
+        let holds_hover = (0..3).all(|axis| min[axis] <= T::zero() && max[axis] >= T::zero());
+        let settings = self.mpc.settings();
+        let previous = (settings.acceleration_min, settings.acceleration_max);
+        self.mpc
+            .set_acceleration_limits(min, max)
+            .map_err(CascadeError::Mpc)?;
+        if !holds_hover {
+            // Valid for the MPC but not for the flatness mapping: back to the previous box
+            // (valid, so this cannot fail).
+            let _ = self.mpc.set_acceleration_limits(previous.0, previous.1);
+            return Err(CascadeError::InconsistentLimits);
+        }
+        Ok(())
+    }
+
+    /// Changes the MPC's acceleration-rate (jerk) limit (m/s³, per axis) in flight.
+    ///
+    /// # Errors
+    /// [`CascadeError::Mpc`] for a limit that is not finite and positive; nothing changes.
+    pub fn set_jerk_limits(&mut self, jerk_max: [T; 3]) -> Result<(), CascadeError> {
+        self.mpc
+            .set_jerk_limits(jerk_max)
+            .map_err(CascadeError::Mpc)
+    }
+
+    /// Chooses the MPC's warm-start policy in flight (default
+    /// [`WarmStart::PreviousWorkingSet`]).
+    pub fn set_warm_start(&mut self, policy: WarmStart) {
+        self.mpc.set_warm_start(policy);
     }
 
     /// Forgets the warm start, the rate filter and the held decision (back to hover).

@@ -5,12 +5,14 @@
 //! (eq. 33).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use kestrel::kestrel_mpc::DenseQp;
-use kestrel::kestrel_plant::{Channel, HalfSinePulse, Quadrotor};
+use kestrel::kestrel_mpc::dense::dense_solver;
+use kestrel::kestrel_mpc::{TranslationalState, default_qp_settings};
+use kestrel::kestrel_qp::{Bounds, QpSolver};
 use kestrel::{
-    CascadeSettings, ControllerKind, FlightController, GeneralizedInput, PAPER_HORIZON,
-    PaperFlightController, Reference, State, TickOutput,
+    CascadeSettings, ControllerKind, GeneralizedInput, PAPER_HORIZON, PaperFlightController,
+    Reference, State, TickOutput,
 };
+use kestrel_plant::{Channel, HalfSinePulse, Quadrotor};
 use nalgebra::Vector3;
 
 const NV: usize = 3 * PAPER_HORIZON;
@@ -102,34 +104,59 @@ fn split_loops_give_the_commands_of_step_bit_for_bit() {
     }
 }
 
+/// In closed loop, every outer tick's per-axis answer is the dense 60-variable
+/// reference's (solved cold on the same inputs) to 1e-9.
 #[test]
-fn structured_default_flies_like_the_dense_reference() {
+fn per_axis_mpc_flies_like_the_dense_reference() {
     with_large_stack(|| {
         let settings = CascadeSettings::<f64>::paper(ControllerKind::Asmc);
-        let mut structured = Box::new(PaperFlightController::<f64>::new(&settings).unwrap());
+        let mut controller = Box::new(PaperFlightController::<f64>::new(&settings).unwrap());
         let mut dense = Box::new(
-            FlightController::<f64, PAPER_HORIZON, NV, DenseQp<f64, NV>>::new(&settings).unwrap(),
+            dense_solver::<f64, PAPER_HORIZON, NV>(
+                controller.mpc().condensing(),
+                default_qp_settings(),
+            )
+            .unwrap(),
         );
         let mut iterations = 0;
+        let mut compared = 0;
         let mut worst = 0.0_f64;
-        // Both controllers see the same states (the structured one closes the loop).
         fly(|_, state, reference| {
-            let a = structured.step(state, reference);
-            let b = dense.step(state, reference);
-            if let (Some(x), Some(y)) = (a.outer.mpc, b.outer.mpc) {
-                iterations += x.iterations;
-                assert_eq!(x.active_constraints, y.active_constraints);
+            let last = controller.outer_loop().last_acceleration();
+            let due = controller.outer_due();
+            let out = controller.step(state, reference);
+            if due {
+                let translational = TranslationalState::new(state.position, state.velocity);
+                let qp = controller
+                    .mpc()
+                    .condensed_qp::<NV>(&translational, &last, &reference.preview)
+                    .unwrap();
+                let b = qp.bounds;
+                let bounds = Bounds::new(b.lower, b.upper, b.row_lower, b.row_upper);
+                let answer = *dense.solve(&qp.linear, &bounds, None).unwrap();
+                assert!(answer.is_optimal());
+                let diagnostics = out.outer.mpc.unwrap();
+                iterations += diagnostics.iterations;
+                assert_eq!(
+                    diagnostics.active_constraints,
+                    answer.certificate.working_set.len()
+                );
+                for axis in 0..3 {
+                    let i = axis * PAPER_HORIZON;
+                    let lo = bounds.lower[i].max(bounds.row_lower[i]);
+                    let hi = bounds.upper[i].min(bounds.row_upper[i]);
+                    let d = (out.outer.acceleration[axis] - answer.x[i].clamp(lo, hi)).abs();
+                    worst = worst.max(d);
+                    assert!(d <= 1e-9, "axis {axis}: acceleration differs by {d}");
+                }
+                let cost = answer.certificate.objective + qp.constant;
+                assert!((diagnostics.cost - cost).abs() <= 1e-9 * (1.0 + cost.abs()));
+                compared += 1;
             }
-            let da = (a.outer.acceleration - b.outer.acceleration).amax();
-            worst = worst.max(da);
-            assert!(da <= 1e-9, "acceleration differs by {da}");
-            let dt = (a.command.to_array().iter().zip(b.command.to_array()))
-                .map(|(x, y)| (x - y).abs())
-                .fold(0.0, f64::max);
-            assert!(dt <= 1e-7, "command differs by {dt}");
-            a.command
+            out.command
         });
+        assert_eq!(compared, TICKS / settings.inner_ticks_per_outer as usize);
         assert!(iterations > 0, "the QP never iterated");
-        println!("largest acceleration difference {worst:e}, {iterations} structured iterations");
+        println!("largest acceleration difference {worst:e}, {iterations} per-axis iterations");
     });
 }

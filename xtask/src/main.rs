@@ -77,6 +77,7 @@ fn try_main() -> Result<()> {
 
 /// The controller crates that firmware links; each must build for a bare-metal target.
 const NO_STD_CRATES: &[&str] = &[
+    "kestrel-core",
     "kestrel-plant",
     "kestrel-qp",
     "kestrel-mpc",

@@ -246,7 +246,7 @@ impl ClassBuilder<'_> {
     ) -> Result<Instance, BenchError> {
         let qp = self
             .mpc
-            .condensed_qp(&state, &last_acceleration, &preview)?;
+            .condensed_qp::<NV>(&state, &last_acceleration, &preview)?;
         let b = qp.bounds;
         let bounds = Bounds::new(b.lower, b.upper, b.row_lower, b.row_upper);
         let solution = self.solver.solve(&qp.linear, &bounds, None)?;

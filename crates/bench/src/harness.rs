@@ -20,7 +20,6 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use kestrel_mpc::structured::StructuredSolver;
 use kestrel_mpc::{Flatness, FlatnessSettings, PaperMpc, TranslationalState};
 use kestrel_qp::{
     ActiveSetSettings, ActiveSetSolver, AdmmSettings, AdmmSolver, Bounds, FallbackSettings,
@@ -31,6 +30,7 @@ use nalgebra::{RealField, Vector3};
 use crate::corpus::{Class, Corpus, HORIZON, Instance, NV, Weighting};
 use crate::error::BenchError;
 use crate::oracle::{ClarabelQp, reference_settings, timing_settings};
+use crate::split::SplitQp;
 
 /// What is timed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -46,11 +46,12 @@ pub enum Path {
     Admm,
     /// Dense composed solver (active set, ADMM on a cap), cold.
     Composed,
-    /// Dense composed solver warm started as `kestrel_mpc::DensePaperMpc` does (class e).
+    /// Dense composed solver warm started from the previous working set (class e).
     ComposedWarm,
     /// Structured path (three 20-variable composed solvers), cold.
     StructuredCold,
-    /// Structured path warm started per axis, as `kestrel_mpc::PaperMpc` runs it (class e).
+    /// Structured path warm started per axis, as `kestrel_mpc::PaperMpc` runs it (class e):
+    /// the MPC's own [`kestrel_mpc::AxisQp`]s behind [`SplitQp`].
     StructuredWarm,
     /// Forming the QP (`Mpc::condensed_qp`: `f` and bounds) plus the structured warm
     /// solve: the best path's whole QP tick, comparable with the floor (class e).
@@ -297,7 +298,7 @@ impl Runner<'_> {
             let mut scratch = solver.clone();
             let _ = black_box(scratch.solve(&first.linear, &first.bounds, None));
             if with_qp {
-                let _ = black_box(mpc.condensed_qp(
+                let _ = black_box(mpc.condensed_qp::<NV>(
                     &first.state,
                     &first.last_acceleration,
                     &first.preview,
@@ -308,7 +309,7 @@ impl Runner<'_> {
             let (time, after, result) = timed_from(self.repeats, &state, |s| {
                 if with_qp {
                     let qp = mpc
-                        .condensed_qp(
+                        .condensed_qp::<NV>(
                             black_box(&instance.state),
                             black_box(&instance.last_acceleration),
                             black_box(&instance.preview),
@@ -497,23 +498,19 @@ pub fn run_paths(
     let mut active_set = ActiveSetSolver::new(h, a, ActiveSetSettings::default())?;
     let mut admm = AdmmSolver::new(h, a, AdmmSettings::default())?;
     let mut composed = FallbackSolver::new(h, a, FallbackSettings::default())?;
-    let mut structured = StructuredSolver::<_, f64, HORIZON, NV>::fallback(
-        condensing,
-        kestrel_mpc::default_qp_settings(),
-    )?;
+    let mut structured = SplitQp::new(condensing, kestrel_mpc::default_qp_settings())?;
     let own = |_: &ActiveSetSolver<f64, NV, NV>, s: &Solution<f64, NV, NV>| {
         (s.certificate.status, s.certificate.iterations)
     };
     let not_active_set =
         |_: &AdmmSolver<f64, NV, NV>, _: &Solution<f64, NV, NV>| (Status::Optimal, 0);
     let primary = |c: &FallbackSolver<f64, NV, NV>, _: &Solution<f64, NV, NV>| c.primary_outcome();
-    type Split = StructuredSolver<FallbackSolver<f64, HORIZON, HORIZON>, f64, HORIZON, NV>;
     // Per axis: the answer of this solve (an axis answered by the unconstrained check did
     // not call its solver); ADMM answering means the axis' active set stopped early.
-    let split_primary = |c: &Split, _: &Solution<f64, NV, NV>| {
+    let split_primary = |c: &SplitQp, _: &Solution<f64, NV, NV>| {
         let mut worst = (Status::Optimal, 0);
         for axis in kestrel_mpc::Axis::ALL {
-            let cert = &c.axis_solution(axis).certificate;
+            let cert = &c.axis(axis).solution().certificate;
             if cert.solver == SolverKind::Admm {
                 worst.0 = Status::MaxIterations;
             } else if cert.status != Status::Optimal && worst.0 == Status::Optimal {

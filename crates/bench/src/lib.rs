@@ -37,6 +37,7 @@ pub mod export;
 pub mod harness;
 pub mod oracle;
 pub mod report;
+pub mod split;
 
 pub use corpus::{Class, Corpus, CorpusConfig, HORIZON, Instance, NV, Weighting};
 pub use error::BenchError;

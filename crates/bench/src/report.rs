@@ -350,11 +350,11 @@ pub fn render(input: &ReportInput<'_>) -> String {
         ),
         (
             Path::ComposedWarm,
-            "the same, warm, as the dense reference `kestrel_mpc::DensePaperMpc` warm starts it (class e); `DensePaperMpc` itself runs the MPC's settings, `kestrel_mpc::default_qp_settings`",
+            "the same, warm from the previous working set (class e)",
         ),
         (
             Path::StructuredCold,
-            "`kestrel_mpc::structured::StructuredSolver`: three 20-variable `FallbackSolver`s behind the per-axis unconstrained check, with the MPC's settings (`kestrel_mpc::default_qp_settings`: selection by largest violation), cold",
+            "the MPC's own per-axis solve (`kestrel_mpc::AxisQp`, three 20-variable `FallbackSolver`s behind the unconstrained check), with the MPC's settings (`kestrel_mpc::default_qp_settings`: selection by largest violation), cold",
         ),
         (
             Path::StructuredWarm,

@@ -35,7 +35,7 @@
 
 use core::fmt;
 
-use kestrel_plant::Vehicle;
+use kestrel_core::Vehicle;
 use nalgebra::{RealField, Vector3};
 
 use crate::error::FlatnessError;
@@ -393,7 +393,7 @@ mod tests {
 
     /// Body-to-inertial rotation of eq. (2), from the plant crate.
     fn rotation(roll: f64, pitch: f64, yaw: f64) -> Matrix3<f64> {
-        kestrel_plant::rotation(&Vector3::new(roll, pitch, yaw))
+        kestrel_core::rotation(&Vector3::new(roll, pitch, yaw))
     }
 
     fn reconstructed_acceleration(
@@ -428,7 +428,7 @@ mod tests {
             let s32 = FlatnessSettings::<f32>::default();
             let r32 = Flatness::new(s32).unwrap().map(&a_c.cast::<f32>(), yaw as f32, 0.0).unwrap();
             prop_assert!(!r32.saturation.any());
-            let back32 = kestrel_plant::rotation(&Vector3::new(r32.roll, r32.pitch, r32.yaw))
+            let back32 = kestrel_core::rotation(&Vector3::new(r32.roll, r32.pitch, r32.yaw))
                 * Vector3::z() * (r32.total_thrust / s32.mass) - Vector3::z() * s32.gravity;
             prop_assert!((back32 - a_c.cast::<f32>()).amax() < 2e-5, "{back32} vs {a_c}");
         }

@@ -14,14 +14,14 @@
 //!   limit `|u_k − u_{k−1}| ≤ Δ_max T_s` (`Δ_max` in m/s³) as `3N` general rows, the first
 //!   one against the last applied acceleration. If that acceleration lies outside the box
 //!   the box wins ([`Condensing::axis_bounds`]), so the QP is always feasible.
-//! - **Receding horizon** ([`Mpc`], [`PaperMpc`] for `N = 20`, 60 variables): the QP is
-//!   solved by `kestrel-qp`'s dual active set with the ADMM fallback, warm started from the
-//!   previous tick's working set ([`WarmStart`]: as is, by default, or shifted by one
-//!   sample); each tick returns `a_c` and
-//!   [`MpcDiagnostics`] (status, iterations, which solver answered, cost). By default the
-//!   60-variable QP is solved exactly as three per-axis 20-variable QPs ([`StructuredQp`],
-//!   [`structured`]); the dense 60-variable solve ([`DenseQp`], [`DensePaperMpc`]) is the
-//!   reference it is tested against.
+//! - **Receding horizon** ([`Mpc`], [`PaperMpc`] for `N = 20`, 60 variables): the
+//!   60-variable QP separates exactly into three per-axis 20-variable QPs ([`AxisQp`],
+//!   [`axis`]), each solved by `kestrel-qp`'s dual active set with the ADMM fallback behind
+//!   an unconstrained check, warm started from the previous tick's working set
+//!   ([`WarmStart`]: as is, by default, or shifted by one sample); each tick returns `a_c`
+//!   and [`MpcDiagnostics`] (status, iterations, which solver answered, cost). The dense
+//!   60-variable formulation ([`dense`]) is the reference the per-axis solve is tested and
+//!   benchmarked against.
 //! - **Flatness mapping** ([`Flatness`]), eq. (11)–(13): `U_z`, `φ_d`, `θ_d` from `a_c` and
 //!   `ψ_d`, with ordered vertical-floor / tilt / thrust-range saturation that keeps the thrust
 //!   direction where possible, and a dirty-derivative filter for `φ̇_d, θ̇_d`.
@@ -33,7 +33,7 @@
 //! # Why it is real-time safe
 //!
 //! - No heap and no `alloc`: every buffer is a fixed-size `nalgebra` matrix; the horizon is
-//!   a const generic and `NV == 3 · HORIZON` is checked at compile time.
+//!   a const generic.
 //! - Bounded time: forming the QP is a fixed number of operations (`O(N²)` per axis); the QP
 //!   solvers have iteration caps (`FallbackSettings`); the flatness map is straight-line
 //!   code.
@@ -82,22 +82,25 @@
 #![cfg_attr(not(feature = "std"), no_std)]
 #![deny(missing_docs)]
 
+pub mod axis;
 pub mod condense;
 pub mod controller;
+pub mod dense;
 pub mod error;
 pub mod flatness;
 mod kernels;
 pub mod reference;
 pub mod settings;
-pub mod structured;
 
+pub use axis::AxisQp;
 pub use condense::{
     Axis, AxisBounds, AxisWeights, Condensing, Prediction, QpBounds, variable_index,
 };
 pub use controller::{
-    CondensedQp, DensePaperMpc, DenseQp, Mpc, MpcDiagnostics, MpcOutput, MpcSolver, PAPER_HORIZON,
-    PaperMpc, StructuredQp, WarmStart, default_qp_settings, shifted_working_set,
+    Mpc, MpcDiagnostics, MpcOutput, PAPER_HORIZON, PaperMpc, WarmStart, default_qp_settings,
+    shifted_working_set,
 };
+pub use dense::{CondensedQp, DenseQp};
 pub use error::{FlatnessError, MpcError, MpcFault};
 pub use flatness::{
     AttitudeReference, Flatness, FlatnessFault, FlatnessSettings, Saturation,

@@ -15,6 +15,15 @@ use kestrel_mpc::{
 use nalgebra::{SMatrix, SVector, Vector3};
 use proptest::prelude::*;
 
+/// The planned inputs of the last tick as one vector in the dense ordering.
+fn planned(mpc: &PaperMpc<f64>) -> SVector<f64, NV> {
+    kestrel_mpc::dense::full_vector(mpc.planned_inputs())
+}
+
+fn planned32(mpc: &PaperMpc<f32>) -> SVector<f32, NV> {
+    kestrel_mpc::dense::full_vector(mpc.planned_inputs())
+}
+
 const N: usize = 20;
 const NV: usize = 60;
 
@@ -177,9 +186,9 @@ fn inactive_constraints_give_the_closed_form() {
             prop_assert_eq!(out.diagnostics.active_constraints, 0);
             let first = input_at::<N, NV>(&expected, 0);
             prop_assert!((out.acceleration - first).amax() < 1e-9, "{} vs {}", out.acceleration, first);
-            prop_assert!((mpc.planned_inputs() - expected).amax() < 1e-9);
+            prop_assert!((planned(&mpc) - expected).amax() < 1e-9);
             // The crate's own closed form agrees too.
-            let qp = mpc.condensed_qp(&state, &last, &preview).unwrap();
+            let qp = mpc.condensed_qp::<NV>(&state, &last, &preview).unwrap();
             let own = mpc.condensing().unconstrained_solution(&qp.linear);
             prop_assert!((own - expected).amax() < 1e-9);
         });
@@ -209,18 +218,18 @@ fn active_constraints_match_clarabel_and_respect_bounds() {
             let out = mpc.step(&state, &last, &preview).unwrap();
             prop_assert_eq!(out.diagnostics.status, Status::Optimal);
             prop_assert!(out.diagnostics.active_constraints >= 3, "{}", out.diagnostics.active_constraints);
-            let u = *mpc.planned_inputs();
+            let u = planned(&mpc);
             assert_respects_bounds(&settings, &last, &u, 1e-9);
 
-            let qp = mpc.condensed_qp(&state, &last, &preview).unwrap();
-            let (u_ref, obj_ref) = clarabel_solve(&mpc.hessian(), &mpc.rate_matrix(), &qp);
+            let qp = mpc.condensed_qp::<NV>(&state, &last, &preview).unwrap();
+            let (u_ref, obj_ref) = clarabel_solve(&mpc.hessian::<NV>(), &mpc.rate_matrix::<NV>(), &qp);
             let objective = out.diagnostics.cost - qp.constant;
             prop_assert!((objective - obj_ref).abs() <= 1e-8 * (1.0 + obj_ref.abs()), "{objective} vs {obj_ref}");
             // The optimum is unique (H ≻ 0) but clarabel's point is only as close to it as
             // its objective: for the optimum u and a feasible u_ref of a convex QP,
             // ½ ‖u_ref − u‖²_H ≤ J(u_ref) − J(u). (A plain 1e-5 bound on |u − u_ref| failed
             // on rare cases where clarabel's point is 1e-5 off along a flat direction.)
-            let h = mpc.hessian();
+            let h = mpc.hessian::<NV>();
             let du = u_ref - u;
             let j = |x: &SVector<f64, NV>| 0.5 * x.dot(&(h * x)) + qp.linear.dot(x);
             let slack = 1e-9 * (1.0 + j(&u).abs());
@@ -258,7 +267,7 @@ fn f32_active_constraints_respect_bounds_and_are_near_optimal() {
                 &ReferencePreview::hold(Vector3::zeros()),
             ).unwrap();
             prop_assert_eq!(o32.diagnostics.status, Status::Optimal);
-            let u32_as_64: SVector<f64, NV> = m32.planned_inputs().cast();
+            let u32_as_64: SVector<f64, NV> = planned32(&m32).cast();
             assert_respects_bounds(&s64, &last, &u32_as_64, 1e-5);
             let cost32 = eq10_cost::<N, NV>(&s64, &state, &preview, &last, &u32_as_64);
             let cost64 = o64.diagnostics.cost;
@@ -288,12 +297,11 @@ fn condensed_cost_equals_simulated_eq10_at_the_solution_on_a_hard_step() {
             "{}",
             out.diagnostics.active_constraints
         );
-        let simulated =
-            eq10_cost::<N, NV>(&settings, &state, &preview, &last, mpc.planned_inputs());
+        let simulated = eq10_cost::<N, NV>(&settings, &state, &preview, &last, &planned(&mpc));
         assert!((out.diagnostics.cost - simulated).abs() <= 1e-9 * simulated.abs());
         // And the prediction of the crate equals the step-by-step simulation.
-        let prediction = mpc.condensing().predict(&state, mpc.planned_inputs());
-        let (p, v) = simulate::<N, NV>(settings.sample_time, &state, mpc.planned_inputs());
+        let prediction = mpc.condensing().predict(&state, &planned(&mpc));
+        let (p, v) = simulate::<N, NV>(settings.sample_time, &state, &planned(&mpc));
         for k in 0..N {
             assert!((prediction.position[k] - p[k]).amax() < 1e-12);
             assert!((prediction.velocity[k] - v[k]).amax() < 1e-12);
@@ -318,8 +326,8 @@ fn last_acceleration_outside_the_box_stays_solvable_and_the_box_wins() {
         assert!(a.x <= 4.0 + 1e-12 && a.x >= 4.0 - delta.x - 1e-12, "{a}");
         assert!(a.y >= -4.0 - 1e-12 && a.y <= -4.0 + delta.y + 1e-12, "{a}");
         assert!((a.z - 1.0).abs() <= delta.z + 1e-12);
-        assert_respects_bounds(&settings, &last, mpc.planned_inputs(), 1e-9);
-        let qp = mpc.condensed_qp(&state, &last, &preview).unwrap();
+        assert_respects_bounds(&settings, &last, &planned(&mpc), 1e-9);
+        let qp = mpc.condensed_qp::<NV>(&state, &last, &preview).unwrap();
         assert_eq!(qp.bounds.row_upper[0], 4.0 + delta.x);
         assert_eq!(qp.bounds.row_lower[N], -4.0 - delta.y);
 
@@ -330,7 +338,7 @@ fn last_acceleration_outside_the_box_stays_solvable_and_the_box_wins() {
         let out = mpc.step(&state, &last, &preview).unwrap();
         assert_eq!(out.diagnostics.status, Status::Optimal);
         assert!(out.acceleration.x <= 1.0 + 1e-12 && out.acceleration.y >= -1.0 - 1e-12);
-        assert_respects_bounds(mpc.settings(), &last, mpc.planned_inputs(), 1e-9);
+        assert_respects_bounds(mpc.settings(), &last, &planned(&mpc), 1e-9);
 
         assert_eq!(
             mpc.set_acceleration_limits([1.0, 0.0, 0.0], [0.0, 0.0, 0.0]),
@@ -573,7 +581,7 @@ fn f32_matches_f64() {
 fn a_short_horizon_instance_works_too() {
     with_large_stack(|| {
         let settings = MpcSettings::<f64>::default();
-        let mut mpc = Mpc::<f64, 5, 15>::new(settings).unwrap();
+        let mut mpc = Mpc::<f64, 5>::new(settings).unwrap();
         let state = TranslationalState::new(Vector3::new(0.01, 0.0, -0.01), Vector3::zeros());
         let last = Vector3::zeros();
         let preview = ReferencePreview::<f64, 5>::hold(Vector3::zeros());
@@ -681,17 +689,12 @@ fn memory_footprint_stays_within_budget() {
         core::mem::size_of::<PaperMpc<f64>>(),
         core::mem::size_of::<PaperMpc<f32>>(),
     );
-    let (dense_f64, dense_f32) = (
-        core::mem::size_of::<kestrel_mpc::DensePaperMpc<f64>>(),
-        core::mem::size_of::<kestrel_mpc::DensePaperMpc<f32>>(),
-    );
     eprintln!(
-        "size_of PaperMpc<f64> = {f64_size} B, PaperMpc<f32> = {f32_size} B (dense path: {dense_f64} B, {dense_f32} B), of which Condensing<f64, 20> = {} B",
+        "size_of PaperMpc<f64> = {f64_size} B, PaperMpc<f32> = {f32_size} B, of which Condensing<f64, 20> = {} B",
         core::mem::size_of::<kestrel_mpc::Condensing<f64, 20>>()
     );
-    // The default per-axis path fits 64 KiB in f32; the dense reference needs about twice.
-    assert!(f64_size < 128 * 1024 && f32_size < 64 * 1024);
-    assert!(dense_f32 > f32_size && dense_f32 < 128 * 1024);
+    // Three 20-variable axis QPs and the condensed blocks; each block is held once.
+    assert!(f64_size < 112 * 1024 && f32_size < 56 * 1024);
 }
 
 /// Step responses of the MPC on its own prediction model (perfect attitude loop), x axis
@@ -794,8 +797,8 @@ fn reinit_rebuilds_exactly_what_new_builds() {
         reused.reinit(settings, default_qp_settings()).unwrap();
         assert_eq!(reused.warm_start(), WarmStart::default());
         assert_eq!(
-            reused.hessian(),
-            PaperMpc::<f64>::new(settings).unwrap().hessian()
+            reused.hessian::<NV>(),
+            PaperMpc::<f64>::new(settings).unwrap().hessian::<NV>()
         );
         assert_eq!(tick_bits(&mut reused), expected);
     });

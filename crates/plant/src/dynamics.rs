@@ -3,8 +3,8 @@
 use nalgebra::{RealField, Vector3};
 
 use crate::{
-    GeneralizedInput, Parameter, PlantError, State, StateDerivative, Vehicle, euler_rate_map, lit,
-    thrust_direction,
+    GeneralizedInput, Parameter, PlantError, State, StateDerivative, Vehicle, advanced,
+    euler_rate_map, lit, thrust_direction,
 };
 
 /// External force and torque disturbances `d_p`, `d_τ` of eq. (4).
@@ -157,14 +157,14 @@ impl<T: RealField + Copy> Quadrotor<T> {
         }
         let half = dt * lit(0.5);
         let k1 = self.derivative(state, input, disturbance)?;
-        let k2 = self.derivative(&state.advanced(&k1, half), input, disturbance)?;
-        let k3 = self.derivative(&state.advanced(&k2, half), input, disturbance)?;
-        let k4 = self.derivative(&state.advanced(&k3, dt), input, disturbance)?;
+        let k2 = self.derivative(&advanced(state, &k1, half), input, disturbance)?;
+        let k3 = self.derivative(&advanced(state, &k2, half), input, disturbance)?;
+        let k4 = self.derivative(&advanced(state, &k3, dt), input, disturbance)?;
         let sixth = dt / lit(6.0);
         let third = dt / lit(3.0);
         let increment =
             StateDerivative::combine4([(&k1, sixth), (&k2, third), (&k3, third), (&k4, sixth)]);
-        let next = state.advanced(&increment, T::one());
+        let next = advanced(state, &increment, T::one());
         if !next.is_finite() {
             return Err(PlantError::NonFiniteState);
         }

@@ -1,6 +1,8 @@
 //! QDrone2 rigid-body plant model: the Newton–Euler dynamics of Section II of the paper,
 //! a fixed-step RK4 integrator, the generalized-input disturbances of Section IV and an
-//! optional rotor actuator model.
+//! optional rotor actuator model. This is the simulation side; the vocabulary it shares
+//! with the controller crates (state, generalized input, vehicle, kinematics, rotor
+//! allocation) is `kestrel-core`, re-exported here.
 //!
 //! # What it implements
 //!
@@ -17,7 +19,7 @@
 //!
 //! Integration is classical fourth-order Runge–Kutta with a caller-chosen step and the
 //! input held constant over the step ([`Quadrotor::step`], [`Quadrotor::step_with`]).
-//! The rotor model ([`Mixer`], [`Actuators`]; layout and signs in the [`Mixer`] docs) is
+//! The rotor model ([`Actuators`] behind the [`Mixer`]; layout and signs in `kestrel-core`) is
 //! off in the paper preset ([`ActuatorSettings::default`]).
 //!
 //! Frames: inertial z up (gravity `−g e₃`), body x forward, y left, z up along the
@@ -67,26 +69,20 @@
 #![deny(missing_docs)]
 
 mod actuator;
+mod derivative;
 mod disturbance;
 mod dynamics;
-mod error;
-mod input;
-mod kinematics;
-mod state;
-mod vehicle;
 
-pub use actuator::{
-    ActuatorOutput, ActuatorSettings, Actuators, Mixer, ROTOR_COUNT, SaturationFlags,
-};
+pub use actuator::{ActuatorOutput, ActuatorSettings, Actuators};
+pub use derivative::StateDerivative;
+pub(crate) use derivative::advanced;
 pub use disturbance::{Channel, DisturbanceSchedule, HalfSinePulse, TABLE2_PULSES};
 pub use dynamics::{Disturbance, Quadrotor};
-pub use error::{Parameter, PlantError};
-pub use input::GeneralizedInput;
-pub use kinematics::{
-    EULER_SINGULARITY_COS, check_attitude, euler_rate_map, rotation, thrust_direction,
+/// The vocabulary shared with the controller crates, re-exported (the same types).
+pub use kestrel_core::{
+    EULER_SINGULARITY_COS, GeneralizedInput, Mixer, Parameter, PlantError, ROTOR_COUNT,
+    SaturationFlags, State, Vehicle, check_attitude, euler_rate_map, rotation, thrust_direction,
 };
-pub use state::{State, StateDerivative};
-pub use vehicle::Vehicle;
 
 /// Converts an `f64` literal to the scalar type.
 #[inline]

@@ -429,21 +429,8 @@ fn control_output<T: RealField + Copy>(out: &TickOutput<T>) -> ControlOutput {
         ),
         None => ("fault", 0, "none"),
     };
-    let faults = &out.faults;
-    let fault = match (
-        faults.mpc.is_some(),
-        faults.flatness.is_some(),
-        faults.attitude.is_some(),
-    ) {
-        (false, false, false) => "none",
-        (false, false, true) => "attitude",
-        (false, true, false) => "flatness",
-        (false, true, true) => "flatness+attitude",
-        (true, false, false) => "mpc",
-        (true, false, true) => "mpc+attitude",
-        (true, true, false) => "mpc+flatness",
-        (true, true, true) => "mpc+flatness+attitude",
-    };
+    // Every stage's fault, the input plausibility checks included.
+    let fault = out.faults.label();
     ControlOutput {
         gf: [
             f(out.command.thrust),
@@ -745,6 +732,23 @@ pub(crate) mod tests {
         s.reference.duration = 30.0;
         s.disturbances = vec![];
         s
+    }
+
+    /// A yaw reference beyond the plausibility bound (60 000° > 1000 rad) is rejected by
+    /// the cascade on every tick: the fault reaches every logged sample and the summary.
+    #[test]
+    fn input_plausibility_faults_reach_the_log_and_the_summary() {
+        let mut s = quick_scenario();
+        s.duration = 0.5;
+        s.reference.yaw_deg = 60_000.0;
+        let r = run(&s, ControllerKind::Asmc).unwrap();
+        assert_eq!(r.summary.fault_ticks, r.summary.inner_ticks);
+        assert!(r.samples.iter().all(|x| x.control.fault == "input"));
+        // Within the bound the same scenario has no fault.
+        s.reference.yaw_deg = 50.0;
+        let r = run(&s, ControllerKind::Asmc).unwrap();
+        assert_eq!(r.summary.fault_ticks, 0);
+        assert!(r.samples.iter().all(|x| x.control.fault == "none"));
     }
 
     #[test]

@@ -8,7 +8,7 @@ use crate::{Parameter, PlantError, lit};
 ///
 /// The fields are public for reading; build values through [`Vehicle::new`] or
 /// [`Vehicle::qdrone2`], and call [`Vehicle::validate`] after editing fields by hand.
-/// [`crate::Quadrotor::new`] validates again.
+/// The simulation model (`kestrel_plant::Quadrotor::new`) validates again.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Vehicle<T> {
     /// Mass `m`, kg.
