@@ -206,8 +206,36 @@ pub fn results_file(scenario: &Scenario, runs: &[RunResult], wall_times: &[f64])
 }
 
 fn improvement(smc: f64, asmc: f64) -> String {
+    let v = improvement_percent(smc, asmc);
+    if v.is_finite() {
+        format!("{v:.1} %")
+    } else {
+        "–".into()
+    }
+}
+
+/// Improvement (SMC − ASMC) / SMC in percent, NaN when undefined.
+fn improvement_percent(smc: f64, asmc: f64) -> f64 {
     if smc.is_finite() && asmc.is_finite() && smc > 0.0 {
-        format!("{:.1} %", 100.0 * (smc - asmc) / smc)
+        100.0 * (smc - asmc) / smc
+    } else {
+        f64::NAN
+    }
+}
+
+/// Relative difference of ours from the paper's value, (ours − paper) / paper, signed.
+fn relative_difference(ours: f64, paper: f64) -> String {
+    if ours.is_finite() && paper.is_finite() && paper != 0.0 {
+        format!("{:+.1} %", 100.0 * (ours - paper) / paper)
+    } else {
+        "–".into()
+    }
+}
+
+/// Difference of two percentages in percentage points, signed.
+fn points_difference(ours: f64, paper: f64) -> String {
+    if ours.is_finite() && paper.is_finite() {
+        format!("{:+.1} points", ours - paper)
     } else {
         "–".into()
     }
@@ -346,7 +374,7 @@ pub fn report_markdown(
         "| metric | paper MPC–SMC | ours MPC–SMC | paper MPC–ASMC | ours MPC–ASMC | \
          paper improvement | our improvement |\n|---|---|---|---|---|---|---|"
     );
-    for (name, ours, paper, digits) in rows {
+    for &(name, ours, paper, digits) in &rows {
         let o_smc = smc.map_or(f64::NAN, |r| ours(&r.metrics));
         let o_asmc = asmc.map_or(f64::NAN, |r| ours(&r.metrics));
         let _ = writeln!(
@@ -366,6 +394,32 @@ pub fn report_markdown(
          roll/pitch errors are taken against the attitude reference φ_d, θ_d of the flatness \
          mapping.\n"
     );
+    let _ = writeln!(
+        md,
+        "Relative to the paper: (ours − paper) / paper per metric, and our improvement minus \
+         the paper's in percentage points.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| metric | MPC–SMC vs paper | MPC–ASMC vs paper | improvement vs paper |\n\
+         |---|---|---|---|"
+    );
+    for &(name, ours, paper, _) in &rows {
+        let o_smc = smc.map_or(f64::NAN, |r| ours(&r.metrics));
+        let o_asmc = asmc.map_or(f64::NAN, |r| ours(&r.metrics));
+        let (p_smc, p_asmc) = (paper(&PAPER_SMC), paper(&PAPER_ASMC));
+        let _ = writeln!(
+            md,
+            "| {name} | {} | {} | {} |",
+            relative_difference(o_smc, p_smc),
+            relative_difference(o_asmc, p_asmc),
+            points_difference(
+                improvement_percent(o_smc, o_asmc),
+                improvement_percent(p_smc, p_asmc)
+            ),
+        );
+    }
+    let _ = writeln!(md);
 
     let _ = writeln!(md, "## Runs\n");
     let _ = writeln!(
@@ -554,6 +608,34 @@ mod tests {
         assert_eq!(back.runs[1].paper, PAPER_ASMC);
         assert_eq!(back.runs[0].metrics, runs[0].metrics);
         assert_eq!(back.runs[1].wall_time_s, Some(0.25));
+    }
+
+    #[test]
+    fn report_gives_relative_differences_to_the_paper() {
+        let (s, mut runs) = short_runs();
+        // Ours = paper × 1.1 (SMC) and × 0.5 (ASMC) on every metric.
+        for run in &mut runs {
+            let (p, f) = match run.controller {
+                ControllerKind::Smc => (PAPER_SMC, 1.1),
+                ControllerKind::Asmc => (PAPER_ASMC, 0.5),
+            };
+            run.metrics.position_rmse = f * p.position_rmse;
+            run.metrics.position_mae = f * p.position_mae;
+            run.metrics.position_max = f * p.position_max;
+            run.metrics.roll_pitch_rmse_deg = f * p.roll_pitch_rmse_deg;
+        }
+        let md = report_markdown(&s, &runs, &[], "cargo xtask sim", &[]);
+        // RMSE: ours 0.3696 / 0.057 → improvement 84.6 % against the paper's 66.1 %.
+        assert!(
+            md.contains("| Position RMSE [m] | +10.0 % | -50.0 % | +18.5 points |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| Roll–pitch attitude RMSE [deg] | +10.0 % | -50.0 % |"),
+            "{md}"
+        );
+        assert_eq!(relative_difference(1.0, 0.0), "–");
+        assert_eq!(points_difference(f64::NAN, 66.1), "–");
     }
 
     #[test]

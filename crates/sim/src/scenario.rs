@@ -1069,6 +1069,44 @@ mod tests {
     }
 
     #[test]
+    fn paper_regime_keeps_every_value_the_paper_states() {
+        let text = include_str!("../../../scenarios/paper-regime.toml");
+        let regime = Scenario::from_toml_str(text).unwrap();
+        let paper = Scenario::default();
+        assert_eq!(regime.name, "paper-regime");
+        assert_eq!(regime.vehicle, paper.vehicle);
+        assert_eq!(regime.plant, paper.plant);
+        assert_eq!(regime.rates, paper.rates);
+        assert_eq!(regime.mpc.horizon, paper.mpc.horizon);
+        assert_eq!(regime.reference, paper.reference);
+        assert_eq!(regime.disturbances, paper.disturbances);
+        assert_eq!(regime.asmc.safeguard, paper.asmc.safeguard);
+        assert_eq!(regime.asmc.upper_bound, None);
+        assert_eq!(regime.asmc.torque_limit, None);
+        assert!(!regime.actuator.enabled && !regime.sensor_noise.enabled);
+        // K_2 is not refitted: the same for both controllers as in the paper preset.
+        assert_eq!(regime.asmc.k2, paper.asmc.k2);
+        assert_eq!(regime.smc, paper.smc);
+        // The paper's rho, scaled by one common factor (its units are not stated).
+        let scale = regime.asmc.rho0[0] / paper.asmc.rho0[0];
+        for (ours, theirs) in [
+            (regime.asmc.rho0, paper.asmc.rho0),
+            (regime.asmc.rho1, paper.asmc.rho1),
+            (regime.asmc.rho2, paper.asmc.rho2),
+        ] {
+            for i in 0..3 {
+                assert!((ours[i] - scale * theirs[i]).abs() < 1e-9 * ours[i]);
+            }
+        }
+        // Lambda and K_1 scaled together by one factor.
+        let stiffness = regime.asmc.lambda[0] / paper.asmc.lambda[0];
+        for i in 0..3 {
+            assert!((regime.asmc.lambda[i] - stiffness * paper.asmc.lambda[i]).abs() < 1e-12);
+            assert!((regime.asmc.k1[i] - stiffness * paper.asmc.k1[i]).abs() < 1e-12);
+        }
+    }
+
+    #[test]
     fn empty_file_is_the_paper_scenario() {
         assert_eq!(Scenario::from_toml_str("").unwrap(), Scenario::default());
     }
