@@ -358,7 +358,7 @@ pub fn render(input: &ReportInput<'_>) -> String {
         ),
         (
             Path::StructuredWarm,
-            "the same, warm started per axis: what `kestrel_mpc::PaperMpc` (the default path) runs each tick (class e)",
+            "the same, warm started per axis: what `kestrel_mpc::PaperMpc` runs each tick (class e)",
         ),
         (
             Path::StructuredWarmTick,
