@@ -795,7 +795,9 @@ fn reinit_rebuilds_exactly_what_new_builds() {
         reused.set_warm_start(WarmStart::Cold);
         tick_bits(&mut reused);
         reused.reinit(settings, default_qp_settings()).unwrap();
-        assert_eq!(reused.warm_start(), WarmStart::default());
+        // The warm-start policy is a run-time choice, not a setting: the rebuild keeps it.
+        assert_eq!(reused.warm_start(), WarmStart::Cold);
+        reused.set_warm_start(WarmStart::default());
         assert_eq!(
             reused.hessian::<NV>(),
             PaperMpc::<f64>::new(settings).unwrap().hessian::<NV>()
