@@ -1,0 +1,145 @@
+//! Unit tests of the kept curvatures against the factors.
+
+use super::*;
+use crate::linalg::dot;
+use crate::types::Activity;
+
+/// A small xorshift stream in `[-1, 1)`.
+struct Draw(u64);
+
+impl Draw {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
+}
+
+/// `‖J₂ᵀ e_i‖²` and `‖J₂ᵀ A_jᵀ‖²` formed afresh from the held `J`.
+fn recomputed<const N: usize, const M: usize>(
+    core: &ActiveSetCore<f64, N, M>,
+    problem: &Problem<f64, N, M>,
+) -> ([f64; N], [f64; M]) {
+    let mut bounds = [0.0; N];
+    let mut rows = [0.0; M];
+    for c in core.q..N {
+        let column = col(&core.j, c);
+        for (g, v) in bounds.iter_mut().zip(column) {
+            *g += v * v;
+        }
+        for (j, g) in rows.iter_mut().enumerate() {
+            let v = dot(col(&problem.at, j), column);
+            *g += v * v;
+        }
+    }
+    (bounds, rows)
+}
+
+/// Solves a drifting sequence (cold, warm from the previous answer, warm from an
+/// arbitrary set) and checks after every solve that the curvatures the solver keeps
+/// match the ones formed from its factors.
+fn curvatures_follow_the_factors<const N: usize, const M: usize>(
+    h: &SMatrix<f64, N, N>,
+    a: &SMatrix<f64, M, N>,
+    seed: u64,
+) {
+    let mut solver = ActiveSetSolver::new(h, a, ActiveSetSettings::default()).unwrap();
+    let mut draw = Draw(seed);
+    let mut warm: Option<WorkingSet<N, M>> = None;
+    let mut changed = 0;
+    for tick in 0..40 {
+        let f = SVector::<f64, N>::from_fn(|_, _| 6.0 * draw.next());
+        let bounds = Bounds::new(
+            SVector::repeat(-1.0),
+            SVector::repeat(1.0),
+            SVector::repeat(-0.3),
+            SVector::repeat(0.3),
+        );
+        if tick % 7 == 3 {
+            // An arbitrary guess: every other bound at its upper side.
+            let mut guess = WorkingSet::empty();
+            for i in (0..N).step_by(2) {
+                guess.bounds[i] = Activity::Upper;
+            }
+            warm = Some(guess);
+        }
+        // A few ticks under another rule (no curvatures kept), then back.
+        let selection = if (20..25).contains(&tick) {
+            Selection::LargestViolation
+        } else {
+            Selection::LargestDualGain
+        };
+        solver
+            .set_settings(ActiveSetSettings {
+                selection,
+                ..ActiveSetSettings::default()
+            })
+            .unwrap();
+        let sol = *solver.solve(&f, &bounds, warm.as_ref()).unwrap();
+        assert_eq!(sol.certificate.status, Status::Optimal);
+        changed += sol.certificate.iterations;
+        warm = Some(sol.certificate.working_set);
+        if selection != Selection::LargestDualGain {
+            continue;
+        }
+        let (kb, kr) = (&solver.core.gain_bounds, &solver.core.gain_rows);
+        let (eb, er) = recomputed(&solver.core, &solver.problem);
+        let scale = solver
+            .core
+            .gain_bounds0
+            .amax()
+            .max(solver.core.gain_rows0.amax());
+        for (k, e) in kb.iter().zip(eb).chain(kr.iter().zip(er)) {
+            assert!(
+                (k - e).abs() <= 1e-12 * scale,
+                "tick {tick}: kept {k}, formed {e}"
+            );
+        }
+    }
+    assert!(
+        changed > 40,
+        "the sequence exercised the updates: {changed}"
+    );
+}
+
+#[test]
+fn kept_curvatures_match_the_factors_with_banded_rows() {
+    // Two blocks of six (as two axes of the MPC), rate rows within each block.
+    let h = SMatrix::<f64, 12, 12>::from_fn(|r, c| {
+        if r == c {
+            3.0
+        } else if r / 6 == c / 6 && r.abs_diff(c) == 1 {
+            -1.0
+        } else {
+            0.0
+        }
+    });
+    let a = SMatrix::<f64, 12, 12>::from_fn(|r, c| {
+        if r == c {
+            1.0
+        } else if c + 1 == r && r % 6 != 0 {
+            -1.0
+        } else {
+            0.0
+        }
+    });
+    let problem = Problem::new(&h, &a).unwrap();
+    assert!(problem.rows_banded);
+    curvatures_follow_the_factors(&h, &a, 0x9e37_79b9_7f4a_7c15);
+}
+
+#[test]
+fn kept_curvatures_match_the_factors_with_dense_rows() {
+    let mut draw = Draw(0x2545_f491_4f6c_dd1d);
+    let g = SMatrix::<f64, 8, 8>::from_fn(|_, _| draw.next());
+    let h = g * g.transpose() + SMatrix::<f64, 8, 8>::identity();
+    // Spans (0, 4), (3, 8), (0, 8), ...: not banded, so every row is visited.
+    let a = SMatrix::<f64, 5, 8>::from_fn(|r, c| match (r, c) {
+        (0, 4..) | (1, ..3) => 0.0,
+        _ => draw.next(),
+    });
+    let problem = Problem::new(&h, &a).unwrap();
+    assert!(!problem.rows_banded);
+    curvatures_follow_the_factors(&h, &a, 0x1234_5678_9abc_def1);
+}
