@@ -211,6 +211,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         if q >= N {
             return false;
         }
+        self.skipped = 0;
         // The columns `q..N` of `J` are only an orthonormal basis of the null space of the
         // active normals: their order and any rotation among them are free. So only the
         // columns with `d_c ≠ 0` are rotated (pairwise, from the last one upwards), and the
@@ -270,6 +271,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         if pos >= q {
             return;
         }
+        self.skipped = 0;
         self.set_activity(self.active[pos], Activity::Inactive);
         for c in pos..q - 1 {
             self.active[c] = self.active[c + 1];

@@ -26,10 +26,12 @@
 
 mod factors;
 mod selection;
+mod verdict;
 mod warm_start;
 
 use nalgebra::{RealField, SMatrix, SVector};
 
+use self::verdict::Guard;
 use crate::QpError;
 use crate::linalg::{col, forward_solve_lower};
 use crate::problem::{Problem, downgrade_uncertified};
@@ -184,6 +186,10 @@ pub(crate) struct ActiveSetCore<T, const N: usize, const M: usize> {
     /// The curvatures are kept (the settings ask for [`Selection::LargestDualGain`]);
     /// otherwise `add` and `drop_slot` skip their update.
     track_gains: bool,
+    /// Number of constraints set aside by the infeasibility guard (implied by the active
+    /// ones, violated only by rounding), kept in `active[N − skipped..N]`; cleared by every
+    /// addition and drop.
+    skipped: u8,
 }
 
 impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M> {
@@ -225,6 +231,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             gain_bounds0: SVector::zeros(),
             gain_rows0: SVector::zeros(),
             track_gains: false,
+            skipped: 0,
         }
     }
 
@@ -300,6 +307,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         self.set = WorkingSet::empty();
         self.mult.fill(T::zero());
         self.valid = true;
+        self.skipped = 0;
     }
 
     /// Runs the method; returns the outcome and the iteration count.
@@ -313,6 +321,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
     ) -> (Status, usize) {
         let max_iter = settings.max_iterations;
         let mut iterations = 0usize;
+        self.skipped = 0;
         let track = settings.selection == Selection::LargestDualGain;
         if track != self.track_gains {
             // The held curvatures are not those of the held factors: start from `L⁻ᵀ`.
@@ -343,13 +352,20 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             return self.finish(Status::MaxIterations, iterations);
         }
         let eps = T::default_epsilon();
+        let floor = Self::primal_floor(problem, bounds);
+        // Set once the guard finds a constraint violated only by rounding: the choice then
+        // follows the violations for the rest of the solve (under the dual-gain rule such
+        // constraints, of zero curvature, would otherwise win every selection).
+        let mut by_violation = false;
         // `refined`: `x` and the multipliers were last computed from the factors, with no
         // step or drop since. Both verdicts (optimal, infeasible) are only given on such
         // an iterate, so that the drift of the step updates (large when the data is large
         // against the bounds) can neither hide a violation nor fake one.
         let mut refined = true;
         'outer: loop {
-            let Some((k, upper)) = self.most_violated(problem, settings, bounds) else {
+            let Some((k, upper)) =
+                self.most_violated(problem, settings, bounds, floor, by_violation)
+            else {
                 if refined {
                     return self.finish(Status::Optimal, iterations);
                 }
@@ -373,7 +389,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                 iterations += 1;
                 let q = self.q;
                 let norms = self.d_norms();
-                let dependent = self.is_dependent_with(settings, norms);
+                let mut dependent = self.is_dependent_with(settings, norms);
                 // Dual step r = R⁻¹ d₁.
                 for a in 0..q {
                     self.step[a] = self.d[a];
@@ -395,12 +411,8 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                         }
                     }
                 }
-                if dependent {
-                    // n lies in the span of the active normals: step in the dual only.
-                    let Some((pos, t1)) = blocking else {
-                        if refined {
-                            return self.finish(Status::PrimalInfeasible, iterations);
-                        }
+                if dependent && blocking.is_none() {
+                    if !refined {
                         // Confirm the violation on the iterate recomputed from the factors
                         // before calling the problem infeasible.
                         if !self.dual_feasible_from_factor(
@@ -414,6 +426,27 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                         }
                         refined = true;
                         continue 'outer;
+                    }
+                    match self
+                        .guard_infeasibility(problem, settings, bounds, k, upper, norms, floor)
+                    {
+                        Guard::Infeasible => {
+                            return self.finish(Status::PrimalInfeasible, iterations);
+                        }
+                        Guard::Implied => {
+                            if !self.skip(k, upper) {
+                                return self.fail(iterations);
+                            }
+                            by_violation = true;
+                            continue 'outer;
+                        }
+                        Guard::NearlyIndependent => dependent = false,
+                    }
+                }
+                if dependent {
+                    // n lies in the span of the active normals: step in the dual only.
+                    let Some((pos, t1)) = blocking else {
+                        return self.fail(iterations);
                     };
                     self.dual_step(t1);
                     added_mult += t1;

@@ -82,17 +82,21 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         problem: &Problem<T, N, M>,
         settings: &ActiveSetSettings<T>,
         bounds: &Bounds<T, N, M>,
+        floor: T,
+        by_violation: bool,
     ) -> Option<(usize, bool)> {
         if M > 0 {
             let (lo, hi) = self.stale;
             problem.a_mul_rows_meeting(&self.x, &mut self.ax, lo, hi);
             self.stale = (N, 0);
         }
-        if settings.selection == Selection::LargestDualGain {
-            return self.best_dual_gain(problem, settings, bounds);
+        // With a full working set every kept curvature is zero up to rounding, so the
+        // dual-gain rule would choose by rounding noise: select by violation instead.
+        // The same once the infeasibility guard has met rounding (`by_violation`).
+        if settings.selection == Selection::LargestDualGain && self.q < N && !by_violation {
+            return self.best_dual_gain(problem, settings, bounds, floor);
         }
         let tol = settings.primal_tolerance;
-        let one = T::one();
         let mut best: Option<(usize, bool)> = None;
         let mut best_score = T::zero();
         // With `l ≤ u` (checked before the iterations) at most one of `l − v`, `v − u` is
@@ -107,7 +111,8 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             let (v, bound) = if upper { (above, u) } else { (below, l) };
             if v > best_score
                 && self.set.bounds[i] == Activity::Inactive
-                && v > tol * (one + bound.abs())
+                && v > tol * (floor + bound.abs())
+                && !self.is_skipped(i, upper)
             {
                 best_score = v;
                 best = Some((i, upper));
@@ -130,7 +135,8 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             };
             if score > best_score
                 && self.set.rows[j] == Activity::Inactive
-                && violation > tol * (problem.row_norm[j] + bound.abs())
+                && violation > tol * (floor * problem.row_norm[j] + bound.abs())
+                && !self.is_skipped(N + j, upper)
             {
                 best_score = score;
                 best = Some((N + j, upper));
@@ -150,9 +156,10 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         problem: &Problem<T, N, M>,
         settings: &ActiveSetSettings<T>,
         bounds: &Bounds<T, N, M>,
+        floor: T,
     ) -> Option<(usize, bool)> {
         let tol = settings.primal_tolerance;
-        let (zero, one) = (T::zero(), T::one());
+        let zero = T::zero();
         let mut choice = GainChoice {
             best: None,
             gain: zero,
@@ -165,7 +172,9 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             let (v, bound) = if upper { (above, u) } else { (below, l) };
             if v > zero {
                 choice.offer(i, upper, v, self.gain_bounds[i], || {
-                    v > tol * (one + bound.abs()) && self.set.bounds[i] == Activity::Inactive
+                    v > tol * (floor + bound.abs())
+                        && self.set.bounds[i] == Activity::Inactive
+                        && !self.is_skipped(i, upper)
                 });
             }
         }
@@ -176,8 +185,9 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             let (violation, bound) = if upper { (above, u) } else { (below, l) };
             if violation > zero {
                 choice.offer(N + j, upper, violation, self.gain_rows[j], || {
-                    violation > tol * (problem.row_norm[j] + bound.abs())
+                    violation > tol * (floor * problem.row_norm[j] + bound.abs())
                         && self.set.rows[j] == Activity::Inactive
+                        && !self.is_skipped(N + j, upper)
                 });
             }
         }
