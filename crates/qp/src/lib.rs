@@ -68,6 +68,43 @@
 //!   ADMM. Data is not rescaled internally: beyond what `T` resolves the outcome is this
 //!   status, never a wrong `Optimal`.
 //!
+//! # Which inputs get which verdict (active set)
+//!
+//! With `τ` = [`ActiveSetSettings::primal_tolerance`], `n` the normal of a constraint
+//! (`±e_i` or `±A_j`), `b` its bound and `s` the *violation floor* — `1`, unless every
+//! finite bound (rows as `|b| / ‖A_j‖`) is below one in magnitude, in which case it is the
+//! largest of them — a constraint counts as violated when it is off by more than
+//! `τ (s ‖n‖ + |b|)`. Then:
+//!
+//! | input | verdict |
+//! |---|---|
+//! | NaN or `±∞` in `f` or a bound | `Err` ([`QpError::NonFiniteLinearCost`], [`QpError::NonFiniteBound`]) |
+//! | `l > u` on a bound or row, a lower side `≥ 1e30` or an upper side `≤ −1e30` | [`Status::PrimalInfeasible`], before any iteration |
+//! | a violated constraint dependent on the active ones (see below) with no multiplier to drop, whose **bound-only certificate** holds | [`Status::PrimalInfeasible`] |
+//! | nothing violated at an iterate recomputed from the factors, residuals within the acceptance tolerance | [`Status::Optimal`] |
+//! | the same, residuals outside it; a non-finite iterate; a lost factorization | [`Status::NumericalError`] |
+//! | [`ActiveSetSettings::max_iterations`] reached | [`Status::MaxIterations`] |
+//!
+//! The certificate of infeasibility: with the dual step `r` (`n = Σ r_a n_a` over the
+//! active constraints, every `r_a ≤ 0`), the margin `b − Σ r_a b_a` must exceed
+//! `τ (s ‖n‖ + |b| + Σ |r_a b_a|)`. It is formed from the bounds alone, so `f` — however
+//! large against the bounds — never enters an infeasibility verdict; a constraint whose
+//! margin is within that tolerance is implied by the active ones (its violation at `x` is
+//! rounding) and is set aside until the working set changes, and under
+//! [`Selection::LargestDualGain`] the rest of that solve then selects by violation.
+//! "Dependent" means `‖J₂ᵀ n‖ ≤ dependence_tolerance · ‖Jᵀ n‖`; a constraint that is
+//! dependent only in that sense, not to rounding (`‖J₂ᵀ n‖ > N ε ‖Jᵀ n‖`), is added as an
+//! independent one when meeting it takes a primal move of at most `(1 + ‖x‖∞) / √ε`
+//! (nearly parallel rows of a feasible problem), and is an infeasibility only beyond that.
+//!
+//! The floor `s` makes the violation test relative for data far below one (in `f32` the
+//! absolute floor `τ ≈ 1.4e-5` would otherwise accept violations larger than bounds of
+//! `1e-5`); with any bound of magnitude one or more it is `1` and the test is the plain
+//! `τ (‖n‖ + |b|)`. The active set reports `Optimal` only after this test passes on an
+//! iterate recomputed from the factors; the residual check of [`Status::Optimal`] is
+//! relative to `max(1, ‖x‖∞, ‖A x‖∞)` and does not tighten for tiny data, so for such data
+//! it is the violation test that bounds the violation. Data is not rescaled internally.
+//!
 //! # Why a dual active-set method
 //!
 //! The MPC's hard cases are the ones where many constraints bind at once (a large step in

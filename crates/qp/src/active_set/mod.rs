@@ -44,9 +44,10 @@ pub struct ActiveSetSettings<T> {
     /// Bounds the solve time: each iteration costs `O(N² + N·M)`. Default: 300.
     pub max_iterations: usize,
     /// A constraint counts as violated when it is off by more than
-    /// `primal_tolerance · (1 + |bound|)` (rows measured after scaling by `1/‖A_j‖`; the
-    /// test is evaluated as `violation > primal_tolerance · (‖A_j‖ + |bound|)` so that it
-    /// cannot overflow).
+    /// `primal_tolerance · (s + |bound|)` (rows measured after scaling by `1/‖A_j‖`; the
+    /// test is evaluated as `violation > primal_tolerance · (s ‖A_j‖ + |bound|)` so that it
+    /// cannot overflow). `s` is `1` unless every finite bound is below one in magnitude,
+    /// then the largest of them (see the crate documentation's table of verdicts).
     /// Dimensionless. Default: `ε^0.7` (≈ 1.1e-11 in f64, ≈ 1.4e-5 in f32).
     pub primal_tolerance: T,
     /// A warm-start multiplier below `−dual_tolerance` is dropped before iterating.
@@ -55,6 +56,8 @@ pub struct ActiveSetSettings<T> {
     /// A new constraint is treated as linearly dependent on the active ones when
     /// `‖J₂ᵀ n‖ ≤ dependence_tolerance · ‖Jᵀ n‖` (the sine of its angle to their span in the
     /// `H⁻¹` metric). Dimensionless. Default: `ε^0.6` (≈ 4e-10 in f64, ≈ 7e-5 in f32).
+    /// Before such a constraint leads to an infeasibility verdict it is checked: see the
+    /// crate documentation's table of verdicts.
     pub dependence_tolerance: T,
     /// Which violated constraint enters the working set next. Default:
     /// [`Selection::LargestDualGain`].
@@ -93,7 +96,10 @@ pub enum Selection {
     /// `violation² / ‖J₂ᵀ n‖²` (the squared violation over the curvature of the dual
     /// along it, with `J₂` the null-space basis of the active normals in the `H⁻¹`
     /// metric). Invariant to scaling a row; costs an update of the curvatures per
-    /// addition and drop, `O(span)` for banded rows.
+    /// addition and drop, `O(span)` for banded rows. With a full working set (`N` active
+    /// constraints) every curvature is zero up to rounding, and the choice is then made as
+    /// under [`Selection::LargestViolation`]; likewise for the rest of a solve in which a
+    /// constraint violated only by rounding was met.
     #[default]
     LargestDualGain,
 }
