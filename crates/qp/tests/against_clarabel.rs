@@ -299,3 +299,149 @@ fn admm_converges_on_nearly_all_random_problems() {
         assert!(r >= 0.9, "{rates:?}");
     }
 }
+
+/// The same random problems with the cost scaled by `10^cost` and, separately, the whole
+/// problem (bounds and cost) scaled by `10^size`, plus a pair of nearly parallel equality
+/// rows at an angle `10^-angle` (met at a known point), in f64 and f32: no rule calls a
+/// problem infeasible that clarabel solves (f64; in f32 when the f32 data is feasible by
+/// construction), and an `Optimal` answer meets the bounds relative to their size.
+#[inline(never)]
+fn check_extreme<const N: usize, const M: usize>(
+    seed: u64,
+    class: Class,
+    cost: i32,
+    size: i32,
+) -> Result<(), TestCaseError> {
+    let mut qp = random_qp::<N, M>(seed, class);
+    let s = 10f64.powi(size);
+    qp.f *= s * 10f64.powi(cost);
+    let b = &mut qp.bounds;
+    (b.lower, b.upper) = (b.lower * s, b.upper * s);
+    (b.row_lower, b.row_upper) = (b.row_lower * s, b.row_upper * s);
+    let bound_scale = s * 2.5;
+    if class != Class::Infeasible && class != Class::Degenerate {
+        // Feasible by construction (an interior point, scaled): never infeasible.
+        for selection in [
+            Selection::LargestViolation,
+            Selection::LargestDistance,
+            Selection::LargestDualGain,
+        ] {
+            let settings = ActiveSetSettings {
+                selection,
+                ..ActiveSetSettings::default()
+            };
+            let mut active = ActiveSetSolver::new(&qp.h, &qp.a, settings).expect("valid QP");
+            let sol = active.solve(&qp.f, &qp.bounds, None).expect("finite data");
+            let status = sol.certificate.status;
+            prop_assert_ne!(status, Status::PrimalInfeasible, "{:?}", selection);
+            if status == Status::Optimal {
+                let v = violation(&qp, &sol.x);
+                prop_assert!(v <= 1e-9 * bound_scale, "{selection:?}: violation {v:e}");
+            }
+            let b32 = Bounds::<f32, N, M>::new(
+                to_f32(&qp.bounds.lower),
+                to_f32(&qp.bounds.upper),
+                to_f32(&qp.bounds.row_lower),
+                to_f32(&qp.bounds.row_upper),
+            );
+            let settings32 = ActiveSetSettings {
+                selection,
+                ..ActiveSetSettings::default()
+            };
+            let mut active32 =
+                ActiveSetSolver::new(&to_f32(&qp.h), &to_f32(&qp.a), settings32).expect("f32");
+            let sol32 = active32.solve(&to_f32(&qp.f), &b32, None).expect("finite");
+            if sol32.certificate.status == Status::Optimal {
+                let x = sol32.x.map(f64::from);
+                let v = violation(&qp, &x);
+                // The f32 rounding of the bounds themselves, plus the f32 test.
+                prop_assert!(
+                    v <= 1e-3 * bound_scale,
+                    "f32 {selection:?}: violation {v:e}"
+                );
+            }
+        }
+    }
+    if cost == 0 {
+        // Moderate cost: clarabel's verdict and objective are the reference.
+        let reference = clarabel_reference(&qp.h, &qp.a, &qp.f, &qp.bounds);
+        prop_assume!(reference.status != RefStatus::Other);
+        let mut active =
+            ActiveSetSolver::new(&qp.h, &qp.a, ActiveSetSettings::default()).expect("valid QP");
+        let sol = active.solve(&qp.f, &qp.bounds, None).expect("finite data");
+        match reference.status {
+            RefStatus::Solved => {
+                prop_assert_ne!(sol.certificate.status, Status::PrimalInfeasible);
+                if sol.certificate.status == Status::Optimal {
+                    let own = objective(&qp.h, &qp.f, sol.x.as_slice());
+                    // Relative to the data's scale, with clarabel's own absolute gap
+                    // tolerance (1e-13) allowed for at tiny scales.
+                    let err = (own - reference.objective).abs();
+                    let allowed = 1e-6 * (reference.objective.abs() + s * s) + 1e-12;
+                    prop_assert!(err <= allowed, "objective {own} vs {}", reference.objective);
+                }
+            }
+            RefStatus::Infeasible => {
+                prop_assert_ne!(sol.certificate.status, Status::Optimal);
+            }
+            RefStatus::Other => {}
+        }
+    }
+    Ok(())
+}
+
+fn check_parallel(seed: u64, exponent: f64) -> Result<(), TestCaseError> {
+    let angle = 10f64.powf(-exponent);
+    let mut rng = common::Rng::new(seed);
+    let x0 = SVector::<f64, 4>::from_fn(|_, _| rng.range(-1.0, 1.0));
+    let g = SMatrix::<f64, 4, 4>::from_fn(|_, _| rng.range(-1.0, 1.0));
+    let h = g.transpose() * g + SMatrix::<f64, 4, 4>::identity();
+    let f = SVector::<f64, 4>::from_fn(|_, _| rng.range(-5.0, 5.0));
+    let a = SMatrix::<f64, 2, 4>::new(1.0, 0.0, 0.0, 0.0, angle.cos(), angle.sin(), 0.0, 0.0);
+    let ax = a * x0;
+    let bounds = Bounds::new(SVector::repeat(-10.0), SVector::repeat(10.0), ax, ax);
+    for selection in [
+        Selection::LargestViolation,
+        Selection::LargestDistance,
+        Selection::LargestDualGain,
+    ] {
+        let settings = ActiveSetSettings {
+            selection,
+            ..ActiveSetSettings::default()
+        };
+        let mut active = ActiveSetSolver::new(&h, &a, settings).expect("valid QP");
+        let sol = active.solve(&f, &bounds, None).expect("finite data");
+        prop_assert_ne!(
+            sol.certificate.status,
+            Status::PrimalInfeasible,
+            "{:?}",
+            selection
+        );
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { failure_persistence: None, ..ProptestConfig::with_cases(48) })]
+
+    #[test]
+    fn n20_extreme_costs(seed in any::<u64>(), class in class_strategy(), cost in 0i32..=18) {
+        check_extreme::<20, 20>(seed, class, cost, 0)?;
+    }
+
+    #[test]
+    fn n20_full_working_sets(seed in any::<u64>(), cost in 0i32..=3) {
+        // Costs that push the optimum to a vertex: N of the 2N constraints active.
+        check_extreme::<20, 40>(seed, Class::Dense, cost, 0)?;
+    }
+
+    #[test]
+    fn n20_tiny_and_huge_scales(seed in any::<u64>(), class in class_strategy(), size in -8i32..=8) {
+        check_extreme::<20, 20>(seed, class, 0, size)?;
+    }
+
+    #[test]
+    fn nearly_parallel_rows(seed in any::<u64>(), exponent in 4.0f64..12.0) {
+        check_parallel(seed, exponent)?;
+    }
+}

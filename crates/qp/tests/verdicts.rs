@@ -1,0 +1,234 @@
+#![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
+//! Verdicts on data where rounding used to decide them: costs huge against the bounds, a
+//! full working set under the dual-gain rule, nearly parallel rows, and bounds far below
+//! one in `f32`. Every case is seeded.
+
+mod common;
+
+use common::{Class, RandomQp, random_qp};
+use kestrel_qp::{
+    ActiveSetSettings, ActiveSetSolver, Bounds, FallbackSettings, FallbackSolver, QpSolver,
+    Selection, Solution, Status,
+};
+use nalgebra::{RealField, SMatrix, SVector};
+
+const RULES: [Selection; 3] = [
+    Selection::LargestViolation,
+    Selection::LargestDistance,
+    Selection::LargestDualGain,
+];
+
+fn cast<T: RealField + Copy, const R: usize, const C: usize>(
+    m: &SMatrix<f64, R, C>,
+) -> SMatrix<T, R, C> {
+    m.map(|v| nalgebra::convert(v))
+}
+
+fn cast_bounds<T: RealField + Copy, const N: usize, const M: usize>(
+    b: &Bounds<f64, N, M>,
+) -> Bounds<T, N, M> {
+    Bounds::new(
+        cast(&b.lower),
+        cast(&b.upper),
+        cast(&b.row_lower),
+        cast(&b.row_upper),
+    )
+}
+
+fn solve<T: RealField + Copy, const N: usize, const M: usize>(
+    h: &SMatrix<T, N, N>,
+    a: &SMatrix<T, M, N>,
+    f: &SVector<T, N>,
+    b: &Bounds<T, N, M>,
+    selection: Selection,
+) -> Solution<T, N, M> {
+    let settings = ActiveSetSettings {
+        selection,
+        ..ActiveSetSettings::default()
+    };
+    let mut solver = Box::new(ActiveSetSolver::new(h, a, settings).unwrap());
+    *solver.solve(f, b, None).unwrap()
+}
+
+/// Largest violation of the bounds at `x`, in f64.
+fn violation<const N: usize, const M: usize>(qp: &RandomQp<N, M>, x: &SVector<f64, N>) -> f64 {
+    let ax = qp.a * x;
+    let mut v = 0.0f64;
+    for i in 0..N {
+        v = v
+            .max(qp.bounds.lower[i] - x[i])
+            .max(x[i] - qp.bounds.upper[i]);
+    }
+    for j in 0..M {
+        v = v
+            .max(qp.bounds.row_lower[j] - ax[j])
+            .max(ax[j] - qp.bounds.row_upper[j]);
+    }
+    v
+}
+
+/// Feasible MPC-like problems (rate-limited and three-axis blocks, feasible by
+/// construction) with `f` scaled by `10^k`: no rule calls them infeasible, in `T`.
+fn no_false_infeasibility<T: RealField + Copy>(exponents: &[i32]) {
+    let mut failures = Vec::new();
+    for class in [Class::RateLimited, Class::Blocks] {
+        for seed in 0..4u64 {
+            let qp = random_qp::<60, 60>(seed, class);
+            let (h, a, b) = (
+                cast::<T, 60, 60>(&qp.h),
+                cast(&qp.a),
+                cast_bounds(&qp.bounds),
+            );
+            for &k in exponents {
+                let f = cast(&(qp.f * 10f64.powi(k)));
+                for rule in RULES {
+                    let sol = solve(&h, &a, &f, &b, rule);
+                    if sol.certificate.status == Status::PrimalInfeasible {
+                        failures.push(format!("{class:?} seed {seed} |f| 1e{k} {rule:?}"));
+                    }
+                }
+                // The composed solver with the MPC's settings, too.
+                let mut fallback =
+                    Box::new(FallbackSolver::new(&h, &a, FallbackSettings::default()).unwrap());
+                let sol = fallback.solve(&f, &b, None).unwrap();
+                if sol.certificate.status == Status::PrimalInfeasible {
+                    failures.push(format!("{class:?} seed {seed} |f| 1e{k} composed"));
+                }
+            }
+        }
+    }
+    assert!(failures.is_empty(), "false infeasibility: {failures:#?}");
+}
+
+const SWEEP: [i32; 13] = [6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18];
+
+#[test]
+fn huge_costs_never_fake_an_infeasibility_f64() {
+    no_false_infeasibility::<f64>(&SWEEP);
+}
+
+#[test]
+fn huge_costs_never_fake_an_infeasibility_f32() {
+    no_false_infeasibility::<f32>(&SWEEP);
+}
+
+/// Two equality rows `a₁ᵀx = b₁`, `a₂ᵀx = b₂` at an angle `θ`, met at a known point.
+fn parallel_rows<T: RealField + Copy>(angle: f64) -> RandomQp<3, 2> {
+    let h = SMatrix::<f64, 3, 3>::new(2.0, 0.3, 0.0, 0.3, 1.0, 0.1, 0.0, 0.1, 1.5);
+    let a = SMatrix::<f64, 2, 3>::new(1.0, 0.0, 0.0, angle.cos(), angle.sin(), 0.0);
+    // The point, in T, so that the bounds are consistent in T.
+    let xs = SVector::<T, 3>::new(
+        nalgebra::convert(0.5),
+        nalgebra::convert(0.7),
+        nalgebra::convert(-0.2),
+    );
+    let ax: SVector<f64, 2> = (cast::<T, 2, 3>(&a) * xs).map(|v| nalgebra::try_convert(v).unwrap());
+    RandomQp {
+        h,
+        a,
+        f: SVector::<f64, 3>::new(1.0, -2.0, 0.5),
+        bounds: Bounds::new(SVector::repeat(-10.0), SVector::repeat(10.0), ax, ax),
+    }
+}
+
+fn nearly_parallel_rows_are_feasible<T: RealField + Copy>(angles: &[f64], tol: f64) {
+    let mut failures = Vec::new();
+    for &angle in angles {
+        let qp = parallel_rows::<T>(angle);
+        let (h, a, b) = (cast::<T, 3, 3>(&qp.h), cast(&qp.a), cast_bounds(&qp.bounds));
+        let f = cast(&qp.f);
+        for rule in RULES {
+            let sol = solve(&h, &a, &f, &b, rule);
+            let x: SVector<f64, 3> = sol.x.map(|v| nalgebra::try_convert(v).unwrap());
+            let v = violation(&qp, &x);
+            if sol.certificate.status != Status::Optimal || v > tol {
+                failures.push(format!(
+                    "angle {angle:e} {rule:?}: {:?}, violation {v:e}",
+                    sol.certificate.status
+                ));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+#[test]
+fn nearly_parallel_equality_rows_are_feasible_f64() {
+    let angles: Vec<f64> = (0..=24)
+        .map(|i| 2e-11 * 30f64.powf(f64::from(i) / 24.0))
+        .collect();
+    nearly_parallel_rows_are_feasible::<f64>(&angles, 1e-9);
+}
+
+#[test]
+fn nearly_parallel_equality_rows_are_feasible_f32() {
+    let angles: Vec<f64> = (0..=24)
+        .map(|i| 2e-5 * 30f64.powf(f64::from(i) / 24.0))
+        .collect();
+    nearly_parallel_rows_are_feasible::<f32>(&angles, 1e-4);
+}
+
+/// MPC-like problems (rate-limited, 20 variables) with bounds and cost scaled by `s`, in
+/// f32: an answer called optimal violates no bound by more than a thousandth of `s`.
+#[test]
+fn f32_bounds_far_below_one_are_met_relative_to_their_size() {
+    let mut failures = Vec::new();
+    for &s in &[1e-3, 1e-5, 4e-6, 2e-6, 1e-7] {
+        for seed in 0..6u64 {
+            let mut qp = random_qp::<20, 20>(seed, Class::RateLimited);
+            qp.f *= s;
+            let b = &mut qp.bounds;
+            (b.lower, b.upper) = (b.lower * s, b.upper * s);
+            (b.row_lower, b.row_upper) = (b.row_lower * s, b.row_upper * s);
+            // The scaled data as f32 sees it, so the check is not blurred by the cast.
+            let h = cast::<f32, 20, 20>(&qp.h);
+            let a = cast::<f32, 20, 20>(&qp.a);
+            let f = cast::<f32, 20, 1>(&qp.f);
+            let b32 = cast_bounds::<f32, 20, 20>(&qp.bounds);
+            qp.bounds = cast_bounds::<f64, 20, 20>(&Bounds::new(
+                b32.lower.map(f64::from),
+                b32.upper.map(f64::from),
+                b32.row_lower.map(f64::from),
+                b32.row_upper.map(f64::from),
+            ));
+            qp.a = a.map(f64::from);
+            let mut answers: Vec<(String, Solution<f32, 20, 20>)> = RULES
+                .iter()
+                .map(|&rule| (format!("{rule:?}"), solve(&h, &a, &f, &b32, rule)))
+                .collect();
+            let mut fallback =
+                Box::new(FallbackSolver::new(&h, &a, FallbackSettings::default()).unwrap());
+            answers.push(("composed".into(), *fallback.solve(&f, &b32, None).unwrap()));
+            for (name, sol) in answers {
+                let v = violation(&qp, &sol.x.map(f64::from));
+                if sol.certificate.status == Status::Optimal && v > 1e-3 * s {
+                    failures.push(format!("s {s:e} seed {seed} {name}: violation {v:e}"));
+                }
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+/// Random dense QPs (20 variables, 40 rows) with a cost that drives the working set full:
+/// the dual-gain rule, which then has only rounding to go by, selects as the violation
+/// rule does and needs no more than a quarter more iterations than it (it needed about
+/// twice as many).
+#[test]
+fn the_dual_gain_rule_holds_at_a_full_working_set() {
+    let mut failures = Vec::new();
+    for seed in 0..4u64 {
+        let mut qp = random_qp::<20, 40>(seed, Class::Dense);
+        qp.f *= 200.0;
+        let gain = solve(&qp.h, &qp.a, &qp.f, &qp.bounds, Selection::LargestDualGain);
+        let viol = solve(&qp.h, &qp.a, &qp.f, &qp.bounds, Selection::LargestViolation);
+        assert_eq!(gain.certificate.status, Status::Optimal, "seed {seed}");
+        assert_eq!(viol.certificate.status, Status::Optimal, "seed {seed}");
+        let (g, v) = (gain.certificate.iterations, viol.certificate.iterations);
+        println!("seed {seed}: dual gain {g}, violation {v} iterations");
+        if 4 * g > 5 * v {
+            failures.push(format!("seed {seed}: dual gain {g}, violation {v}"));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
