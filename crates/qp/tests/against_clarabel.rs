@@ -374,11 +374,18 @@ fn check_extreme<const N: usize, const M: usize>(
                 prop_assert_ne!(sol.certificate.status, Status::PrimalInfeasible);
                 if sol.certificate.status == Status::Optimal {
                     let own = objective(&qp.h, &qp.f, sol.x.as_slice());
-                    // Relative to the data's scale, with clarabel's own absolute gap
-                    // tolerance (1e-13) allowed for at tiny scales.
-                    let err = (own - reference.objective).abs();
+                    // A feasible point no worse than clarabel's, relative to the data's
+                    // scale, with clarabel's own absolute gap tolerance (1e-13) allowed
+                    // for at tiny scales. (At large scales clarabel's answer is the less
+                    // accurate one: it is allowed to be worse than this solver's.)
+                    let v = violation(&qp, &sol.x);
+                    prop_assert!(v <= 1e-9 * bound_scale, "violation {v:e}");
                     let allowed = 1e-6 * (reference.objective.abs() + s * s) + 1e-12;
-                    prop_assert!(err <= allowed, "objective {own} vs {}", reference.objective);
+                    prop_assert!(
+                        own <= reference.objective + allowed,
+                        "objective {own} vs {}",
+                        reference.objective
+                    );
                 }
             }
             RefStatus::Infeasible => {
