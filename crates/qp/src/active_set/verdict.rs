@@ -98,7 +98,8 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         }
         let margin = b - combined;
         // NaN counts as implied: it never certifies infeasibility.
-        if !(margin > settings.primal_tolerance * scale) {
+        let certified = margin > settings.primal_tolerance * scale;
+        if !certified {
             return Guard::Implied;
         }
         let eps = T::default_epsilon();
