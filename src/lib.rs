@@ -505,6 +505,32 @@ mod tests {
         });
     }
 
+    /// The last applied acceleration of the next outer tick is the MPC's own command,
+    /// also while the flatness mapping saturates (and the achieved acceleration differs).
+    #[test]
+    fn the_mpc_command_is_fed_back_as_the_last_acceleration() {
+        with_large_stack(|| {
+            let mut settings = CascadeSettings::<f64>::paper(ControllerKind::Asmc);
+            settings.flatness.max_tilt = 5.0_f64.to_radians();
+            let mut controller = PaperFlightController::new(&settings).unwrap();
+            let state = State::hover_at(Vector3::new(0.0, 0.0, 1.0));
+            let reference = Reference::hold(Vector3::new(5.0, 0.0, 1.0), 0.0);
+            let mut saturated = 0;
+            for _ in 0..200 {
+                let out = controller.step(&state, &reference);
+                if out.outer_ran {
+                    let last = controller.outer_loop().last_acceleration();
+                    assert_eq!(last, out.outer.acceleration);
+                    let achieved = out.outer.reference.achieved_acceleration;
+                    if (achieved - last).amax() > 1e-3 {
+                        saturated += 1;
+                    }
+                }
+            }
+            assert!(saturated > 0, "the tilt limit never saturated");
+        });
+    }
+
     #[test]
     fn unconfigured_controller_faults_on_every_outer_tick_with_a_safe_command() {
         with_large_stack(|| {
