@@ -41,6 +41,18 @@ impl<T: RealField + Copy, const HORIZON: usize> Reference<T, HORIZON> {
 /// flight); tighten them to the sensor ranges of a real vehicle with
 /// [`FlightController::set_input_bounds`].
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(
+        deny_unknown_fields,
+        default,
+        bound(
+            serialize = "T: nalgebra::Scalar + serde::Serialize",
+            deserialize = "T: nalgebra::RealField + Copy + serde::Deserialize<'de>"
+        )
+    )
+)]
 pub struct InputBounds<T> {
     /// Largest |position| component, measured or referenced, m. Default 1e4.
     pub position: T,
@@ -67,12 +79,20 @@ impl<T: RealField + Copy> Default for InputBounds<T> {
 
 impl<T: RealField + Copy> InputBounds<T> {
     /// Each bound must be finite and positive.
+    ///
+    /// # Errors
+    /// [`CascadeError::InvalidInputBounds`] naming the first offending bound.
     pub fn validate(&self) -> Result<(), CascadeError> {
         let ok = |x: T| x.is_finite() && x > T::zero();
-        if ok(self.position) && ok(self.velocity) && ok(self.angle) && ok(self.rate) {
-            Ok(())
-        } else {
-            Err(CascadeError::InvalidInputBounds)
+        let bounds = [
+            (self.position, InputBound::Position),
+            (self.velocity, InputBound::Velocity),
+            (self.angle, InputBound::Angle),
+            (self.rate, InputBound::Rate),
+        ];
+        match bounds.iter().find(|(x, _)| !ok(*x)) {
+            Some(&(_, which)) => Err(CascadeError::InvalidInputBounds(which)),
+            None => Ok(()),
         }
     }
 
@@ -118,6 +138,32 @@ impl<T: RealField + Copy> InputBounds<T> {
             || preview.velocity.iter().any(|v| beyond(v, self.velocity))
             || beyond_scalar(reference.yaw, self.angle)
             || beyond_scalar(reference.yaw_rate, self.rate)
+    }
+}
+
+/// A field of [`InputBounds`], named by [`CascadeError::InvalidInputBounds`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum InputBound {
+    /// [`InputBounds::position`].
+    Position,
+    /// [`InputBounds::velocity`].
+    Velocity,
+    /// [`InputBounds::angle`].
+    Angle,
+    /// [`InputBounds::rate`].
+    Rate,
+}
+
+impl InputBound {
+    /// The field's name in [`InputBounds`], as in a settings file.
+    pub const fn field(self) -> &'static str {
+        match self {
+            Self::Position => "position",
+            Self::Velocity => "velocity",
+            Self::Angle => "angle",
+            Self::Rate => "rate",
+        }
     }
 }
 

@@ -55,6 +55,8 @@
 //! # Features
 //! - `std` (default): `std` support in the dependencies. Firmware builds with
 //!   `default-features = false`.
+//! - `serde` (off): `Serialize`/`Deserialize` on [`CascadeSettings`] and [`InputBounds`] and
+//!   on the settings of the controller crates, for settings files; `no_std`.
 //!
 //! MSRV: Rust 1.95.
 #![cfg_attr(not(feature = "std"), no_std)]
@@ -74,7 +76,7 @@ pub use kestrel_qp;
 mod input;
 mod loops;
 mod settings;
-pub use input::{Faults, InputBounds, InputFault, Reference};
+pub use input::{Faults, InputBound, InputBounds, InputFault, Reference};
 pub use loops::{InnerLoop, InnerOutput, OuterDiagnostics, OuterLoop, OuterOutput, Setpoint};
 pub use settings::{CascadeError, CascadeSettings, ControllerKind};
 

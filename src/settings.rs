@@ -8,7 +8,7 @@ use kestrel_mpc::{FlatnessError, FlatnessSettings, MpcError, MpcSettings};
 use kestrel_qp::FallbackSettings;
 use nalgebra::RealField;
 
-use crate::Vehicle;
+use crate::{InputBound, Vehicle};
 
 /// Which inner loop the cascade runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -21,6 +21,8 @@ pub enum ControllerKind {
 
 /// Everything the cascade needs; plain data, validated by [`FlightController::new`].
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct CascadeSettings<T: RealField + Copy> {
     /// The controller's model of the vehicle (mass, gravity, inertia). It may differ from
     /// the real vehicle; the simulator uses that to test model mismatch.
@@ -92,7 +94,7 @@ pub enum CascadeError {
     /// `m g`, or the MPC would plan accelerations the vehicle cannot fly.
     InconsistentLimits,
     /// An [`InputBounds`] field is not finite and positive.
-    InvalidInputBounds,
+    InvalidInputBounds(InputBound),
 }
 
 impl fmt::Display for CascadeError {
@@ -106,7 +108,9 @@ impl fmt::Display for CascadeError {
                 "the MPC acceleration box must contain 0 on every axis and the thrust range \
                  must contain m g",
             ),
-            Self::InvalidInputBounds => f.write_str("input bounds must be finite and positive"),
+            Self::InvalidInputBounds(b) => {
+                write!(f, "input bound {} must be finite and positive", b.field())
+            }
         }
     }
 }

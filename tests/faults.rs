@@ -8,7 +8,9 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use kestrel::kestrel_asmc::{Adaptation, AsmcError, Setting};
-use kestrel::kestrel_mpc::{FlatnessError, MpcError, MpcSettings, PaperMpc, TranslationalState};
+use kestrel::kestrel_mpc::{
+    FlatnessError, MpcError, MpcSettings, PaperMpc, TranslationalState, Weight,
+};
 use kestrel::kestrel_qp::{
     ActiveSetSettings, ActiveSetSolver, AdmmSettings, AdmmSolver, Bounds, FallbackSettings,
     FallbackSolver, QpSolver, Status,
@@ -1100,7 +1102,7 @@ fn contradictory_cascade_settings_are_rejected_at_construction() {
         );
         assert_eq!(
             build(&|s| s.mpc.position_weight[1] = -1.0),
-            Some(CascadeError::Mpc(MpcError::InvalidWeight))
+            Some(CascadeError::Mpc(MpcError::InvalidWeight(Weight::Position)))
         );
         assert_eq!(
             build(&|s| {

@@ -38,30 +38,49 @@ pub enum Setting {
     SingularityMargin,
 }
 
+impl Setting {
+    /// The field's path within [`AsmcSettings`](crate::AsmcSettings), as in a settings
+    /// file: `lambda`, `adaptation.rho0`, `adaptation.safeguard.leakage.sigma`, ...
+    pub const fn field(self) -> &'static str {
+        match self {
+            Setting::Lambda => "lambda",
+            Setting::K1 => "k1",
+            Setting::K2 => "k2",
+            Setting::BoundaryLayer => "boundary_layer",
+            Setting::Rho0 => "adaptation.rho0",
+            Setting::Rho1 => "adaptation.rho1",
+            Setting::Rho2 => "adaptation.rho2",
+            Setting::InitialEstimates => "adaptation.initial",
+            Setting::UpperBound => "adaptation.upper_bound",
+            Setting::Leakage => "adaptation.safeguard.leakage.sigma",
+            Setting::DeadZone => "adaptation.safeguard.dead_zone.width",
+            Setting::TorqueLimit => "torque_limit",
+            Setting::SingularityMargin => "singularity_margin",
+        }
+    }
+
+    /// What the field must satisfy, on every axis.
+    pub const fn requirement(self) -> &'static str {
+        match self {
+            Setting::Lambda
+            | Setting::K1
+            | Setting::UpperBound
+            | Setting::Leakage
+            | Setting::TorqueLimit => "must be finite and > 0",
+            Setting::K2 | Setting::Rho0 | Setting::Rho1 | Setting::Rho2 => {
+                "must be finite and >= 0"
+            }
+            Setting::BoundaryLayer => "must be finite and > 0, with a finite reciprocal",
+            Setting::InitialEstimates => "must be finite, >= 0 and within adaptation.upper_bound",
+            Setting::DeadZone => "must be finite, > 0 and <= boundary_layer",
+            Setting::SingularityMargin => "must be finite, in [0, pi/2)",
+        }
+    }
+}
+
 impl fmt::Display for Setting {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let name = match self {
-            Setting::Lambda => "lambda (must be finite and > 0)",
-            Setting::K1 => "k1 (must be finite and > 0)",
-            Setting::K2 => "k2 (must be finite and >= 0)",
-            Setting::BoundaryLayer => {
-                "boundary_layer (must be finite and > 0, with a finite reciprocal)"
-            }
-            Setting::Rho0 => "adaptation.rho0 (must be finite and >= 0)",
-            Setting::Rho1 => "adaptation.rho1 (must be finite and >= 0)",
-            Setting::Rho2 => "adaptation.rho2 (must be finite and >= 0)",
-            Setting::InitialEstimates => {
-                "adaptation.initial (must be finite, >= 0 and within adaptation.upper_bound)"
-            }
-            Setting::UpperBound => "adaptation.upper_bound (must be finite and > 0)",
-            Setting::Leakage => "adaptation.safeguard leakage sigma (must be finite and > 0)",
-            Setting::DeadZone => {
-                "adaptation.safeguard dead-zone width (must be finite, > 0 and <= boundary_layer)"
-            }
-            Setting::TorqueLimit => "torque_limit (must be finite and > 0)",
-            Setting::SingularityMargin => "singularity_margin (must be finite, in [0, pi/2))",
-        };
-        f.write_str(name)
+        write!(f, "{} ({})", self.field(), self.requirement())
     }
 }
 

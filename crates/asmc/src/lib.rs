@@ -56,6 +56,9 @@
 //!
 //! - `std` (default): forwards `std` to `kestrel-plant`; the controller itself never needs
 //!   it. Build for firmware with `--no-default-features`.
+//! - `serde` (off): `Serialize`/`Deserialize` on the settings ([`AsmcSettings`],
+//!   [`Adaptation`], [`Safeguard`], [`AdaptiveEstimates`]): absent fields take their
+//!   default, unknown ones are rejected. `no_std` like the rest (serde without `std`).
 //!
 //! Scalar: any `T: nalgebra::RealField + Copy`; `f32` on the MCU, `f64` on the host (both
 //! tested). MSRV: Rust 1.95.

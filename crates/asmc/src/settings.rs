@@ -26,6 +26,8 @@ fn all<T: RealField + Copy>(v: &Vector3<T>, pred: impl Fn(T) -> bool) -> bool {
 /// The same shape serves as the controller state ([`AttitudeController::estimates`](
 /// crate::AttitudeController::estimates)), the initial values and the projection bound.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 pub struct AdaptiveEstimates<T: RealField + Copy> {
     /// â₀ (rad/s²): the constant part of the uncertainty bound γ̂.
     pub a0: Vector3<T>,
@@ -80,6 +82,11 @@ impl<T: RealField + Copy> Default for AdaptiveEstimates<T> {
 /// grow without bound over a long flight. Use [`Safeguard::Leakage`] or
 /// [`Safeguard::DeadZone`] (optionally with [`Adaptation::upper_bound`]) in flight.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(rename_all = "snake_case", deny_unknown_fields)
+)]
 pub enum Safeguard<T: RealField + Copy> {
     /// The paper's law, eq. (21), unmodified: dâ_j,i/dt = ρ_j,i |s_i| b_j,i with the
     /// regressors b = (1, |e_η,i|, |e_ω,i|). Kept to reproduce the paper.
@@ -105,6 +112,8 @@ pub enum Safeguard<T: RealField + Copy> {
 /// [0, [`upper_bound`](Self::upper_bound)]; the lower bound only matters with leakage and
 /// σ·dt > 1, where it stops an estimate from overshooting below zero.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 pub struct Adaptation<T: RealField + Copy> {
     /// Adapt (ASMC) or keep the estimates at [`initial`](Self::initial) (fixed-gain SMC,
     /// the paper's baseline). Default: `true`.
@@ -123,6 +132,7 @@ pub struct Adaptation<T: RealField + Copy> {
     pub initial: AdaptiveEstimates<T>,
     /// Projection: each estimate is clamped to at most this bound after every update.
     /// `None`: no bound (the paper). Default: `None`.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub upper_bound: Option<AdaptiveEstimates<T>>,
     /// Leakage, dead-zone or the plain law. Default: [`Safeguard::Plain`] (the paper).
     pub safeguard: Safeguard<T>,
@@ -185,6 +195,8 @@ impl<T: RealField + Copy> Default for Adaptation<T> {
 /// The paper gives no values of Λ, K₁, K₂ or φ; the defaults are chosen for the QDrone2
 /// (Table I) and explained in `docs/tuning.md`. They are meant to be overridden.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 pub struct AsmcSettings<T: RealField + Copy> {
     /// Λ = diag(λ_φ, λ_θ, λ_ψ) of eq. (16) (1/s), > 0: the rate at which the attitude error
     /// decays on the sliding surface, eq. (30). Default: (8, 8, 4).
@@ -201,6 +213,7 @@ pub struct AsmcSettings<T: RealField + Copy> {
     pub adaptation: Adaptation<T>,
     /// Optional symmetric torque limit per axis (N·m), > 0, applied after eq. (18).
     /// Default: `None` (the paper applies none).
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub torque_limit: Option<Vector3<T>>,
     /// Report [`AsmcError::NearSingularity`] when the measured or desired pitch is within
     /// this distance of ±π/2 (rad), in [0, π/2). Default: 0.1745 (10°).

@@ -5,16 +5,44 @@ use core::fmt;
 use kestrel_qp::QpError;
 use nalgebra::Vector3;
 
+/// A weight of eq. (10), named by [`MpcError::InvalidWeight`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum Weight {
+    /// [`MpcSettings::position_weight`](crate::MpcSettings::position_weight), `Q_p`.
+    Position,
+    /// [`MpcSettings::velocity_weight`](crate::MpcSettings::velocity_weight), `Q_v`.
+    Velocity,
+    /// [`MpcSettings::acceleration_weight`](crate::MpcSettings::acceleration_weight), `R`.
+    Acceleration,
+    /// [`MpcSettings::acceleration_increment_weight`](
+    /// crate::MpcSettings::acceleration_increment_weight), `R_Δ`.
+    AccelerationIncrement,
+}
+
+impl Weight {
+    /// The field's name in [`MpcSettings`](crate::MpcSettings).
+    pub const fn field(self) -> &'static str {
+        match self {
+            Self::Position => "position_weight",
+            Self::Velocity => "velocity_weight",
+            Self::Acceleration => "acceleration_weight",
+            Self::AccelerationIncrement => "acceleration_increment_weight",
+        }
+    }
+}
+
 /// Why an MPC could not be built or a tick could not be computed.
 ///
-/// Construction errors name the offending setting; tick errors name the offending input.
+/// Construction errors name the offending setting ([`MpcError::field`]); tick errors name
+/// the offending input.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum MpcError {
     /// `sample_time` is not finite and positive.
     InvalidSampleTime,
     /// A weight of eq. (10) is negative or not finite.
-    InvalidWeight,
+    InvalidWeight(Weight),
     /// An acceleration box has `min > max` or a non-finite bound.
     InvalidAccelerationLimits,
     /// An acceleration-rate limit is not finite and positive.
@@ -36,15 +64,33 @@ pub enum MpcError {
     SolverFailure,
 }
 
+impl MpcError {
+    /// The [`MpcSettings`](crate::MpcSettings) field a construction error is about, as in a
+    /// settings file (an acceleration box is named by its upper end); `None` for the other
+    /// errors.
+    pub const fn field(&self) -> Option<&'static str> {
+        match self {
+            Self::InvalidSampleTime => Some("sample_time"),
+            Self::InvalidWeight(w) => Some(w.field()),
+            Self::InvalidAccelerationLimits => Some("acceleration_max"),
+            Self::InvalidRateLimit => Some("jerk_max"),
+            _ => None,
+        }
+    }
+}
+
 impl fmt::Display for MpcError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let text = match self {
-            Self::InvalidSampleTime => "MPC sample time must be finite and positive",
-            Self::InvalidWeight => "MPC weights must be finite and non-negative",
-            Self::InvalidAccelerationLimits => {
-                "acceleration limits must be finite with min <= max on every axis"
+            Self::InvalidSampleTime => "MPC sample_time must be finite and positive",
+            Self::InvalidWeight(w) => {
+                return write!(f, "MPC {} must be finite and non-negative", w.field());
             }
-            Self::InvalidRateLimit => "acceleration-rate limits must be finite and positive",
+            Self::InvalidAccelerationLimits => {
+                "MPC acceleration_min and acceleration_max must be finite with min <= max on \
+                 every axis"
+            }
+            Self::InvalidRateLimit => "MPC jerk_max must be finite and positive",
             Self::HessianNotPositiveDefinite => {
                 "condensed MPC Hessian is not positive definite (an axis has no positive weight)"
             }
@@ -106,21 +152,38 @@ pub enum FlatnessError {
     NonFiniteInput,
 }
 
+impl FlatnessError {
+    /// The [`FlatnessSettings`](crate::FlatnessSettings) field a construction error is
+    /// about, as in a settings file (the thrust range is named by its upper end); `None`
+    /// for [`FlatnessError::NonFiniteInput`].
+    pub const fn field(&self) -> Option<&'static str> {
+        match self {
+            Self::InvalidMass => Some("mass"),
+            Self::InvalidGravity => Some("gravity"),
+            Self::InvalidTiltLimit => Some("max_tilt"),
+            Self::InvalidThrustLimits => Some("max_thrust"),
+            Self::InvalidVerticalFloor => Some("min_vertical_acceleration"),
+            Self::InvalidSampleTime => Some("sample_time"),
+            Self::InvalidFilterTimeConstant => Some("rate_filter_time_constant"),
+            Self::NonFiniteInput => None,
+        }
+    }
+}
+
 impl fmt::Display for FlatnessError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let text = match self {
             Self::InvalidMass => "vehicle mass must be finite and positive",
             Self::InvalidGravity => "gravity must be finite and positive",
-            Self::InvalidTiltLimit => "maximum tilt must lie in (0, pi/2)",
+            Self::InvalidTiltLimit => "max_tilt must lie in (0, pi/2) rad",
             Self::InvalidThrustLimits => {
-                "thrust limits must satisfy 0 <= min < max, with max above m times the vertical floor"
+                "thrust limits must satisfy 0 <= min_thrust < max_thrust, with max_thrust above \
+                 mass times min_vertical_acceleration"
             }
-            Self::InvalidVerticalFloor => {
-                "minimum vertical acceleration must be finite and positive"
-            }
+            Self::InvalidVerticalFloor => "min_vertical_acceleration must be finite and positive",
             Self::InvalidSampleTime => "flatness sample time must be finite and positive",
             Self::InvalidFilterTimeConstant => {
-                "rate filter time constant must be finite and non-negative"
+                "rate_filter_time_constant must be finite and non-negative"
             }
             Self::NonFiniteInput => "acceleration or yaw command is not finite",
         };

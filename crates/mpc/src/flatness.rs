@@ -42,6 +42,18 @@ use crate::error::FlatnessError;
 
 /// Settings of the flatness mapping. Defaults: the QDrone2 of Table I and `T_s = 0.02 s`.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(
+        deny_unknown_fields,
+        default,
+        bound(
+            serialize = "T: nalgebra::Scalar + serde::Serialize",
+            deserialize = "T: nalgebra::RealField + Copy + serde::Deserialize<'de>"
+        )
+    )
+)]
 pub struct FlatnessSettings<T> {
     /// Vehicle mass `m`, kg. Default 1.504 (Table I).
     pub mass: T,

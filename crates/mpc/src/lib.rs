@@ -77,6 +77,9 @@
 //! - `std` (default): forwards `std` to `kestrel-plant` and `kestrel-qp`. This crate's own
 //!   code is the same with or without it; build with `--no-default-features` for
 //!   `thumbv7em-none-eabihf`.
+//! - `serde` (off): `Serialize`/`Deserialize` on [`MpcSettings`] and [`FlatnessSettings`]
+//!   (absent fields take their default, unknown ones are rejected), and the same in the
+//!   plant and QP crates; `no_std`.
 //!
 //! MSRV: Rust 1.95 (workspace `rust-version`).
 #![cfg_attr(not(feature = "std"), no_std)]
@@ -98,7 +101,7 @@ pub use controller::{
     CondensedQp, DensePaperMpc, DenseQp, Mpc, MpcDiagnostics, MpcOutput, MpcSolver, PAPER_HORIZON,
     PaperMpc, StructuredQp, WarmStart, default_qp_settings, shifted_working_set,
 };
-pub use error::{FlatnessError, MpcError, MpcFault};
+pub use error::{FlatnessError, MpcError, MpcFault, Weight};
 pub use flatness::{
     AttitudeReference, Flatness, FlatnessFault, FlatnessSettings, Saturation,
     saturated_thrust_acceleration,

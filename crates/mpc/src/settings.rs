@@ -2,7 +2,7 @@
 
 use nalgebra::{RealField, Vector3};
 
-use crate::error::MpcError;
+use crate::error::{MpcError, Weight};
 
 /// Weights and limits of the MPC of eq. (8)–(10). Every per-axis quantity is `[x, y, z]`.
 ///
@@ -10,6 +10,18 @@ use crate::error::MpcError;
 /// relative: only their ratios matter for the command (the cost value scales with them).
 /// Defaults are the tuning discussed in `docs/tuning.md` ("MPC and flatness").
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(
+        deny_unknown_fields,
+        default,
+        bound(
+            serialize = "T: nalgebra::Scalar + serde::Serialize",
+            deserialize = "T: nalgebra::RealField + Copy + serde::Deserialize<'de>"
+        )
+    )
+)]
 pub struct MpcSettings<T> {
     /// Sample time `T_s` of the prediction model eq. (9), s. Default 0.02 (the paper).
     pub sample_time: T,
@@ -55,15 +67,18 @@ impl<T: RealField + Copy> MpcSettings<T> {
         if !(self.sample_time.is_finite() && self.sample_time > T::zero()) {
             return Err(MpcError::InvalidSampleTime);
         }
-        let weights = self
-            .position_weight
-            .iter()
-            .chain(&self.velocity_weight)
-            .chain(&self.acceleration_weight)
-            .chain(&self.acceleration_increment_weight);
-        for w in weights {
-            if !(w.is_finite() && *w >= T::zero()) {
-                return Err(MpcError::InvalidWeight);
+        let weights = [
+            (&self.position_weight, Weight::Position),
+            (&self.velocity_weight, Weight::Velocity),
+            (&self.acceleration_weight, Weight::Acceleration),
+            (
+                &self.acceleration_increment_weight,
+                Weight::AccelerationIncrement,
+            ),
+        ];
+        for (values, which) in weights {
+            if !values.iter().all(|w| w.is_finite() && *w >= T::zero()) {
+                return Err(MpcError::InvalidWeight(which));
             }
         }
         validate_acceleration_limits(&self.acceleration_min, &self.acceleration_max)?;

@@ -10,7 +10,7 @@ use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeCone
 use common::{eq10_cost, input_at, simulate, unconstrained_optimum, with_large_stack};
 use kestrel_mpc::{
     CondensedQp, FallbackSettings, Mpc, MpcError, MpcSettings, PaperMpc, ReferencePreview,
-    SolverKind, Status, TranslationalState, WarmStart, default_qp_settings,
+    SolverKind, Status, TranslationalState, WarmStart, Weight, default_qp_settings,
 };
 use nalgebra::{SMatrix, SVector, Vector3};
 use proptest::prelude::*;
@@ -607,28 +607,28 @@ fn rejects_each_invalid_setting() {
                     position_weight: [-1.0, 1.0, 1.0],
                     ..ok
                 },
-                MpcError::InvalidWeight,
+                MpcError::InvalidWeight(Weight::Position),
             ),
             (
                 MpcSettings {
                     velocity_weight: [1.0, f64::INFINITY, 1.0],
                     ..ok
                 },
-                MpcError::InvalidWeight,
+                MpcError::InvalidWeight(Weight::Velocity),
             ),
             (
                 MpcSettings {
                     acceleration_weight: [0.0, 0.0, -0.1],
                     ..ok
                 },
-                MpcError::InvalidWeight,
+                MpcError::InvalidWeight(Weight::Acceleration),
             ),
             (
                 MpcSettings {
                     acceleration_increment_weight: [f64::NAN, 0.0, 0.0],
                     ..ok
                 },
-                MpcError::InvalidWeight,
+                MpcError::InvalidWeight(Weight::AccelerationIncrement),
             ),
             (
                 MpcSettings {

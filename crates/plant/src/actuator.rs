@@ -149,6 +149,18 @@ impl SaturationFlags {
 /// the rigid body unchanged. The limit and lag values are assumptions for a QDrone2-size
 /// vehicle, not values from the paper.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(
+        deny_unknown_fields,
+        default,
+        bound(
+            serialize = "T: nalgebra::Scalar + serde::Serialize",
+            deserialize = "T: nalgebra::RealField + Copy + serde::Deserialize<'de>"
+        )
+    )
+)]
 pub struct ActuatorSettings<T> {
     /// Model rotors at all; `false` passes the command through. Default `false`.
     pub enabled: bool,

@@ -35,6 +35,27 @@ pub enum Parameter {
 }
 
 impl Parameter {
+    /// The field's name in its settings type ([`Vehicle`](crate::Vehicle),
+    /// [`ActuatorSettings`](crate::ActuatorSettings), [`HalfSinePulse`](crate::HalfSinePulse)),
+    /// as in a settings file. A rotor thrust range is named by its upper end, `dt` by
+    /// `dt`.
+    pub const fn field(self) -> &'static str {
+        match self {
+            Parameter::Mass => "mass",
+            Parameter::Inertia => "inertia",
+            Parameter::RollArm => "roll_arm",
+            Parameter::PitchArm => "pitch_arm",
+            Parameter::YawTorqueRatio => "yaw_torque_ratio",
+            Parameter::Gravity => "gravity",
+            Parameter::TimeStep => "dt",
+            Parameter::RotorThrustLimits => "rotor_thrust_max",
+            Parameter::MotorTimeConstant => "motor_time_constant",
+            Parameter::PulseOnset => "onset",
+            Parameter::PulseDuration => "duration",
+            Parameter::PulseAmplitude => "amplitude",
+        }
+    }
+
     /// Human-readable name of the parameter, with the constraint it must satisfy.
     pub const fn describe(self) -> &'static str {
         match self {

@@ -60,6 +60,9 @@
 //! - `std` (default): links `std` and enables nalgebra's `std` feature (platform float
 //!   math instead of `libm`) for host builds. Build with `--no-default-features` for
 //!   `no_std` targets such as `thumbv7em-none-eabihf`; the model needs only `core`.
+//! - `serde` (off): `Serialize`/`Deserialize` on the settings [`Vehicle`] and
+//!   [`ActuatorSettings`] (absent fields take their default, unknown ones are rejected);
+//!   `no_std`.
 //!
 //! Generic over the scalar `T: nalgebra::RealField + Copy` (`f32` on the MCU, `f64` on
 //! the host). MSRV: Rust 1.95.

@@ -10,6 +10,18 @@ use crate::{Parameter, PlantError, lit};
 /// [`Vehicle::qdrone2`], and call [`Vehicle::validate`] after editing fields by hand.
 /// [`crate::Quadrotor::new`] validates again.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(
+        deny_unknown_fields,
+        default,
+        bound(
+            serialize = "T: nalgebra::Scalar + serde::Serialize",
+            deserialize = "T: nalgebra::RealField + Copy + serde::Deserialize<'de>"
+        )
+    )
+)]
 pub struct Vehicle<T> {
     /// Mass `m`, kg.
     pub mass: T,

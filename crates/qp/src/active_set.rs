@@ -35,6 +35,18 @@ use crate::types::{Activity, Bounds, QpSolver, Solution, SolverKind, Status, Wor
 
 /// Settings of the dual active-set method.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(
+        deny_unknown_fields,
+        default,
+        bound(
+            serialize = "T: nalgebra::Scalar + serde::Serialize",
+            deserialize = "T: nalgebra::RealField + Copy + serde::Deserialize<'de>"
+        )
+    )
+)]
 pub struct ActiveSetSettings<T> {
     /// Cap on the iterations (step computations: adds, drops and dual steps) of one solve.
     /// Bounds the solve time: each iteration costs `O(N² + N·M)`. Default: 300.
@@ -76,6 +88,8 @@ pub struct ActiveSetSettings<T> {
 /// drop; on the small per-axis QPs of the MPC that update costs more than the iterations
 /// it saves, which is why `kestrel-mpc` selects by largest violation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum Selection {
     /// The largest violation `l − aᵀx` or `aᵀx − u`, in the units of the bounds: bounds
     /// and rows compete as written. Suits rows whose bounds share the units of the simple
@@ -112,19 +126,20 @@ impl<T: RealField + Copy> ActiveSetSettings<T> {
     /// `dependence_tolerance < 1`.
     ///
     /// # Errors
-    /// [`QpError::InvalidSettings`] otherwise.
+    /// [`QpError::InvalidSettings`] naming the first offending field otherwise.
     pub fn validate(&self) -> Result<(), QpError> {
+        use crate::{QpSetting, error::first_failed};
         let positive = |v: T| v.is_finite() && v > T::zero();
-        if self.max_iterations >= 1
-            && positive(self.primal_tolerance)
-            && positive(self.dual_tolerance)
-            && positive(self.dependence_tolerance)
-            && self.dependence_tolerance < T::one()
-        {
-            Ok(())
-        } else {
-            Err(QpError::InvalidSettings)
-        }
+        let checks = [
+            (self.max_iterations >= 1, QpSetting::ActiveSetMaxIterations),
+            (positive(self.primal_tolerance), QpSetting::PrimalTolerance),
+            (positive(self.dual_tolerance), QpSetting::DualTolerance),
+            (
+                positive(self.dependence_tolerance) && self.dependence_tolerance < T::one(),
+                QpSetting::DependenceTolerance,
+            ),
+        ];
+        first_failed(&checks)
     }
 }
 

@@ -9,18 +9,32 @@
 
 use nalgebra::{RealField, SMatrix, SVector};
 
-use crate::QpError;
 use crate::active_set::validate_inputs;
+use crate::error::first_failed;
 use crate::linalg::{axpy, backward_solve_lower_t, cholesky_in_place, forward_solve_lower};
 use crate::problem::{Problem, downgrade_uncertified};
 use crate::types::{Activity, Bounds, QpSolver, Solution, SolverKind, Status, WorkingSet};
+use crate::{QpError, QpSetting};
 
 /// Settings of the ADMM solver.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(
+        deny_unknown_fields,
+        default,
+        bound(
+            serialize = "T: nalgebra::Scalar + serde::Serialize",
+            deserialize = "T: nalgebra::RealField + Copy + serde::Deserialize<'de>"
+        )
+    )
+)]
 pub struct AdmmSettings<T> {
     /// Penalty ρ of the constraints `C x = z` (units of `H`). Fixed for the life of the
     /// solver because `K` is factorized with it. `None` picks `5 · trace(H) / N`, which
     /// balances the penalty against the curvature of the cost. Default: `None`.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub rho: Option<T>,
     /// Proximal regularization σ on `x` (units of `H`). Default: 1e-6.
     pub sigma: T,
@@ -62,24 +76,24 @@ impl<T: RealField + Copy> AdmmSettings<T> {
     /// `check_interval ≥ 1`, tolerances finite and positive.
     ///
     /// # Errors
-    /// [`QpError::InvalidSettings`] otherwise.
+    /// [`QpError::InvalidSettings`] naming the first offending field otherwise.
     pub fn validate(&self) -> Result<(), QpError> {
         let positive = |v: T| v.is_finite() && v > T::zero();
         let two: T = nalgebra::convert(2.0);
-        if self.rho.is_none_or(positive)
-            && positive(self.sigma)
-            && positive(self.alpha)
-            && self.alpha < two
-            && self.max_iterations >= 1
-            && self.check_interval >= 1
-            && positive(self.eps_abs)
-            && positive(self.eps_rel)
-            && positive(self.eps_primal_infeasible)
-        {
-            Ok(())
-        } else {
-            Err(QpError::InvalidSettings)
-        }
+        let checks = [
+            (self.rho.is_none_or(positive), QpSetting::Rho),
+            (positive(self.sigma), QpSetting::Sigma),
+            (positive(self.alpha) && self.alpha < two, QpSetting::Alpha),
+            (self.max_iterations >= 1, QpSetting::AdmmMaxIterations),
+            (self.check_interval >= 1, QpSetting::CheckInterval),
+            (positive(self.eps_abs), QpSetting::EpsAbs),
+            (positive(self.eps_rel), QpSetting::EpsRel),
+            (
+                positive(self.eps_primal_infeasible),
+                QpSetting::EpsPrimalInfeasible,
+            ),
+        ];
+        first_failed(&checks)
     }
 }
 

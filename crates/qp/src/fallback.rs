@@ -10,6 +10,18 @@ use crate::{ActiveSetSettings, AdmmSettings, QpError};
 
 /// Settings of the [`FallbackSolver`]: one set per method.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(
+        deny_unknown_fields,
+        default,
+        bound(
+            serialize = "T: nalgebra::Scalar + serde::Serialize",
+            deserialize = "T: nalgebra::RealField + Copy + serde::Deserialize<'de>"
+        )
+    )
+)]
 pub struct FallbackSettings<T> {
     /// Settings of the primary dual active-set method (defaults: [`ActiveSetSettings`]).
     pub active_set: ActiveSetSettings<T>,

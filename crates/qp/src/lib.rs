@@ -152,6 +152,9 @@
 //! - `std` (default): lets nalgebra use the platform's float functions instead of `libm`.
 //!   The solvers are identical with and without it; the crate builds for
 //!   `thumbv7em-none-eabihf` with `--no-default-features`.
+//! - `serde` (off): `Serialize`/`Deserialize` on the settings ([`ActiveSetSettings`],
+//!   [`Selection`], [`AdmmSettings`], [`FallbackSettings`]): absent fields take their
+//!   default, unknown ones are rejected; `no_std`.
 //!
 //! MSRV: Rust 1.95.
 #![cfg_attr(not(feature = "std"), no_std)]
@@ -167,7 +170,7 @@ mod types;
 
 pub use active_set::{ActiveSetSettings, ActiveSetSolver, Selection};
 pub use admm::{AdmmSettings, AdmmSolver};
-pub use error::QpError;
+pub use error::{QpError, QpSetting};
 pub use fallback::{FallbackSettings, FallbackSolver};
 pub use linalg::dot;
 pub use types::{

@@ -7,7 +7,7 @@ mod common;
 use common::{Class, random_qp};
 use kestrel_qp::{
     ActiveSetSettings, ActiveSetSolver, Activity, AdmmSettings, AdmmSolver, Bounds,
-    FallbackSettings, FallbackSolver, QpError, QpSolver, SolverKind, Status, WorkingSet,
+    FallbackSettings, FallbackSolver, QpError, QpSetting, QpSolver, SolverKind, Status, WorkingSet,
 };
 use nalgebra::{SMatrix, SVector};
 use proptest::prelude::*;
@@ -109,20 +109,21 @@ fn rejects_invalid_active_set_settings() {
             ..ActiveSetSettings::default()
         },
     ];
-    for s in bad {
-        assert_eq!(s.validate(), Err(QpError::InvalidSettings));
-        assert_eq!(
-            ActiveSetSolver::new(&h, &a, s).map(|_| ()),
-            Err(QpError::InvalidSettings)
-        );
+    let named = [
+        QpSetting::ActiveSetMaxIterations,
+        QpSetting::PrimalTolerance,
+        QpSetting::DualTolerance,
+        QpSetting::DependenceTolerance,
+    ];
+    for (s, which) in bad.into_iter().zip(named) {
+        let err = Err(QpError::InvalidSettings(which));
+        assert_eq!(s.validate(), err);
+        assert_eq!(ActiveSetSolver::new(&h, &a, s).map(|_| ()), err);
         let composed = FallbackSettings {
             active_set: s,
             ..FallbackSettings::default()
         };
-        assert_eq!(
-            FallbackSolver::new(&h, &a, composed).map(|_| ()),
-            Err(QpError::InvalidSettings)
-        );
+        assert_eq!(FallbackSolver::new(&h, &a, composed).map(|_| ()), err);
     }
     let mut solver = ActiveSetSolver::new(&h, &a, ActiveSetSettings::default()).unwrap();
     assert_eq!(
@@ -130,7 +131,7 @@ fn rejects_invalid_active_set_settings() {
             max_iterations: 0,
             ..ActiveSetSettings::default()
         }),
-        Err(QpError::InvalidSettings)
+        Err(QpError::InvalidSettings(QpSetting::ActiveSetMaxIterations))
     );
     assert_eq!(solver.settings().max_iterations, 300);
 }
@@ -164,12 +165,19 @@ fn rejects_invalid_admm_settings() {
             ..AdmmSettings::default()
         },
     ];
-    for s in bad {
-        assert_eq!(s.validate(), Err(QpError::InvalidSettings));
-        assert_eq!(
-            AdmmSolver::new(&h, &a, s).map(|_| ()),
-            Err(QpError::InvalidSettings)
-        );
+    let named = [
+        QpSetting::Rho,
+        QpSetting::Sigma,
+        QpSetting::Alpha,
+        QpSetting::AdmmMaxIterations,
+        QpSetting::CheckInterval,
+        QpSetting::EpsAbs,
+    ];
+    for (s, which) in bad.into_iter().zip(named) {
+        let err = Err(QpError::InvalidSettings(which));
+        assert_eq!(s.validate(), err);
+        assert_eq!(AdmmSolver::new(&h, &a, s).map(|_| ()), err);
+        assert!(err.unwrap_err().to_string().contains(which.field()));
     }
 }
 
@@ -802,7 +810,7 @@ fn reinit_with_rejected_data_keeps_the_previous_problem() {
     );
     assert_eq!(
         solver.reinit(&h, &a, bad_settings),
-        Err(QpError::InvalidSettings)
+        Err(QpError::InvalidSettings(QpSetting::Alpha))
     );
     assert_eq!(solution_bits(&mut solver, &f, &bounds).unwrap(), expected);
 }
