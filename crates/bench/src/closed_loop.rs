@@ -84,8 +84,7 @@ pub fn run_paper_scenario(
         .reference
         .trajectory()
         .map_err(|e| fail("reference", &e))?;
-    let plant = Quadrotor::new(scenario.vehicle.to_plant(&scenario.plant))
-        .map_err(|e| fail("plant", &e))?;
+    let plant = Quadrotor::new(scenario.plant_vehicle()).map_err(|e| fail("plant", &e))?;
     let mut schedule = DisturbanceSchedule::<f64, MAX_PULSES>::new();
     for pulse in &scenario.disturbances {
         schedule

@@ -124,7 +124,11 @@ fn try_main() -> Result<(), String> {
     if cli.stiffness_scale != 1.0 || cli.rho_scale != 1.0 {
         println!(
             "Λ and K₁ scaled by {}, ρ by {}: Λ = {:?} /s, K₁ = {:?} /s, ρ₀ = {:?}.",
-            cli.stiffness_scale, cli.rho_scale, base.asmc.lambda, base.asmc.k1, base.asmc.rho0
+            cli.stiffness_scale,
+            cli.rho_scale,
+            base.asmc.lambda,
+            base.asmc.k1,
+            base.asmc.adaptation.rho0
         );
     }
     println!(
@@ -161,9 +165,9 @@ fn scale_stiffness(scenario: &mut Scenario, c: f64) {
 
 fn scale_rho(scenario: &mut Scenario, r: f64) {
     for i in 0..3 {
-        scenario.asmc.rho0[i] *= r;
-        scenario.asmc.rho1[i] *= r;
-        scenario.asmc.rho2[i] *= r;
+        scenario.asmc.adaptation.rho0[i] *= r;
+        scenario.asmc.adaptation.rho1[i] *= r;
+        scenario.asmc.adaptation.rho2[i] *= r;
     }
 }
 

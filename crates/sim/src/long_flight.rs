@@ -13,6 +13,7 @@
 //! cascade every inner period, disturbances at the plant input, eq. (33)) but records only
 //! a sample per `sample_period`, so an hour takes a few MB.
 
+use kestrel::kestrel_asmc::{AdaptiveEstimates, Safeguard};
 use kestrel::{PAPER_HORIZON, PaperFlightController, Reference, ReferencePreview};
 use kestrel_plant::{DisturbanceSchedule, GeneralizedInput, Quadrotor, State};
 use nalgebra::Vector3;
@@ -22,7 +23,7 @@ use serde::Serialize;
 
 use crate::bezier::ReferenceSample;
 use crate::run::{self, ControllerKind, SimError};
-use crate::scenario::{EstimateBound, MAX_PULSES, SafeguardConfig, Scenario};
+use crate::scenario::{MAX_PULSES, Scenario};
 
 /// Which adaptation law flies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -52,16 +53,14 @@ impl Law {
         let mut s = scenario.clone();
         match self {
             Law::Plain => {
-                s.asmc.safeguard = SafeguardConfig::Plain;
-                s.asmc.upper_bound = None;
+                s.asmc.adaptation.safeguard = Safeguard::Plain;
+                s.asmc.adaptation.upper_bound = None;
             }
             Law::Safeguarded => {
-                s.asmc.safeguard = SafeguardConfig::Leakage { sigma: [0.2; 3] };
-                s.asmc.upper_bound = Some(EstimateBound {
-                    a0: [50.0; 3],
-                    a1: [200.0; 3],
-                    a2: [20.0; 3],
-                });
+                s.asmc.adaptation.safeguard = Safeguard::Leakage {
+                    sigma: Vector3::repeat(0.2),
+                };
+                s.asmc.adaptation.upper_bound = Some(AdaptiveEstimates::uniform(50.0, 200.0, 20.0));
             }
         }
         s
@@ -198,15 +197,17 @@ fn fly_on_thread(
     duration: f64,
     sample_period: f64,
 ) -> Result<LongFlight, SimError> {
-    let settings = run::cascade_settings::<f64>(scenario, ControllerKind::Asmc);
+    let settings = run::cascade_settings::<f64>(scenario, ControllerKind::Asmc)?;
     let mut cascade = Box::new(
         PaperFlightController::<f64>::new(&settings)
             .map_err(|e| SimError::Controller(e.to_string()))?,
     );
+    cascade
+        .set_input_bounds(scenario.input_bounds)
+        .map_err(|e| SimError::Controller(e.to_string()))?;
     let trajectory = scenario.reference.trajectory()?;
     let period = scenario.duration;
-    let plant =
-        Quadrotor::new(scenario.vehicle.to_plant(&scenario.plant)).map_err(SimError::Plant)?;
+    let plant = Quadrotor::new(scenario.plant_vehicle()).map_err(SimError::Plant)?;
     let mut schedule = DisturbanceSchedule::<f64, MAX_PULSES>::new();
     for pulse in &scenario.disturbances {
         schedule.push(pulse.to_plant()).map_err(SimError::Plant)?;

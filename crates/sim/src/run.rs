@@ -18,25 +18,23 @@
 use std::collections::VecDeque;
 use std::fmt;
 
-use kestrel::kestrel_asmc::{Adaptation, AdaptiveEstimates, AsmcSettings, Safeguard};
-use kestrel::kestrel_mpc::{FlatnessSettings, MpcSettings};
 use kestrel::kestrel_qp::{SolverKind, Status};
 use kestrel::{
-    CascadeSettings, PAPER_HORIZON, PaperFlightController, Reference, ReferencePreview, TickOutput,
+    CascadeSettings, InputBounds, PAPER_HORIZON, PaperFlightController, Reference,
+    ReferencePreview, TickOutput,
 };
 use kestrel_plant::{
-    Actuators, DisturbanceSchedule, GeneralizedInput, PlantError, Quadrotor, State, Vehicle,
+    Actuators, DisturbanceSchedule, GeneralizedInput, PlantError, Quadrotor, State,
 };
 use nalgebra::{RealField, Vector3};
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::{Rng, SeedableRng};
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::bezier::ReferenceSample;
 use crate::metrics::{MetricSample, Metrics};
-use crate::scenario::{
-    MAX_PULSES, SafeguardConfig, Scalar, Scenario, ScenarioError, SensorNoiseConfig,
-};
+use crate::scenario::{MAX_PULSES, Scalar, Scenario, ScenarioError, SensorNoiseConfig};
 
 /// Position error from which a run counts as a loss of control, m.
 pub const LOSS_OF_CONTROL_POSITION_ERROR: f64 = 1.0;
@@ -274,103 +272,38 @@ pub fn run(scenario: &Scenario, controller: ControllerKind) -> Result<RunResult,
 /// Stack size of the thread [`run`] uses, bytes (virtual; only touched pages are used).
 pub const RUN_STACK_BYTES: usize = 64 << 20;
 
-/// The cascade settings a scenario describes, in the cascade's scalar type.
+/// The cascade settings a scenario describes, in the cascade's scalar type
+/// ([`Scenario::cascade_settings`]).
 ///
 /// MPC–SMC is the MPC–ASMC configuration with adaptation off and `smc.switching_gain` as
 /// K_2 (same surface, boundary layer and K_1), as in `kestrel_asmc::AsmcSettings::smc`.
-pub fn cascade_settings<T: RealField + Copy>(
+///
+/// # Errors
+/// As [`Scenario::cascade_settings`].
+pub fn cascade_settings<T>(
     scenario: &Scenario,
     controller: ControllerKind,
-) -> CascadeSettings<T> {
-    let c = |x: f64| -> T { nalgebra::convert(x) };
-    let c3 = |v: [f64; 3]| Vector3::new(c(v[0]), c(v[1]), c(v[2]));
-    let ca = |v: [f64; 3]| [c(v[0]), c(v[1]), c(v[2])];
-    let v = &scenario.vehicle;
-    let vehicle = Vehicle {
-        mass: c(v.mass),
-        inertia: c3(v.inertia),
-        roll_arm: c(v.arm_roll),
-        pitch_arm: c(v.arm_pitch),
-        yaw_torque_ratio: c(v.yaw_torque_ratio),
-        gravity: c(v.gravity),
-    };
-    let m = &scenario.mpc;
-    let mpc = MpcSettings {
-        sample_time: c(scenario.rates.outer_period),
-        position_weight: ca(m.position_weight),
-        velocity_weight: ca(m.velocity_weight),
-        acceleration_weight: ca(m.acceleration_weight),
-        acceleration_increment_weight: ca(m.acceleration_increment_weight),
-        acceleration_min: ca(m.acceleration_min),
-        acceleration_max: ca(m.acceleration_max),
-        jerk_max: ca(m.jerk_max),
-    };
-    let f = &scenario.flatness;
-    // Same operation order as `FlatnessSettings::from_vehicle`, so the defaults agree exactly.
-    let flatness = FlatnessSettings {
-        mass: vehicle.mass,
-        gravity: vehicle.gravity,
-        max_tilt: c(f.max_tilt_deg.to_radians()),
-        min_thrust: c(f.min_thrust_ratio) * vehicle.mass * vehicle.gravity,
-        max_thrust: c(f.max_thrust_ratio) * vehicle.mass * vehicle.gravity,
-        min_vertical_acceleration: c(f.min_vertical_acceleration_ratio) * vehicle.gravity,
-        sample_time: c(scenario.rates.outer_period),
-        rate_filter_time_constant: c(f.rate_filter_time_constant),
-    };
-    let a = &scenario.asmc;
-    let adaptive = controller == ControllerKind::Asmc;
-    let adaptation = Adaptation {
-        enabled: adaptive,
-        rho0: c3(a.rho0),
-        rho1: c3(a.rho1),
-        rho2: c3(a.rho2),
-        upper_bound: a.upper_bound.map(|b| AdaptiveEstimates {
-            a0: c3(b.a0),
-            a1: c3(b.a1),
-            a2: c3(b.a2),
-        }),
-        safeguard: match a.safeguard {
-            SafeguardConfig::Plain => Safeguard::Plain,
-            SafeguardConfig::Leakage { sigma } => Safeguard::Leakage { sigma: c3(sigma) },
-            SafeguardConfig::DeadZone { width } => Safeguard::DeadZone { width: c3(width) },
-        },
-        ..Adaptation::paper()
-    };
-    let attitude = AsmcSettings {
-        lambda: c3(a.lambda),
-        k1: c3(a.k1),
-        k2: c3(if adaptive {
-            a.k2
-        } else {
-            scenario.smc.switching_gain
-        }),
-        boundary_layer: c3(a.boundary_layer),
-        adaptation,
-        torque_limit: a.torque_limit.map(c3),
-        ..AsmcSettings::default()
-    };
-    CascadeSettings {
-        vehicle,
-        mpc,
-        flatness,
-        attitude,
-        inner_ticks_per_outer: u32::try_from(scenario.rates.inner_ticks_per_outer())
-            .unwrap_or(u32::MAX),
-        qp: kestrel::kestrel_mpc::default_qp_settings(),
-    }
+) -> Result<CascadeSettings<T>, ScenarioError>
+where
+    T: RealField + Copy + Serialize + DeserializeOwned,
+{
+    scenario.cascade_settings(controller)
 }
 
 /// `kestrel::PaperFlightController<T>` in the loop: the only control law the simulator runs.
 fn run_cascade<T>(scenario: &Scenario, controller: ControllerKind) -> Result<RunResult, SimError>
 where
-    T: RealField + Copy,
+    T: RealField + Copy + Serialize + DeserializeOwned,
 {
-    let settings = cascade_settings::<T>(scenario, controller);
+    let settings = cascade_settings::<T>(scenario, controller)?;
     // Boxed: the cascade is large (QP matrices inline) and is moved into the closure.
     let mut cascade = Box::new(
         PaperFlightController::<T>::new(&settings)
             .map_err(|e| SimError::Controller(e.to_string()))?,
     );
+    cascade
+        .set_input_bounds(convert_bounds(&scenario.input_bounds))
+        .map_err(|e| SimError::Controller(e.to_string()))?;
     let c = |x: f64| -> T { nalgebra::convert(x) };
     let c3 = |v: &Vector3<f64>| v.map(c);
     let mut reference = Reference::<T, PAPER_HORIZON>::hold(
@@ -397,6 +330,17 @@ where
         let out = cascade.step(&measured, &reference);
         control_output(&out)
     })
+}
+
+/// The input bounds in `T` (rounded to nearest).
+fn convert_bounds<T: RealField + Copy>(b: &InputBounds<f64>) -> InputBounds<T> {
+    let c = |x: f64| -> T { nalgebra::convert(x) };
+    InputBounds {
+        position: c(b.position),
+        velocity: c(b.velocity),
+        angle: c(b.angle),
+        rate: c(b.rate),
+    }
 }
 
 /// T → f64 (exact for f32 and f64).
@@ -530,10 +474,9 @@ where
 {
     scenario.validate()?;
     let trajectory = scenario.reference.trajectory()?;
-    let plant =
-        Quadrotor::new(scenario.vehicle.to_plant(&scenario.plant)).map_err(SimError::Plant)?;
+    let plant = Quadrotor::new(scenario.plant_vehicle()).map_err(SimError::Plant)?;
     let mut actuators =
-        Actuators::new(plant.vehicle(), scenario.actuator.to_plant()).map_err(SimError::Plant)?;
+        Actuators::new(plant.vehicle(), scenario.actuator).map_err(SimError::Plant)?;
     let mut schedule = DisturbanceSchedule::<f64, MAX_PULSES>::new();
     for pulse in &scenario.disturbances {
         schedule.push(pulse.to_plant()).map_err(SimError::Plant)?;
@@ -564,7 +507,7 @@ where
 
     let start = trajectory.sample(0.0);
     let mut state = State::hover_at(Vector3::from(start.position));
-    let mut preview = vec![ReferenceSample::default(); scenario.mpc.horizon];
+    let mut preview = vec![ReferenceSample::default(); PAPER_HORIZON];
     let mut output = ControlOutput::default();
     let mut samples = Vec::with_capacity(steps / per_log + 1);
     let mut summary = RunSummary {
@@ -963,15 +906,28 @@ pub(crate) mod tests {
                 ControllerKind::Smc => kestrel::ControllerKind::Smc,
             };
             assert_eq!(
-                cascade_settings::<f64>(&s, kind),
+                cascade_settings::<f64>(&s, kind).unwrap(),
                 CascadeSettings::<f64>::paper(k),
                 "{kind}"
             );
-            assert_eq!(
-                cascade_settings::<f32>(&s, kind),
-                CascadeSettings::<f32>::paper(k),
-                "{kind}"
-            );
+            // In f32 the file's f64 values are rounded once; `paper()` computes the
+            // thrust range and the vertical floor (0.1 m g, 2 m g, 0.2 g) in f32, which
+            // may differ in the last bit.
+            let mut f32_settings = cascade_settings::<f32>(&s, kind).unwrap();
+            let f32_paper = CascadeSettings::<f32>::paper(k);
+            let (a, b) = (&mut f32_settings.flatness, &f32_paper.flatness);
+            for (x, y) in [
+                (&mut a.min_thrust, b.min_thrust),
+                (&mut a.max_thrust, b.max_thrust),
+                (
+                    &mut a.min_vertical_acceleration,
+                    b.min_vertical_acceleration,
+                ),
+            ] {
+                assert!((*x - y).abs() <= f32::EPSILON * y, "{kind}: {x} vs {y}");
+                *x = y;
+            }
+            assert_eq!(f32_settings, f32_paper, "{kind}");
         }
     }
 
@@ -979,12 +935,12 @@ pub(crate) mod tests {
     fn smc_takes_its_switching_gain_and_no_adaptation() {
         let mut s = Scenario::default();
         s.smc.switching_gain = [7.0, 8.0, 9.0];
-        let smc = cascade_settings::<f64>(&s, ControllerKind::Smc);
+        let smc = cascade_settings::<f64>(&s, ControllerKind::Smc).unwrap();
         assert!(!smc.attitude.adaptation.enabled);
         assert_eq!(smc.attitude.k2, Vector3::new(7.0, 8.0, 9.0));
-        let asmc = cascade_settings::<f64>(&s, ControllerKind::Asmc);
+        let asmc = cascade_settings::<f64>(&s, ControllerKind::Asmc).unwrap();
         assert!(asmc.attitude.adaptation.enabled);
-        assert_eq!(asmc.attitude.k2, Vector3::from(s.asmc.k2));
+        assert_eq!(asmc.attitude.k2, s.asmc.k2);
         assert_eq!(asmc.inner_ticks_per_outer, 20);
     }
 

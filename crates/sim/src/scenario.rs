@@ -1,30 +1,64 @@
 //! Scenario files: everything one closed-loop run needs, read from TOML.
 //!
-//! A scenario names the vehicle (Table I), the controller gains, the loop rates, the
+//! A scenario names the vehicle (Table I), the controller settings, the loop rates, the
 //! reference (the Bezier trajectory of Section IV), the disturbances injected at the plant
 //! input (Table II, eq. (33)), the optional actuator and sensor-noise models, the seed, the
 //! duration and the window over which the metrics of eq. (34)–(36) are taken.
+//!
+//! # One settings vocabulary
+//!
+//! The controller sections *are* the controller crates' settings types, with their field
+//! names, units and defaults (their `serde` feature); the scenario adds no copy of them:
+//!
+//! | section | type | notes |
+//! |---|---|---|
+//! | `[vehicle]` | [`kestrel::Vehicle`] | the controller's model (Table I) |
+//! | `[mpc]` | [`kestrel::kestrel_mpc::MpcSettings`] | `sample_time`: see below |
+//! | `[flatness]` | [`kestrel::kestrel_mpc::FlatnessSettings`] | `mass`, `gravity`, `sample_time`: see below |
+//! | `[asmc]`, `[asmc.adaptation]`, `[asmc.adaptation.initial]` | [`kestrel::kestrel_asmc::AsmcSettings`] | the MPC–ASMC inner loop |
+//! | `[smc]` | [`SmcConfig`] | the MPC–SMC baseline: `asmc` with adaptation off and this K₂ |
+//! | `[qp]`, `[qp.active_set]`, `[qp.admm]` | [`kestrel::kestrel_qp::FallbackSettings`] | fields override [`kestrel::kestrel_mpc::default_qp_settings`] |
+//! | `[input_bounds]` | [`kestrel::InputBounds`] | plausibility bounds on the cascade's input |
+//! | `[actuator]` | [`kestrel_plant::ActuatorSettings`] | the plant's rotor model |
+//!
+//! The rest is the simulator's own: `[plant]` (model mismatch), `[rates]`, `[reference]`,
+//! `[[disturbances]]`, `[sensor_noise]`, `[metrics]`. Every section lists only what it
+//! changes: an absent field takes its type's default. Units are SI throughout the
+//! controller sections (angles in rad, thrust in N); the simulator's own sections say so
+//! where they use degrees (`_deg`).
+//!
+//! A few fields of the controller types are fixed by another section, as in
+//! [`kestrel::CascadeSettings`]: the MPC's and the flatness mapping's `sample_time` are
+//! `rates.outer_period`, the flatness mapping's `mass` and `gravity` are the vehicle's. A
+//! scenario leaves them out (or gives the same value); any other value is rejected.
+//! The QP settings default to [`kestrel::kestrel_mpc::default_qp_settings`] in the
+//! cascade's scalar type (its tolerances depend on it, e.g. `ε^0.7`), so `[qp]` holds only
+//! the fields it overrides.
 //!
 //! Every section and field has a default, and the defaults *are* the paper's Section IV
 //! scenario, so an empty file is the paper scenario. `scenarios/paper.toml` spells every
 //! value out (a unit test checks that it equals [`Scenario::default`]). Unknown fields are
 //! rejected, and [`Scenario::validate`] rejects values that parse but make no sense, naming
-//! the field (`rates.inner_rate`, `disturbances[1].duration`, ...) and the reason.
+//! the field (`rates.inner_rate`, `asmc.boundary_layer`, `disturbances[1].duration`, ...)
+//! and the reason. The controller sections are checked by their types' own `validate`.
 
 use std::fmt;
 use std::path::Path;
 
-use kestrel::PAPER_HORIZON;
-use kestrel::kestrel_asmc::{AsmcSettings, Safeguard};
-use kestrel::kestrel_mpc::MpcSettings;
+use kestrel::kestrel_asmc::{AsmcError, AsmcSettings};
+use kestrel::kestrel_mpc::{FlatnessSettings, MpcSettings, default_qp_settings};
+use kestrel::kestrel_qp::{FallbackSettings, QpError};
+use kestrel::{CascadeError, CascadeSettings, InputBounds};
 use kestrel_plant::{
-    ActuatorSettings, Channel as PlantChannel, DisturbanceSchedule, HalfSinePulse, TABLE2_PULSES,
-    Vehicle,
+    ActuatorSettings, Channel as PlantChannel, DisturbanceSchedule, HalfSinePulse, PlantError,
+    TABLE2_PULSES, Vehicle,
 };
-use nalgebra::Vector3;
+use nalgebra::{RealField, Vector3};
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::bezier::{BezierTrajectory, MAX_CONTROL_POINTS};
+use crate::run::ControllerKind;
 
 /// The paper's Section IV scenario as shipped in `scenarios/paper.toml`.
 pub const PAPER_SCENARIO_TOML: &str = include_str!("../../../scenarios/paper.toml");
@@ -46,27 +80,37 @@ pub struct Scenario {
     pub duration: f64,
     /// Scalar type the cascade runs in; the plant always runs in f64. Default `"f64"`.
     pub scalar: Scalar,
-    /// Physical parameters the controller is designed with (Table I).
-    pub vehicle: VehicleConfig,
+    /// The controller's model of the vehicle (Table I). Default: the QDrone2.
+    pub vehicle: Vehicle<f64>,
     /// Differences between the simulated plant and the controller's model.
     pub plant: PlantConfig,
     /// Loop rates and logging period.
     pub rates: RatesConfig,
-    /// Outer-loop MPC, eq. (8)–(10).
-    pub mpc: MpcConfig,
-    /// Flatness mapping limits, eq. (11)–(13).
-    pub flatness: FlatnessConfig,
-    /// Adaptive sliding-mode attitude controller, eq. (14)–(21).
-    pub asmc: AsmcConfig,
+    /// Outer-loop MPC, eq. (8)–(10). Its `sample_time` is `rates.outer_period`.
+    pub mpc: MpcSettings<f64>,
+    /// Flatness mapping limits, eq. (11)–(13). Its mass and gravity are the vehicle's, its
+    /// sample time `rates.outer_period`.
+    pub flatness: FlatnessSettings<f64>,
+    /// Adaptive sliding-mode attitude controller, eq. (14)–(21) (the MPC–ASMC inner loop;
+    /// `adaptation.enabled` must stay `true`).
+    pub asmc: AsmcSettings<f64>,
     /// Fixed-gain SMC baseline (same surface and boundary layer as the ASMC).
     pub smc: SmcConfig,
+    /// Fields of the MPC's QP solver settings ([`FallbackSettings`]) that differ from
+    /// [`default_qp_settings`] in the cascade's scalar type; see [`Scenario::qp_settings`].
+    /// Default: none (empty).
+    #[serde(skip_serializing_if = "toml::Table::is_empty")]
+    pub qp: toml::Table,
+    /// Plausibility bounds on the cascade's measurements and references.
+    pub input_bounds: InputBounds<f64>,
     /// Position and yaw reference.
     pub reference: ReferenceConfig,
     /// Half-sine pulses added to the generalized input at the plant, eq. (33).
     /// Default: Table II. An explicit empty list (`disturbances = []`) means none.
     pub disturbances: Vec<DisturbancePulse>,
-    /// Rotor-level actuator model (off by default: GF reaches the plant unchanged).
-    pub actuator: ActuatorConfig,
+    /// Rotor-level actuator model of the plant (off by default: GF reaches the plant
+    /// unchanged).
+    pub actuator: ActuatorSettings<f64>,
     /// Measurement noise on the state the controller sees (off by default).
     pub sensor_noise: SensorNoiseConfig,
     /// Time window of the metrics, eq. (34)–(36).
@@ -75,6 +119,7 @@ pub struct Scenario {
 
 impl Default for Scenario {
     fn default() -> Self {
+        let vehicle = Vehicle::qdrone2();
         Self {
             name: "paper".into(),
             description: "Section IV: Bezier trajectory under the Table II generalized-input \
@@ -83,16 +128,18 @@ impl Default for Scenario {
             seed: 1,
             duration: 75.0,
             scalar: Scalar::F64,
-            vehicle: VehicleConfig::default(),
+            vehicle,
             plant: PlantConfig::default(),
             rates: RatesConfig::default(),
-            mpc: MpcConfig::default(),
-            flatness: FlatnessConfig::default(),
-            asmc: AsmcConfig::default(),
+            mpc: MpcSettings::default(),
+            flatness: FlatnessSettings::from_vehicle(&vehicle),
+            asmc: AsmcSettings::asmc(),
             smc: SmcConfig::default(),
+            qp: toml::Table::new(),
+            input_bounds: InputBounds::default(),
             reference: ReferenceConfig::default(),
             disturbances: DisturbancePulse::table2(),
-            actuator: ActuatorConfig::default(),
+            actuator: ActuatorSettings::default(),
             sensor_noise: SensorNoiseConfig::default(),
             metrics: MetricWindow::default(),
         }
@@ -115,60 +162,6 @@ impl fmt::Display for Scalar {
             Self::F64 => "f64",
             Self::F32 => "f32",
         })
-    }
-}
-
-/// QDrone2 physical parameters, Table I.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct VehicleConfig {
-    /// Mass m, kg. Default 1.504.
-    pub mass: f64,
-    /// Principal inertias [J_x, J_y, J_z], kg m². Default [0.0177209, 0.0169101, 0.029448].
-    pub inertia: [f64; 3],
-    /// Roll arm length L_φ, m. Default 0.254.
-    pub arm_roll: f64,
-    /// Pitch arm length L_θ, m. Default 0.2032.
-    pub arm_pitch: f64,
-    /// Yaw torque ratio K_τ (rotor drag torque per unit thrust), m. Default 0.01454.
-    pub yaw_torque_ratio: f64,
-    /// Gravity acceleration g, m/s². Default 9.81.
-    pub gravity: f64,
-}
-
-impl Default for VehicleConfig {
-    /// `kestrel_plant::Vehicle::qdrone2()`.
-    fn default() -> Self {
-        Self::from_plant(&Vehicle::qdrone2())
-    }
-}
-
-impl VehicleConfig {
-    /// From the plant crate's parameters.
-    pub fn from_plant(v: &Vehicle<f64>) -> Self {
-        Self {
-            mass: v.mass,
-            inertia: [v.inertia.x, v.inertia.y, v.inertia.z],
-            arm_roll: v.roll_arm,
-            arm_pitch: v.pitch_arm,
-            yaw_torque_ratio: v.yaw_torque_ratio,
-            gravity: v.gravity,
-        }
-    }
-
-    /// As the plant crate's parameters, scaled by `mismatch` (the identity for the
-    /// controller's model).
-    pub fn to_plant(&self, mismatch: &PlantConfig) -> Vehicle<f64> {
-        let j = self.inertia;
-        let k = mismatch.inertia_scale;
-        Vehicle {
-            mass: self.mass * mismatch.mass_scale,
-            inertia: Vector3::new(j[0] * k[0], j[1] * k[1], j[2] * k[2]),
-            roll_arm: self.arm_roll,
-            pitch_arm: self.arm_pitch,
-            yaw_torque_ratio: self.yaw_torque_ratio,
-            gravity: self.gravity,
-        }
     }
 }
 
@@ -238,167 +231,6 @@ impl RatesConfig {
     /// Plant steps per logged sample (valid after [`Scenario::validate`]).
     pub fn plant_steps_per_log(&self) -> usize {
         whole_ratio(self.log_period, self.plant_step).unwrap_or(1)
-    }
-}
-
-/// Outer-loop MPC settings, eq. (8)–(10) (mirrors `kestrel_mpc::MpcSettings`; the sample
-/// time is `rates.outer_period`). Per-axis arrays are ordered [x, y, z].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct MpcConfig {
-    /// Prediction horizon N, steps. Default 20 (Section III-A).
-    pub horizon: usize,
-    /// Position weight Q_p (diagonal), 1/m². Default [10, 10, 10].
-    pub position_weight: [f64; 3],
-    /// Velocity weight Q_v (diagonal), s²/m². Default [1, 1, 1].
-    pub velocity_weight: [f64; 3],
-    /// Acceleration weight R (diagonal), s⁴/m². Default [0.01, 0.01, 0.01].
-    pub acceleration_weight: [f64; 3],
-    /// Acceleration-increment weight R_Δ (diagonal), s⁴/m². Default [0.01, 0.01, 0.01].
-    pub acceleration_increment_weight: [f64; 3],
-    /// Lower acceleration bound, m/s². Default [-4, -4, -4].
-    pub acceleration_min: [f64; 3],
-    /// Upper acceleration bound, m/s². Default [4, 4, 4].
-    pub acceleration_max: [f64; 3],
-    /// Acceleration-rate (jerk) limit, m/s³: |Δa| ≤ jerk_max · T_s per step. Default [40; 3].
-    pub jerk_max: [f64; 3],
-}
-
-impl Default for MpcConfig {
-    /// `kestrel_mpc::MpcSettings::default()` at the paper's horizon.
-    fn default() -> Self {
-        let d = MpcSettings::<f64>::default();
-        Self {
-            horizon: PAPER_HORIZON,
-            position_weight: d.position_weight,
-            velocity_weight: d.velocity_weight,
-            acceleration_weight: d.acceleration_weight,
-            acceleration_increment_weight: d.acceleration_increment_weight,
-            acceleration_min: d.acceleration_min,
-            acceleration_max: d.acceleration_max,
-            jerk_max: d.jerk_max,
-        }
-    }
-}
-
-/// Limits of the flatness mapping, eq. (11)–(13) (mirrors `kestrel_mpc::FlatnessSettings`;
-/// mass and gravity come from `vehicle`, the sample time from `rates.outer_period`).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct FlatnessConfig {
-    /// Largest tilt of the thrust axis from vertical, deg, in (0, 90). Default 35.
-    pub max_tilt_deg: f64,
-    /// Smallest total thrust as a multiple of m g. Default 0.1.
-    pub min_thrust_ratio: f64,
-    /// Largest total thrust as a multiple of m g. Default 2.
-    pub max_thrust_ratio: f64,
-    /// Floor of the vertical thrust acceleration g + a_z as a multiple of g. Default 0.2.
-    pub min_vertical_acceleration_ratio: f64,
-    /// Time constant of the filter giving φ̇_d, θ̇_d, s (0: backward difference). Default 0.02.
-    pub rate_filter_time_constant: f64,
-}
-
-impl Default for FlatnessConfig {
-    fn default() -> Self {
-        Self {
-            max_tilt_deg: 35.0,
-            min_thrust_ratio: 0.1,
-            max_thrust_ratio: 2.0,
-            min_vertical_acceleration_ratio: 0.2,
-            rate_filter_time_constant: 0.02,
-        }
-    }
-}
-
-/// What keeps the adaptive estimates from drifting (mirrors `kestrel_asmc::Safeguard`).
-///
-/// TOML: `safeguard = { kind = "plain" }`, `{ kind = "leakage", sigma = [..] }` or
-/// `{ kind = "dead_zone", width = [..] }`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum SafeguardConfig {
-    /// The paper's law, eq. (21), unmodified.
-    Plain,
-    /// σ-modification with leakage rate `sigma` per axis, 1/s.
-    Leakage {
-        /// Leakage rate per axis, 1/s, > 0.
-        sigma: [f64; 3],
-    },
-    /// No adaptation of an axis while |s_i| ≤ `width_i`, rad/s.
-    DeadZone {
-        /// Dead-zone half-width per axis, rad/s, in (0, boundary_layer].
-        width: [f64; 3],
-    },
-}
-
-/// Projection bound on the adaptive estimates â₀, â₁, â₂ (per axis).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct EstimateBound {
-    /// Bound on â₀, rad/s².
-    pub a0: [f64; 3],
-    /// Bound on â₁, 1/s².
-    pub a1: [f64; 3],
-    /// Bound on â₂, 1/s.
-    pub a2: [f64; 3],
-}
-
-/// ASMC attitude gains, eq. (16)–(21) (mirrors `kestrel_asmc::AsmcSettings`).
-/// Per-axis arrays are ordered [roll, pitch, yaw].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct AsmcConfig {
-    /// Sliding-surface slope Λ, eq. (16), 1/s. Default [8, 8, 4].
-    pub lambda: [f64; 3],
-    /// Linear reaching gain K_1, eq. (18), 1/s. Default [20, 20, 10].
-    pub k1: [f64; 3],
-    /// Nominal switching gain K_2, eq. (19), rad/s². Default [5, 5, 3].
-    pub k2: [f64; 3],
-    /// Boundary-layer width φ of sat_φ, eq. (18), rad/s. Default [0.25, 0.25, 0.3].
-    pub boundary_layer: [f64; 3],
-    /// ρ₀ per axis, eq. (21). Default (0.05, 0.07, 2.15) (Section III-B).
-    pub rho0: [f64; 3],
-    /// ρ₁ per axis, eq. (21). Default (0.70, 0.70, 1.10).
-    pub rho1: [f64; 3],
-    /// ρ₂ per axis, eq. (21). Default (0.07, 0.07, 0.50).
-    pub rho2: [f64; 3],
-    /// Adaptation safeguard. Default plain (the paper).
-    pub safeguard: SafeguardConfig,
-    /// Projection bound on the estimates; absent = none (the paper). Default absent.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub upper_bound: Option<EstimateBound>,
-    /// Symmetric torque limit per axis, N m; absent = none (the paper). Default absent.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub torque_limit: Option<[f64; 3]>,
-}
-
-impl Default for AsmcConfig {
-    /// `kestrel_asmc::AsmcSettings::default()`: the crate's QDrone2 gains and the paper's
-    /// adaptation (plain law, no bound, no torque limit).
-    fn default() -> Self {
-        let d = AsmcSettings::<f64>::default();
-        let a = d.adaptation;
-        let arr = |v: Vector3<f64>| [v.x, v.y, v.z];
-        Self {
-            lambda: arr(d.lambda),
-            k1: arr(d.k1),
-            k2: arr(d.k2),
-            boundary_layer: arr(d.boundary_layer),
-            rho0: arr(a.rho0),
-            rho1: arr(a.rho1),
-            rho2: arr(a.rho2),
-            safeguard: match a.safeguard {
-                Safeguard::Leakage { sigma } => SafeguardConfig::Leakage { sigma: arr(sigma) },
-                Safeguard::DeadZone { width } => SafeguardConfig::DeadZone { width: arr(width) },
-                _ => SafeguardConfig::Plain,
-            },
-            upper_bound: a.upper_bound.map(|b| EstimateBound {
-                a0: arr(b.a0),
-                a1: arr(b.a1),
-                a2: arr(b.a2),
-            }),
-            torque_limit: d.torque_limit.map(arr),
-        }
     }
 }
 
@@ -540,46 +372,6 @@ impl DisturbancePulse {
             onset: self.onset,
             duration: self.duration,
             amplitude: self.amplitude,
-        }
-    }
-}
-
-/// Rotor-level actuator model (mirrors `kestrel_plant::ActuatorSettings`, whose defaults
-/// these are): GF → rotor thrusts (mixer), thrust limits and a first-order motor lag, back
-/// to GF. Off by default: GF reaches the plant unchanged.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ActuatorConfig {
-    /// Use the model. Default false.
-    pub enabled: bool,
-    /// Smallest thrust of one rotor, N. Default 0.
-    pub rotor_thrust_min: f64,
-    /// Largest thrust of one rotor, N. Default 9.
-    pub rotor_thrust_max: f64,
-    /// First-order motor time constant, s. Default 0.03.
-    pub motor_time_constant: f64,
-}
-
-impl Default for ActuatorConfig {
-    fn default() -> Self {
-        let d = ActuatorSettings::<f64>::default();
-        Self {
-            enabled: d.enabled,
-            rotor_thrust_min: d.rotor_thrust_min,
-            rotor_thrust_max: d.rotor_thrust_max,
-            motor_time_constant: d.motor_time_constant,
-        }
-    }
-}
-
-impl ActuatorConfig {
-    /// As the plant crate's settings.
-    pub fn to_plant(&self) -> ActuatorSettings<f64> {
-        ActuatorSettings {
-            enabled: self.enabled,
-            rotor_thrust_min: self.rotor_thrust_min,
-            rotor_thrust_max: self.rotor_thrust_max,
-            motor_time_constant: self.motor_time_constant,
         }
     }
 }
@@ -804,13 +596,9 @@ impl Scenario {
         }
         positive("duration", self.duration)?;
 
-        let v = &self.vehicle;
-        positive("vehicle.mass", v.mass)?;
-        each("vehicle.inertia", &v.inertia, positive)?;
-        positive("vehicle.arm_roll", v.arm_roll)?;
-        positive("vehicle.arm_pitch", v.arm_pitch)?;
-        positive("vehicle.yaw_torque_ratio", v.yaw_torque_ratio)?;
-        positive("vehicle.gravity", v.gravity)?;
+        self.vehicle
+            .validate()
+            .map_err(|e| plant_setting("vehicle", e))?;
         positive("plant.mass_scale", self.plant.mass_scale)?;
         each("plant.inertia_scale", &self.plant.inertia_scale, positive)?;
 
@@ -856,96 +644,7 @@ impl Scenario {
             ));
         }
 
-        let m = &self.mpc;
-        if m.horizon != PAPER_HORIZON {
-            return Err(invalid(
-                "mpc.horizon",
-                format!(
-                    "the simulator links the cascade built for N = {PAPER_HORIZON}, got {}",
-                    m.horizon
-                ),
-            ));
-        }
-        each("mpc.position_weight", &m.position_weight, non_negative)?;
-        each("mpc.velocity_weight", &m.velocity_weight, non_negative)?;
-        each(
-            "mpc.acceleration_weight",
-            &m.acceleration_weight,
-            non_negative,
-        )?;
-        each(
-            "mpc.acceleration_increment_weight",
-            &m.acceleration_increment_weight,
-            non_negative,
-        )?;
-        each("mpc.acceleration_min", &m.acceleration_min, finite)?;
-        each("mpc.acceleration_max", &m.acceleration_max, finite)?;
-        for i in 0..3 {
-            if m.acceleration_min[i] > m.acceleration_max[i] {
-                return Err(invalid(
-                    format!("mpc.acceleration_max[{i}]"),
-                    "must not be below mpc.acceleration_min",
-                ));
-            }
-        }
-        each("mpc.jerk_max", &m.jerk_max, positive)?;
-
-        let f = &self.flatness;
-        if !(f.max_tilt_deg.is_finite() && f.max_tilt_deg > 0.0 && f.max_tilt_deg < 90.0) {
-            return Err(invalid(
-                "flatness.max_tilt_deg",
-                format!("must be in (0, 90) deg, got {}", f.max_tilt_deg),
-            ));
-        }
-        non_negative("flatness.min_thrust_ratio", f.min_thrust_ratio)?;
-        positive("flatness.max_thrust_ratio", f.max_thrust_ratio)?;
-        if f.max_thrust_ratio <= f.min_thrust_ratio.max(1.0) {
-            return Err(invalid(
-                "flatness.max_thrust_ratio",
-                "must exceed 1 (hover) and flatness.min_thrust_ratio",
-            ));
-        }
-        positive(
-            "flatness.min_vertical_acceleration_ratio",
-            f.min_vertical_acceleration_ratio,
-        )?;
-        non_negative(
-            "flatness.rate_filter_time_constant",
-            f.rate_filter_time_constant,
-        )?;
-
-        let a = &self.asmc;
-        each("asmc.lambda", &a.lambda, positive)?;
-        each("asmc.k1", &a.k1, positive)?;
-        each("asmc.k2", &a.k2, non_negative)?;
-        each("asmc.boundary_layer", &a.boundary_layer, positive)?;
-        each("asmc.rho0", &a.rho0, non_negative)?;
-        each("asmc.rho1", &a.rho1, non_negative)?;
-        each("asmc.rho2", &a.rho2, non_negative)?;
-        match &a.safeguard {
-            SafeguardConfig::Plain => {}
-            SafeguardConfig::Leakage { sigma } => each("asmc.safeguard.sigma", sigma, positive)?,
-            SafeguardConfig::DeadZone { width } => {
-                each("asmc.safeguard.width", width, positive)?;
-                for (i, (w, phi)) in width.iter().zip(&a.boundary_layer).enumerate() {
-                    if w > phi {
-                        return Err(invalid(
-                            format!("asmc.safeguard.width[{i}]"),
-                            "must not exceed asmc.boundary_layer",
-                        ));
-                    }
-                }
-            }
-        }
-        if let Some(b) = &a.upper_bound {
-            each("asmc.upper_bound.a0", &b.a0, positive)?;
-            each("asmc.upper_bound.a1", &b.a1, positive)?;
-            each("asmc.upper_bound.a2", &b.a2, positive)?;
-        }
-        if let Some(limit) = &a.torque_limit {
-            each("asmc.torque_limit", limit, positive)?;
-        }
-        each("smc.switching_gain", &self.smc.switching_gain, non_negative)?;
+        self.validate_controller()?;
 
         let rf = &self.reference;
         non_negative("reference.start_time", rf.start_time)?;
@@ -979,16 +678,9 @@ impl Scenario {
             finite(&format!("disturbances[{i}].amplitude"), d.amplitude)?;
         }
 
-        let act = &self.actuator;
-        non_negative("actuator.rotor_thrust_min", act.rotor_thrust_min)?;
-        positive("actuator.rotor_thrust_max", act.rotor_thrust_max)?;
-        positive("actuator.motor_time_constant", act.motor_time_constant)?;
-        if act.rotor_thrust_max <= act.rotor_thrust_min {
-            return Err(invalid(
-                "actuator.rotor_thrust_max",
-                "must be greater than actuator.rotor_thrust_min",
-            ));
-        }
+        self.actuator
+            .validate()
+            .map_err(|e| plant_setting("actuator", e))?;
 
         let n = &self.sensor_noise;
         non_negative("sensor_noise.position_std", n.position_std)?;
@@ -1011,11 +703,248 @@ impl Scenario {
         }
         Ok(())
     }
+
+    /// Checks the controller sections with their types' own `validate`, the fields fixed by
+    /// another section, and the QP overrides (in the scenario's scalar type).
+    fn validate_controller(&self) -> Result<(), ScenarioError> {
+        MpcSettings {
+            sample_time: self.rates.outer_period,
+            ..self.mpc
+        }
+        .validate()
+        .map_err(|e| invalid(prefixed("mpc", e.field()), e.to_string()))?;
+        fixed_by(
+            "mpc.sample_time",
+            self.mpc.sample_time,
+            MpcSettings::<f64>::default().sample_time,
+            "rates.outer_period",
+            self.rates.outer_period,
+        )?;
+        let d = FlatnessSettings::<f64>::default();
+        let f = &self.flatness;
+        fixed_by(
+            "flatness.mass",
+            f.mass,
+            d.mass,
+            "vehicle.mass",
+            self.vehicle.mass,
+        )?;
+        fixed_by(
+            "flatness.gravity",
+            f.gravity,
+            d.gravity,
+            "vehicle.gravity",
+            self.vehicle.gravity,
+        )?;
+        fixed_by(
+            "flatness.sample_time",
+            f.sample_time,
+            d.sample_time,
+            "rates.outer_period",
+            self.rates.outer_period,
+        )?;
+        self.flatness_settings().validate().map_err(|e| {
+            let field = match e.field() {
+                Some("mass") => "vehicle.mass".to_owned(),
+                Some("gravity") => "vehicle.gravity".to_owned(),
+                Some("sample_time") => "rates.outer_period".to_owned(),
+                other => prefixed("flatness", other),
+            };
+            invalid(field, e.to_string())
+        })?;
+
+        if !self.asmc.adaptation.enabled {
+            return Err(invalid(
+                "asmc.adaptation.enabled",
+                "must be true: the `asmc` section is the adaptive inner loop (the fixed-gain \
+                 baseline is the `smc` section)",
+            ));
+        }
+        self.asmc
+            .validate()
+            .map_err(|e| attitude_setting("asmc", e))?;
+        if let Err(e) = self.attitude(ControllerKind::Smc).validate() {
+            return Err(match e {
+                AsmcError::InvalidSetting(s) if s.field() == "k2" => {
+                    invalid("smc.switching_gain", s.requirement())
+                }
+                other => attitude_setting("asmc", other),
+            });
+        }
+
+        match self.scalar {
+            Scalar::F64 => self.qp_settings::<f64>().map(drop)?,
+            Scalar::F32 => self.qp_settings::<f32>().map(drop)?,
+        }
+        self.input_bounds.validate().map_err(|e| match e {
+            CascadeError::InvalidInputBounds(b) => invalid(
+                format!("input_bounds.{}", b.field()),
+                "must be finite and > 0",
+            ),
+            other => invalid("input_bounds", other.to_string()),
+        })
+    }
+
+    /// The model the plant simulates: `vehicle` with the `plant` mismatch applied.
+    pub fn plant_vehicle(&self) -> Vehicle<f64> {
+        let (v, m) = (&self.vehicle, &self.plant);
+        let k = m.inertia_scale;
+        Vehicle {
+            mass: v.mass * m.mass_scale,
+            inertia: Vector3::new(v.inertia.x * k[0], v.inertia.y * k[1], v.inertia.z * k[2]),
+            ..*v
+        }
+    }
+
+    /// The flatness settings the cascade uses: `flatness` with the vehicle's mass and
+    /// gravity and the sample time `rates.outer_period` (as the cascade itself does).
+    pub fn flatness_settings(&self) -> FlatnessSettings<f64> {
+        FlatnessSettings {
+            mass: self.vehicle.mass,
+            gravity: self.vehicle.gravity,
+            sample_time: self.rates.outer_period,
+            ..self.flatness
+        }
+    }
+
+    /// The attitude settings of one inner loop: `asmc` for MPC–ASMC; for MPC–SMC the same
+    /// with adaptation off and `smc.switching_gain` as K₂ (as
+    /// [`AsmcSettings::smc`] relates to [`AsmcSettings::asmc`]).
+    pub fn attitude(&self, controller: ControllerKind) -> AsmcSettings<f64> {
+        let mut a = self.asmc;
+        if controller == ControllerKind::Smc {
+            a.adaptation.enabled = false;
+            a.k2 = Vector3::from(self.smc.switching_gain);
+        }
+        a
+    }
+
+    /// The MPC's QP solver settings in `T`: [`default_qp_settings`]`::<T>()` with the
+    /// fields of `[qp]` in place of its own, validated.
+    ///
+    /// # Errors
+    /// [`ScenarioError::Invalid`] naming `qp` (an unknown field or a value of the wrong
+    /// type) or the offending field, e.g. `qp.active_set.max_iterations`.
+    pub fn qp_settings<T>(&self) -> Result<FallbackSettings<T>, ScenarioError>
+    where
+        T: RealField + Copy + Serialize + DeserializeOwned,
+    {
+        let mut table = match toml::Value::try_from(default_qp_settings::<T>()) {
+            Ok(toml::Value::Table(table)) => table,
+            _ => return Err(invalid("qp", "the default QP settings are not a table")),
+        };
+        merge(&mut table, &self.qp);
+        let settings: FallbackSettings<T> = toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| invalid("qp", e.message().trim().to_owned()))?;
+        settings.validate().map_err(|e| match e {
+            QpError::InvalidSettings(s) => invalid(format!("qp.{}", s.field()), s.requirement()),
+            other => invalid("qp", other.to_string()),
+        })?;
+        Ok(settings)
+    }
+
+    /// The settings of the cascade this scenario runs with `controller`, in `T`: the
+    /// controller sections as they are (converted from f64 to `T` by rounding), the inner
+    /// ticks per outer tick from `rates`, the QP settings of [`Scenario::qp_settings`].
+    ///
+    /// # Errors
+    /// As [`Scenario::qp_settings`]; a scenario that passed [`Scenario::validate`] does
+    /// not fail.
+    pub fn cascade_settings<T>(
+        &self,
+        controller: ControllerKind,
+    ) -> Result<CascadeSettings<T>, ScenarioError>
+    where
+        T: RealField + Copy + Serialize + DeserializeOwned,
+    {
+        let f64_settings = CascadeSettings {
+            vehicle: self.vehicle,
+            mpc: MpcSettings {
+                sample_time: self.rates.outer_period,
+                ..self.mpc
+            },
+            flatness: self.flatness_settings(),
+            attitude: self.attitude(controller),
+            inner_ticks_per_outer: u32::try_from(self.rates.inner_ticks_per_outer())
+                .unwrap_or(u32::MAX),
+            qp: default_qp_settings::<f64>(),
+        };
+        let mut settings: CascadeSettings<T> = convert(&f64_settings)?;
+        settings.qp = self.qp_settings::<T>()?;
+        Ok(settings)
+    }
 }
 
+/// `value` converted through its serde form (f64 → f32 rounds to nearest, as `as` does).
+fn convert<A: Serialize, B: DeserializeOwned>(value: &A) -> Result<B, ScenarioError> {
+    let fail = |e: &dyn fmt::Display| invalid("scenario", format!("cannot convert: {e}"));
+    let v = toml::Value::try_from(value).map_err(|e| fail(&e))?;
+    v.try_into().map_err(|e: toml::de::Error| fail(&e))
+}
+
+/// `overrides` written over `base`, table by table.
+fn merge(base: &mut toml::Table, overrides: &toml::Table) {
+    for (key, value) in overrides {
+        match (base.get_mut(key), value) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            _ => {
+                base.insert(key.clone(), value.clone());
+            }
+        }
+    }
+}
+
+/// `section.field`, or `section` alone when the error names no field.
+fn prefixed(section: &str, field: Option<&str>) -> String {
+    match field {
+        Some(f) => format!("{section}.{f}"),
+        None => section.to_owned(),
+    }
+}
+
+/// A rejected plant-crate setting of `section`.
+fn plant_setting(section: &str, e: PlantError) -> ScenarioError {
+    match e {
+        PlantError::InvalidParameter { which } => {
+            invalid(format!("{section}.{}", which.field()), which.describe())
+        }
+        other => invalid(section, other.to_string()),
+    }
+}
+
+/// A rejected attitude-controller setting of `section`.
+fn attitude_setting(section: &str, e: AsmcError) -> ScenarioError {
+    match e {
+        AsmcError::InvalidSetting(s) => {
+            invalid(format!("{section}.{}", s.field()), s.requirement())
+        }
+        other => invalid(section, other.to_string()),
+    }
+}
+
+/// A controller field whose value another section fixes: it must be left at its default
+/// (left out) or equal the value of `home`.
+fn fixed_by(
+    field: &str,
+    value: f64,
+    default: f64,
+    home: &str,
+    home_value: f64,
+) -> Result<(), ScenarioError> {
+    if value == default || value == home_value {
+        Ok(())
+    } else {
+        Err(invalid(
+            field,
+            format!("is {home} = {home_value} (leave it out), got {value}"),
+        ))
+    }
+}
 #[cfg(test)]
 mod tests {
     use super::*;
+    use kestrel::kestrel_asmc::Safeguard;
 
     fn expect_invalid(text: &str, field: &str) {
         match Scenario::from_toml_str(text) {
@@ -1037,27 +966,6 @@ mod tests {
         assert_eq!(paper.rates.inner_ticks_per_outer(), 20);
         assert_eq!(paper.rates.plant_steps_per_log(), 10);
         assert_eq!(paper.metric_window(), (0.0, 75.0));
-    }
-
-    #[test]
-    fn flatness_defaults_match_the_crate() {
-        use kestrel::kestrel_mpc::FlatnessSettings;
-        let d = FlatnessSettings::<f64>::default();
-        let f = FlatnessConfig::default();
-        let mg = d.mass * d.gravity;
-        assert!((f.max_tilt_deg.to_radians() - d.max_tilt).abs() < 1e-12);
-        assert!((f.min_thrust_ratio * mg - d.min_thrust).abs() < 1e-12);
-        assert!((f.max_thrust_ratio * mg - d.max_thrust).abs() < 1e-12);
-        assert!(
-            (f.min_vertical_acceleration_ratio * d.gravity - d.min_vertical_acceleration).abs()
-                < 1e-12
-        );
-        assert_eq!(f.rate_filter_time_constant, d.rate_filter_time_constant);
-    }
-
-    #[test]
-    fn horizon_must_match_the_linked_cascade() {
-        expect_invalid("[mpc]\nhorizon = 10\n", "mpc.horizon");
     }
 
     #[test]
@@ -1138,10 +1046,10 @@ mod tests {
     }
 
     #[test]
-    fn non_positive_inertia_rejected_with_index() {
+    fn non_positive_inertia_rejected() {
         expect_invalid(
             "[vehicle]\ninertia = [0.01, 0.0, 0.02]\n",
-            "vehicle.inertia[1]",
+            "vehicle.inertia",
         );
     }
 
@@ -1169,35 +1077,362 @@ mod tests {
 
     #[test]
     fn tilt_limit_range_checked() {
-        expect_invalid("[flatness]\nmax_tilt_deg = 95.0\n", "flatness.max_tilt_deg");
+        expect_invalid("[flatness]\nmax_tilt = 1.6\n", "flatness.max_tilt");
     }
 
     #[test]
     fn acceleration_limits_ordered() {
         expect_invalid(
             "[mpc]\nacceleration_min = [-1.0, 2.0, -1.0]\nacceleration_max = [1.0, 1.0, 1.0]\n",
-            "mpc.acceleration_max[1]",
+            "mpc.acceleration_max",
         );
     }
 
     #[test]
     fn safeguard_variants_parse_and_validate() {
         let s = Scenario::from_toml_str(
-            "[asmc]\nsafeguard = { kind = \"leakage\", sigma = [0.2, 0.2, 0.2] }\n",
+            "[asmc.adaptation]\nsafeguard = { leakage = { sigma = [0.2, 0.2, 0.2] } }\n",
         )
         .unwrap();
         assert_eq!(
-            s.asmc.safeguard,
-            SafeguardConfig::Leakage { sigma: [0.2; 3] }
+            s.asmc.adaptation.safeguard,
+            Safeguard::Leakage {
+                sigma: Vector3::repeat(0.2)
+            }
         );
+        let s = Scenario::from_toml_str("[asmc.adaptation]\nsafeguard = \"plain\"\n").unwrap();
+        assert_eq!(s.asmc.adaptation.safeguard, Safeguard::Plain);
         expect_invalid(
-            "[asmc]\nsafeguard = { kind = \"dead_zone\", width = [0.1, 0.5, 0.1] }\n",
-            "asmc.safeguard.width[1]",
+            "[asmc.adaptation]\nsafeguard = { dead_zone = { width = [0.1, 0.5, 0.1] } }\n",
+            "asmc.adaptation.safeguard.dead_zone.width",
         );
-        let msg = Scenario::from_toml_str("[asmc]\nsafeguard = { kind = \"magic\" }\n")
+        let msg = Scenario::from_toml_str("[asmc.adaptation]\nsafeguard = \"magic\"\n")
             .unwrap_err()
             .to_string();
         assert!(msg.contains("magic"), "{msg}");
+    }
+
+    #[test]
+    fn controller_errors_name_the_field() {
+        expect_invalid(
+            "[asmc]\nboundary_layer = [0.25, 0.0, 0.3]\n",
+            "asmc.boundary_layer",
+        );
+        expect_invalid(
+            "[asmc.adaptation.initial]\na1 = [0.0, -1.0, 0.0]\n",
+            "asmc.adaptation.initial",
+        );
+        expect_invalid(
+            "[asmc]\nsingularity_margin = 2.0\n",
+            "asmc.singularity_margin",
+        );
+        expect_invalid(
+            "[asmc.adaptation]\nenabled = false\n",
+            "asmc.adaptation.enabled",
+        );
+        expect_invalid(
+            "[smc]\nswitching_gain = [1.0, -1.0, 1.0]\n",
+            "smc.switching_gain",
+        );
+        expect_invalid(
+            "[mpc]\nvelocity_weight = [1.0, -1.0, 1.0]\n",
+            "mpc.velocity_weight",
+        );
+        expect_invalid("[mpc]\njerk_max = [40.0, 0.0, 40.0]\n", "mpc.jerk_max");
+        expect_invalid("[vehicle]\ngravity = 0.0\n", "vehicle.gravity");
+        expect_invalid("[flatness]\nmin_thrust = 40.0\n", "flatness.max_thrust");
+        expect_invalid("[input_bounds]\nangle = 0.0\n", "input_bounds.angle");
+        expect_invalid(
+            "[qp.active_set]\nmax_iterations = 0\n",
+            "qp.active_set.max_iterations",
+        );
+        expect_invalid("[qp.admm]\nalpha = 2.5\n", "qp.admm.alpha");
+        expect_invalid("[qp.admm]\nalpha = \"big\"\n", "qp");
+        expect_invalid("[qp]\nsolver = 1\n", "qp");
+    }
+
+    #[test]
+    fn fields_fixed_by_another_section_must_agree() {
+        expect_invalid("[mpc]\nsample_time = 0.01\n", "mpc.sample_time");
+        expect_invalid("[flatness]\nmass = 2.0\n", "flatness.mass");
+        expect_invalid("[flatness]\ngravity = 9.8\n", "flatness.gravity");
+        expect_invalid("[flatness]\nsample_time = 0.01\n", "flatness.sample_time");
+        // The value of the section that fixes it, or the type's default, is accepted.
+        let s = Scenario::from_toml_str(
+            "[rates]\nouter_period = 0.01\n[mpc]\nsample_time = 0.01\n[vehicle]\nmass = 2.0\n",
+        )
+        .unwrap();
+        let c = s.cascade_settings::<f64>(ControllerKind::Asmc).unwrap();
+        assert_eq!(c.mpc.sample_time, 0.01);
+        assert_eq!(c.flatness.sample_time, 0.01);
+        assert_eq!(c.flatness.mass, 2.0);
+        assert_eq!(c.inner_ticks_per_outer, 10);
+    }
+
+    #[test]
+    fn qp_overrides_keep_the_other_defaults_in_the_cascade_scalar() {
+        let s = Scenario::from_toml_str("[qp.active_set]\nmax_iterations = 50\n").unwrap();
+        let mut want64 = default_qp_settings::<f64>();
+        want64.active_set.max_iterations = 50;
+        assert_eq!(s.qp_settings::<f64>().unwrap(), want64);
+        let mut want32 = default_qp_settings::<f32>();
+        want32.active_set.max_iterations = 50;
+        assert_eq!(s.qp_settings::<f32>().unwrap(), want32);
+        // No `[qp]`: exactly the MPC's defaults.
+        let paper = Scenario::default();
+        assert_eq!(paper.qp_settings::<f64>().unwrap(), default_qp_settings());
+        assert_eq!(paper.qp_settings::<f32>().unwrap(), default_qp_settings());
+    }
+
+    /// Every field of every controller settings type at a value other than its default,
+    /// with the input bounds and the SMC baseline's gain.
+    fn non_default_settings() -> (CascadeSettings<f64>, InputBounds<f64>, [f64; 3]) {
+        use kestrel::kestrel_asmc::{Adaptation, AdaptiveEstimates};
+        use kestrel::kestrel_qp::{ActiveSetSettings, AdmmSettings, Selection};
+        let vehicle = Vehicle {
+            mass: 1.7,
+            inertia: Vector3::new(0.02, 0.021, 0.035),
+            roll_arm: 0.26,
+            pitch_arm: 0.21,
+            yaw_torque_ratio: 0.015,
+            gravity: 9.8,
+        };
+        let outer_period = 0.01;
+        let settings = CascadeSettings {
+            vehicle,
+            mpc: MpcSettings {
+                sample_time: outer_period,
+                position_weight: [11.0, 12.0, 13.0],
+                velocity_weight: [1.1, 1.2, 1.3],
+                acceleration_weight: [0.011, 0.012, 0.013],
+                acceleration_increment_weight: [0.021, 0.022, 0.023],
+                acceleration_min: [-3.0, -3.5, -2.5],
+                acceleration_max: [3.1, 3.6, 2.6],
+                jerk_max: [30.0, 31.0, 32.0],
+            },
+            flatness: FlatnessSettings {
+                mass: vehicle.mass,
+                gravity: vehicle.gravity,
+                max_tilt: 0.5,
+                min_thrust: 2.0,
+                max_thrust: 30.0,
+                min_vertical_acceleration: 2.5,
+                sample_time: outer_period,
+                rate_filter_time_constant: 0.03,
+            },
+            attitude: AsmcSettings {
+                lambda: Vector3::new(9.0, 9.5, 4.5),
+                k1: Vector3::new(21.0, 22.0, 11.0),
+                k2: Vector3::new(5.5, 5.6, 3.3),
+                boundary_layer: Vector3::new(0.4, 0.45, 0.35),
+                adaptation: Adaptation {
+                    enabled: true,
+                    rho0: Vector3::new(0.1, 0.2, 0.3),
+                    rho1: Vector3::new(0.4, 0.5, 0.6),
+                    rho2: Vector3::new(0.7, 0.8, 0.9),
+                    initial: AdaptiveEstimates {
+                        a0: Vector3::new(1.0, 2.0, 3.0),
+                        a1: Vector3::new(4.0, 5.0, 6.0),
+                        a2: Vector3::new(0.5, 0.6, 0.7),
+                    },
+                    upper_bound: Some(AdaptiveEstimates::uniform(60.0, 210.0, 25.0)),
+                    safeguard: Safeguard::DeadZone {
+                        width: Vector3::new(0.1, 0.2, 0.3),
+                    },
+                    freeze_when_limited: false,
+                },
+                torque_limit: Some(Vector3::new(1.0, 1.1, 0.5)),
+                singularity_margin: 0.2,
+            },
+            inner_ticks_per_outer: 5,
+            qp: FallbackSettings {
+                active_set: ActiveSetSettings {
+                    max_iterations: 123,
+                    primal_tolerance: 1e-10,
+                    dual_tolerance: 2e-10,
+                    dependence_tolerance: 3e-9,
+                    selection: Selection::LargestDistance,
+                },
+                admm: AdmmSettings {
+                    rho: Some(0.5),
+                    sigma: 2e-6,
+                    alpha: 1.5,
+                    max_iterations: 1234,
+                    check_interval: 7,
+                    eps_abs: 2e-6,
+                    eps_rel: 3e-6,
+                    eps_primal_infeasible: 4e-6,
+                },
+            },
+        };
+        let bounds = InputBounds {
+            position: 500.0,
+            velocity: 50.0,
+            angle: 100.0,
+            rate: 20.0,
+        };
+        (settings, bounds, [6.0, 6.5, 3.5])
+    }
+
+    /// A value through TOML text and back.
+    fn round_trip<T: Serialize + DeserializeOwned + PartialEq + fmt::Debug>(value: &T) {
+        let text = toml::to_string(value).unwrap();
+        let back: T = toml::from_str(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
+        assert_eq!(&back, value, "{text}");
+    }
+
+    #[test]
+    fn settings_types_round_trip_through_toml() {
+        use kestrel::kestrel_asmc::{Adaptation, AdaptiveEstimates};
+        use kestrel::kestrel_qp::{ActiveSetSettings, AdmmSettings, Selection};
+        let (full, bounds, _) = non_default_settings();
+        for c in [
+            full,
+            CascadeSettings::paper(kestrel::ControllerKind::Asmc),
+            CascadeSettings::paper(kestrel::ControllerKind::Smc),
+        ] {
+            round_trip(&c);
+            round_trip(&c.vehicle);
+            round_trip(&c.mpc);
+            round_trip(&c.flatness);
+            round_trip(&c.attitude);
+            round_trip(&c.attitude.adaptation);
+            round_trip(&c.attitude.adaptation.initial);
+            round_trip(&c.qp);
+            round_trip(&c.qp.active_set);
+            round_trip(&c.qp.admm);
+        }
+        round_trip(&CascadeSettings::<f32>::paper(
+            kestrel::ControllerKind::Asmc,
+        ));
+        round_trip(&bounds);
+        round_trip(&InputBounds::<f32>::default());
+        round_trip(&ActuatorSettings::<f64>::default());
+        round_trip(&ActuatorSettings {
+            enabled: true,
+            rotor_thrust_min: 0.5,
+            rotor_thrust_max: 8.0,
+            motor_time_constant: 0.02,
+        });
+        for safeguard in [
+            Safeguard::Plain,
+            Safeguard::Leakage {
+                sigma: Vector3::new(0.1, 0.2, 0.3),
+            },
+            Safeguard::DeadZone {
+                width: Vector3::new(0.01, 0.02, 0.03),
+            },
+        ] {
+            round_trip(&Adaptation {
+                safeguard,
+                upper_bound: None,
+                ..Adaptation::<f64>::flight()
+            });
+        }
+        round_trip(&AdaptiveEstimates::<f32>::uniform(1.0, 2.0, 3.0));
+        for selection in [
+            Selection::LargestViolation,
+            Selection::LargestDistance,
+            Selection::LargestDualGain,
+        ] {
+            round_trip(&ActiveSetSettings::<f64> {
+                selection,
+                ..ActiveSetSettings::default()
+            });
+        }
+        round_trip(&AdmmSettings::<f32>::default());
+        // Absent fields take the type's default; unknown fields are rejected.
+        let a: AsmcSettings<f64> = toml::from_str("k1 = [1.0, 2.0, 3.0]").unwrap();
+        assert_eq!(
+            a,
+            AsmcSettings {
+                k1: Vector3::new(1.0, 2.0, 3.0),
+                ..AsmcSettings::default()
+            }
+        );
+        assert!(toml::from_str::<MpcSettings<f64>>("horizon = 20").is_err());
+    }
+
+    #[test]
+    fn a_scenario_can_set_every_controller_setting() {
+        let (full, bounds, smc_gain) = non_default_settings();
+        // Each controller section serialized from the non-default settings (the fields
+        // another section fixes agree with `vehicle` and `rates`).
+        let mut file = toml::Table::new();
+        let mut section = |name: &str, value: toml::Value| {
+            file.insert(name.to_owned(), value);
+        };
+        let v = |x: &dyn erased::ToValue| x.to_value();
+        section("vehicle", v(&full.vehicle));
+        section("mpc", v(&full.mpc));
+        section("flatness", v(&full.flatness));
+        section("asmc", v(&full.attitude));
+        section("qp", v(&full.qp));
+        section("input_bounds", v(&bounds));
+        section(
+            "smc",
+            v(&SmcConfig {
+                switching_gain: smc_gain,
+            }),
+        );
+        section(
+            "rates",
+            v(&RatesConfig {
+                outer_period: 0.01,
+                inner_rate: 500.0,
+                ..RatesConfig::default()
+            }),
+        );
+        let text = toml::to_string(&file).unwrap();
+        let s = Scenario::from_toml_str(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
+        let asmc = s.cascade_settings::<f64>(ControllerKind::Asmc).unwrap();
+        assert_eq!(asmc, full, "{text}");
+        assert_eq!(s.input_bounds, bounds);
+        let smc = s.cascade_settings::<f64>(ControllerKind::Smc).unwrap();
+        assert_eq!(smc.attitude.k2, Vector3::from(smc_gain));
+        assert!(!smc.attitude.adaptation.enabled);
+        assert_eq!(
+            smc.attitude.adaptation.initial,
+            full.attitude.adaptation.initial
+        );
+        // No field of the settings is at its default, so none can have been dropped.
+        let paper = CascadeSettings::<f64>::paper(kestrel::ControllerKind::Asmc);
+        let v = |c: &CascadeSettings<f64>| toml::Value::try_from(c).unwrap();
+        assert_no_equal_leaf("", &v(&full), &v(&paper));
+        assert_no_equal_leaf(
+            "input_bounds",
+            &toml::Value::try_from(bounds).unwrap(),
+            &toml::Value::try_from(InputBounds::<f64>::default()).unwrap(),
+        );
+    }
+
+    /// Object-safe conversion to a TOML value, for the test above.
+    mod erased {
+        pub(super) trait ToValue {
+            fn to_value(&self) -> toml::Value;
+        }
+        impl<T: serde::Serialize> ToValue for T {
+            fn to_value(&self) -> toml::Value {
+                toml::Value::try_from(self).unwrap()
+            }
+        }
+    }
+
+    /// Fails when a leaf value of `a` equals the one of `b` at the same path (entries of
+    /// arrays compared as a whole).
+    fn assert_no_equal_leaf(path: &str, a: &toml::Value, b: &toml::Value) {
+        match (a, b) {
+            (toml::Value::Table(a), toml::Value::Table(b)) => {
+                for (k, va) in a {
+                    if let Some(vb) = b.get(k) {
+                        assert_no_equal_leaf(&format!("{path}.{k}"), va, vb);
+                    }
+                }
+            }
+            // The MPC–ASMC inner loop adapts by definition (the baseline is `smc`).
+            _ if path == ".attitude.adaptation.enabled" => {}
+            _ => assert_ne!(a, b, "{path} is at its default"),
+        }
     }
 
     #[test]

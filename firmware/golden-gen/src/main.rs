@@ -72,7 +72,7 @@ fn main() -> Result<()> {
     scenario.rates.log_period = rates.plant_step;
     scenario.duration = WINDOWS.iter().map(|(s, l)| s + l).fold(0.0, f64::max) + 0.1;
     let paper64 = CascadeSettings::<f64>::paper(kind);
-    if cascade_settings::<f64>(&scenario, sim_kind) != paper64 {
+    if cascade_settings::<f64>(&scenario, sim_kind)? != paper64 {
         eprintln!(
             "note: the scenario's cascade settings differ from CascadeSettings::paper({kind:?}) (the recording loop uses the scenario's; the replays use paper())"
         );
