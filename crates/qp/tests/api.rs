@@ -177,7 +177,11 @@ fn rejects_invalid_admm_settings() {
         let err = Err(QpError::InvalidSettings(which));
         assert_eq!(s.validate(), err);
         assert_eq!(AdmmSolver::new(&h, &a, s).map(|_| ()), err);
-        assert!(err.unwrap_err().to_string().contains(which.field()));
+        assert!(
+            QpError::InvalidSettings(which)
+                .to_string()
+                .contains(which.field())
+        );
     }
 }
 
