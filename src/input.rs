@@ -39,7 +39,7 @@ impl<T: RealField + Copy, const HORIZON: usize> Reference<T, HORIZON> {
 /// Non-finite values are not this check's business: each stage rejects them itself with
 /// its own typed error. These bounds are deliberately loose (orders of magnitude beyond any
 /// flight); tighten them to the sensor ranges of a real vehicle with
-/// [`FlightController::set_input_bounds`].
+/// [`FlightController::set_input_bounds`](crate::FlightController::set_input_bounds).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(
@@ -210,7 +210,7 @@ impl fmt::Display for InputFault {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Faults {
     /// A finite measurement or reference beyond [`InputBounds`]: see
-    /// [`FlightController::step`] for what was applied instead.
+    /// [`FlightController::step`](crate::FlightController::step) for what was applied instead.
     pub input: Option<InputFault>,
     /// The outer loop could not use the measurement or reference, or its QP failed: the
     /// MPC's safe acceleration was used (and the warm start dropped).

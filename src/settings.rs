@@ -19,7 +19,8 @@ pub enum ControllerKind {
     Smc,
 }
 
-/// Everything the cascade needs; plain data, validated by [`FlightController::new`].
+/// Everything the cascade needs; plain data, validated by
+/// [`FlightController::new`](crate::FlightController::new).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
@@ -77,7 +78,7 @@ impl<T: RealField + Copy> CascadeSettings<T> {
     }
 }
 
-/// Why a [`FlightController`] could not be built.
+/// Why a [`FlightController`](crate::FlightController) could not be built.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[non_exhaustive]
 pub enum CascadeError {
@@ -93,7 +94,7 @@ pub enum CascadeError {
     /// contain hover (zero acceleration) on every axis and the thrust range must contain
     /// `m g`, or the MPC would plan accelerations the vehicle cannot fly.
     InconsistentLimits,
-    /// An [`InputBounds`] field is not finite and positive.
+    /// An [`InputBounds`](crate::InputBounds) field is not finite and positive.
     InvalidInputBounds(InputBound),
 }
 
