@@ -191,7 +191,8 @@ impl Default for PlantConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RatesConfig {
-    /// MPC and flatness sample time T_s, s. Default 0.02 (Section III-A).
+    /// MPC and flatness sample time T_s, s (their `sample_time`). Default 0.02 (Section
+    /// III-A).
     pub outer_period: f64,
     /// Attitude loop rate, Hz. Default 1000 (the paper leaves it open).
     pub inner_rate: f64,
