@@ -39,8 +39,20 @@ impl<T: RealField + Copy, const HORIZON: usize> Reference<T, HORIZON> {
 /// Non-finite values are not this check's business: each stage rejects them itself with
 /// its own typed error. These bounds are deliberately loose (orders of magnitude beyond any
 /// flight); tighten them to the sensor ranges of a real vehicle with
-/// [`FlightController::set_input_bounds`].
+/// [`FlightController::set_input_bounds`](crate::FlightController::set_input_bounds).
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(
+        deny_unknown_fields,
+        default,
+        bound(
+            serialize = "T: nalgebra::Scalar + serde::Serialize",
+            deserialize = "T: nalgebra::RealField + Copy + serde::Deserialize<'de>"
+        )
+    )
+)]
 pub struct InputBounds<T> {
     /// Largest |position| component, measured or referenced, m. Default 1e4.
     pub position: T,
@@ -67,12 +79,20 @@ impl<T: RealField + Copy> Default for InputBounds<T> {
 
 impl<T: RealField + Copy> InputBounds<T> {
     /// Each bound must be finite and positive.
+    ///
+    /// # Errors
+    /// [`CascadeError::InvalidInputBounds`] naming the first offending bound.
     pub fn validate(&self) -> Result<(), CascadeError> {
         let ok = |x: T| x.is_finite() && x > T::zero();
-        if ok(self.position) && ok(self.velocity) && ok(self.angle) && ok(self.rate) {
-            Ok(())
-        } else {
-            Err(CascadeError::InvalidInputBounds)
+        let bounds = [
+            (self.position, InputBound::Position),
+            (self.velocity, InputBound::Velocity),
+            (self.angle, InputBound::Angle),
+            (self.rate, InputBound::Rate),
+        ];
+        match bounds.iter().find(|(x, _)| !ok(*x)) {
+            Some(&(_, which)) => Err(CascadeError::InvalidInputBounds(which)),
+            None => Ok(()),
         }
     }
 
@@ -121,6 +141,32 @@ impl<T: RealField + Copy> InputBounds<T> {
     }
 }
 
+/// A field of [`InputBounds`], named by [`CascadeError::InvalidInputBounds`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum InputBound {
+    /// [`InputBounds::position`].
+    Position,
+    /// [`InputBounds::velocity`].
+    Velocity,
+    /// [`InputBounds::angle`].
+    Angle,
+    /// [`InputBounds::rate`].
+    Rate,
+}
+
+impl InputBound {
+    /// The field's name in [`InputBounds`], as in a settings file.
+    pub const fn field(self) -> &'static str {
+        match self {
+            Self::Position => "position",
+            Self::Velocity => "velocity",
+            Self::Angle => "angle",
+            Self::Rate => "rate",
+        }
+    }
+}
+
 fn beyond_scalar<T: RealField + Copy>(x: T, bound: T) -> bool {
     x.is_finite() && x.abs() > bound
 }
@@ -164,7 +210,7 @@ impl fmt::Display for InputFault {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Faults {
     /// A finite measurement or reference beyond [`InputBounds`]: see
-    /// [`FlightController::step`] for what was applied instead.
+    /// [`FlightController::step`](crate::FlightController::step) for what was applied instead.
     pub input: Option<InputFault>,
     /// The outer loop could not use the measurement or reference, or its QP failed: the
     /// MPC's safe acceleration was used (and the warm start dropped).

@@ -10,7 +10,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use kestrel::kestrel_asmc::{Adaptation, AsmcError, Setting};
-use kestrel::kestrel_mpc::{FlatnessError, MpcError};
+use kestrel::kestrel_mpc::{FlatnessError, MpcError, Weight};
 use kestrel::kestrel_qp::Status;
 use kestrel::{
     CascadeError, CascadeSettings, ControllerKind, PaperFlightController, Reference,
@@ -551,7 +551,7 @@ fn contradictory_cascade_settings_are_rejected_at_construction() {
         );
         assert_eq!(
             build(&|s| s.mpc.position_weight[1] = -1.0),
-            Some(CascadeError::Mpc(MpcError::InvalidWeight))
+            Some(CascadeError::Mpc(MpcError::InvalidWeight(Weight::Position)))
         );
         assert_eq!(
             build(&|s| {
