@@ -35,10 +35,9 @@ pub enum Parameter {
 }
 
 impl Parameter {
-    /// The field's name in its settings type ([`Vehicle`](crate::Vehicle),
-    /// [`ActuatorSettings`](crate::ActuatorSettings), [`HalfSinePulse`](crate::HalfSinePulse)),
-    /// as in a settings file. A rotor thrust range is named by its upper end, `dt` by
-    /// `dt`.
+    /// The field's name in its settings type ([`Vehicle`](crate::Vehicle), or
+    /// `ActuatorSettings` and `HalfSinePulse` of `kestrel-plant`), as in a settings file. A
+    /// rotor thrust range is named by its upper end, `dt` by `dt`.
     pub const fn field(self) -> &'static str {
         match self {
             Parameter::Mass => "mass",

@@ -12,6 +12,17 @@ use kestrel_qp::{
 };
 use nalgebra::{RealField, SMatrix, SVector};
 
+/// Runs `body` on a thread with a large stack: the solvers are fixed-size values that
+/// unoptimized builds copy on the stack.
+fn with_large_stack(body: impl FnOnce() + Send + 'static) {
+    std::thread::Builder::new()
+        .stack_size(64 << 20)
+        .spawn(body)
+        .unwrap()
+        .join()
+        .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+}
+
 const RULES: [Selection; 3] = [
     Selection::LargestViolation,
     Selection::LargestDistance,
@@ -104,12 +115,16 @@ const SWEEP: [i32; 13] = [6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18];
 
 #[test]
 fn huge_costs_never_fake_an_infeasibility_f64() {
-    no_false_infeasibility::<f64>(&SWEEP);
+    with_large_stack(|| {
+        no_false_infeasibility::<f64>(&SWEEP);
+    });
 }
 
 #[test]
 fn huge_costs_never_fake_an_infeasibility_f32() {
-    no_false_infeasibility::<f32>(&SWEEP);
+    with_large_stack(|| {
+        no_false_infeasibility::<f32>(&SWEEP);
+    });
 }
 
 /// Two equality rows `a₁ᵀx = b₁`, `a₂ᵀx = b₂` at an angle `θ`, met at a known point.
@@ -154,60 +169,66 @@ fn nearly_parallel_rows_are_feasible<T: RealField + Copy>(angles: &[f64], tol: f
 
 #[test]
 fn nearly_parallel_equality_rows_are_feasible_f64() {
-    let angles: Vec<f64> = (0..=24)
-        .map(|i| 2e-11 * 30f64.powf(f64::from(i) / 24.0))
-        .collect();
-    nearly_parallel_rows_are_feasible::<f64>(&angles, 1e-9);
+    with_large_stack(|| {
+        let angles: Vec<f64> = (0..=24)
+            .map(|i| 2e-11 * 30f64.powf(f64::from(i) / 24.0))
+            .collect();
+        nearly_parallel_rows_are_feasible::<f64>(&angles, 1e-9);
+    });
 }
 
 #[test]
 fn nearly_parallel_equality_rows_are_feasible_f32() {
-    let angles: Vec<f64> = (0..=24)
-        .map(|i| 2e-5 * 30f64.powf(f64::from(i) / 24.0))
-        .collect();
-    nearly_parallel_rows_are_feasible::<f32>(&angles, 1e-4);
+    with_large_stack(|| {
+        let angles: Vec<f64> = (0..=24)
+            .map(|i| 2e-5 * 30f64.powf(f64::from(i) / 24.0))
+            .collect();
+        nearly_parallel_rows_are_feasible::<f32>(&angles, 1e-4);
+    });
 }
 
 /// MPC-like problems (rate-limited, 20 variables) with bounds and cost scaled by `s`, in
 /// f32: an answer called optimal violates no bound by more than a thousandth of `s`.
 #[test]
 fn f32_bounds_far_below_one_are_met_relative_to_their_size() {
-    let mut failures = Vec::new();
-    for &s in &[1e-3, 1e-5, 4e-6, 2e-6, 1e-7] {
-        for seed in 0..6u64 {
-            let mut qp = random_qp::<20, 20>(seed, Class::RateLimited);
-            qp.f *= s;
-            let b = &mut qp.bounds;
-            (b.lower, b.upper) = (b.lower * s, b.upper * s);
-            (b.row_lower, b.row_upper) = (b.row_lower * s, b.row_upper * s);
-            // The scaled data as f32 sees it, so the check is not blurred by the cast.
-            let h = cast::<f32, 20, 20>(&qp.h);
-            let a = cast::<f32, 20, 20>(&qp.a);
-            let f = cast::<f32, 20, 1>(&qp.f);
-            let b32 = cast_bounds::<f32, 20, 20>(&qp.bounds);
-            qp.bounds = cast_bounds::<f64, 20, 20>(&Bounds::new(
-                b32.lower.map(f64::from),
-                b32.upper.map(f64::from),
-                b32.row_lower.map(f64::from),
-                b32.row_upper.map(f64::from),
-            ));
-            qp.a = a.map(f64::from);
-            let mut answers: Vec<(String, Solution<f32, 20, 20>)> = RULES
-                .iter()
-                .map(|&rule| (format!("{rule:?}"), solve(&h, &a, &f, &b32, rule)))
-                .collect();
-            let mut fallback =
-                Box::new(FallbackSolver::new(&h, &a, FallbackSettings::default()).unwrap());
-            answers.push(("composed".into(), *fallback.solve(&f, &b32, None).unwrap()));
-            for (name, sol) in answers {
-                let v = violation(&qp, &sol.x.map(f64::from));
-                if sol.certificate.status == Status::Optimal && v > 1e-3 * s {
-                    failures.push(format!("s {s:e} seed {seed} {name}: violation {v:e}"));
+    with_large_stack(|| {
+        let mut failures = Vec::new();
+        for &s in &[1e-3, 1e-5, 4e-6, 2e-6, 1e-7] {
+            for seed in 0..6u64 {
+                let mut qp = random_qp::<20, 20>(seed, Class::RateLimited);
+                qp.f *= s;
+                let b = &mut qp.bounds;
+                (b.lower, b.upper) = (b.lower * s, b.upper * s);
+                (b.row_lower, b.row_upper) = (b.row_lower * s, b.row_upper * s);
+                // The scaled data as f32 sees it, so the check is not blurred by the cast.
+                let h = cast::<f32, 20, 20>(&qp.h);
+                let a = cast::<f32, 20, 20>(&qp.a);
+                let f = cast::<f32, 20, 1>(&qp.f);
+                let b32 = cast_bounds::<f32, 20, 20>(&qp.bounds);
+                qp.bounds = cast_bounds::<f64, 20, 20>(&Bounds::new(
+                    b32.lower.map(f64::from),
+                    b32.upper.map(f64::from),
+                    b32.row_lower.map(f64::from),
+                    b32.row_upper.map(f64::from),
+                ));
+                qp.a = a.map(f64::from);
+                let mut answers: Vec<(String, Solution<f32, 20, 20>)> = RULES
+                    .iter()
+                    .map(|&rule| (format!("{rule:?}"), solve(&h, &a, &f, &b32, rule)))
+                    .collect();
+                let mut fallback =
+                    Box::new(FallbackSolver::new(&h, &a, FallbackSettings::default()).unwrap());
+                answers.push(("composed".into(), *fallback.solve(&f, &b32, None).unwrap()));
+                for (name, sol) in answers {
+                    let v = violation(&qp, &sol.x.map(f64::from));
+                    if sol.certificate.status == Status::Optimal && v > 1e-3 * s {
+                        failures.push(format!("s {s:e} seed {seed} {name}: violation {v:e}"));
+                    }
                 }
             }
         }
-    }
-    assert!(failures.is_empty(), "{failures:#?}");
+        assert!(failures.is_empty(), "{failures:#?}");
+    });
 }
 
 /// Random dense QPs (20 variables, 40 rows) with a cost that drives the working set full:
@@ -216,19 +237,21 @@ fn f32_bounds_far_below_one_are_met_relative_to_their_size() {
 /// twice as many).
 #[test]
 fn the_dual_gain_rule_holds_at_a_full_working_set() {
-    let mut failures = Vec::new();
-    for seed in 0..4u64 {
-        let mut qp = random_qp::<20, 40>(seed, Class::Dense);
-        qp.f *= 200.0;
-        let gain = solve(&qp.h, &qp.a, &qp.f, &qp.bounds, Selection::LargestDualGain);
-        let viol = solve(&qp.h, &qp.a, &qp.f, &qp.bounds, Selection::LargestViolation);
-        assert_eq!(gain.certificate.status, Status::Optimal, "seed {seed}");
-        assert_eq!(viol.certificate.status, Status::Optimal, "seed {seed}");
-        let (g, v) = (gain.certificate.iterations, viol.certificate.iterations);
-        println!("seed {seed}: dual gain {g}, violation {v} iterations");
-        if 4 * g > 5 * v {
-            failures.push(format!("seed {seed}: dual gain {g}, violation {v}"));
+    with_large_stack(|| {
+        let mut failures = Vec::new();
+        for seed in 0..4u64 {
+            let mut qp = random_qp::<20, 40>(seed, Class::Dense);
+            qp.f *= 200.0;
+            let gain = solve(&qp.h, &qp.a, &qp.f, &qp.bounds, Selection::LargestDualGain);
+            let viol = solve(&qp.h, &qp.a, &qp.f, &qp.bounds, Selection::LargestViolation);
+            assert_eq!(gain.certificate.status, Status::Optimal, "seed {seed}");
+            assert_eq!(viol.certificate.status, Status::Optimal, "seed {seed}");
+            let (g, v) = (gain.certificate.iterations, viol.certificate.iterations);
+            println!("seed {seed}: dual gain {g}, violation {v} iterations");
+            if 4 * g > 5 * v {
+                failures.push(format!("seed {seed}: dual gain {g}, violation {v}"));
+            }
         }
-    }
-    assert!(failures.is_empty(), "{failures:#?}");
+        assert!(failures.is_empty(), "{failures:#?}");
+    });
 }
