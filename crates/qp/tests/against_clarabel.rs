@@ -389,12 +389,29 @@ fn check_extreme<const N: usize, const M: usize>(
                 }
             }
             RefStatus::Infeasible => {
-                prop_assert_ne!(sol.certificate.status, Status::Optimal);
+                // clarabel decides infeasibility with absolute tolerances, which at scales
+                // far from 1 can call a feasible problem infeasible. An `Optimal` answer is
+                // then a claim of feasibility: its point must meet every bound, computed
+                // here from `x`, which proves clarabel wrong.
+                if sol.certificate.status == Status::Optimal {
+                    let v = violation(&qp, &sol.x);
+                    prop_assert!(
+                        size != 0 && v <= 1e-9 * bound_scale,
+                        "clarabel: infeasible; this solver: optimal with violation {v:e} at scale 1e{size}"
+                    );
+                }
             }
             RefStatus::Other => {}
         }
     }
     Ok(())
+}
+
+/// The case of `n20_tiny_and_huge_scales` where clarabel called a feasible problem at scale
+/// 1e6 infeasible (found by that proptest).
+#[test]
+fn a_feasible_problem_that_clarabel_calls_infeasible_at_a_large_scale() {
+    check_extreme::<20, 20>(7224391739953707445, Class::Degenerate, 0, 6).unwrap();
 }
 
 fn check_parallel(seed: u64, exponent: f64) -> Result<(), TestCaseError> {
