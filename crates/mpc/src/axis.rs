@@ -62,6 +62,9 @@ impl<T: RealField + Copy, const N: usize> AxisQp<T, N> {
     /// An axis that holds no problem: every solve fails with [`QpError::NotFactorized`]
     /// (the unconstrained check does not run either) until [`AxisQp::reinit`] succeeds.
     /// No factorization, all matrices zero.
+    // Inlined into `Mpc::unconfigured`, which is inlined into the caller that builds the
+    // controller in place: out of line, each axis is built in a stack temporary first.
+    #[inline(always)]
     pub fn unfactorized(settings: FallbackSettings<T>) -> Self {
         Self {
             solver: FallbackSolver::unfactorized(settings),
