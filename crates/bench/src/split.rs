@@ -10,6 +10,7 @@
 //! `iterations` and `objective` are the sums over the axes; the residuals the largest axis
 //! residuals; the working set the three axis sets side by side.
 
+use kestrel_mpc::axis::{larger, worse};
 use kestrel_mpc::dense::{axis_vector, axis_working_set};
 use kestrel_mpc::{Axis, AxisQp, Condensing};
 use kestrel_qp::{
@@ -49,22 +50,6 @@ impl SplitQp {
     pub fn axis(&self, axis: Axis) -> &AxisQp<f64, HORIZON> {
         &self.axes[axis as usize]
     }
-}
-
-/// The larger of two residuals, NaN if either is.
-fn larger(a: f64, b: f64) -> f64 {
-    if a.is_nan() || a > b { a } else { b }
-}
-
-/// The worse of two statuses: infeasible, then numerical error, then iteration cap.
-fn worse(a: Status, b: Status) -> Status {
-    let rank = |s: Status| match s {
-        Status::PrimalInfeasible => 3,
-        Status::NumericalError => 2,
-        Status::MaxIterations => 1,
-        _ => 0,
-    };
-    if rank(b) > rank(a) { b } else { a }
 }
 
 impl QpSolver<f64, NV, NV> for SplitQp {

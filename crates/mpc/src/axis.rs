@@ -226,16 +226,18 @@ pub(crate) fn unconstrained_answer<T: RealField + Copy, const N: usize>(
 }
 
 /// The larger of two residuals, NaN if either is NaN (a comparison, not `max`, which on a
-/// Cortex-M4F is a library call and would also hide a NaN).
+/// Cortex-M4F is a library call and would also hide a NaN): how the MPC combines the
+/// residuals of its axes.
 #[inline]
-pub(crate) fn larger<T: RealField + Copy>(a: T, b: T) -> T {
+pub fn larger<T: RealField + Copy>(a: T, b: T) -> T {
     #[allow(clippy::eq_op)]
     let a_is_nan = a != a;
     if a_is_nan || a > b { a } else { b }
 }
 
-/// The worse of two statuses: infeasible, then numerical error, then iteration cap.
-pub(crate) fn worse(a: Status, b: Status) -> Status {
+/// The worse of two statuses: infeasible, then numerical error, then iteration cap: how the
+/// MPC combines the statuses of its axes.
+pub fn worse(a: Status, b: Status) -> Status {
     let rank = |s: Status| match s {
         Status::PrimalInfeasible => 3,
         Status::NumericalError => 2,
