@@ -10,13 +10,42 @@ use nalgebra::RealField;
 
 use crate::{InputBound, Vehicle};
 
-/// Which inner loop the cascade runs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Which inner loop the cascade runs. In a scenario file: `"asmc"` or `"smc"`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
 pub enum ControllerKind {
     /// MPC–ASMC: adaptive switching gain, eq. (19)–(21).
     Asmc,
     /// MPC–SMC: the fixed-gain baseline (same surface, boundary layer and K₁).
     Smc,
+}
+
+impl ControllerKind {
+    /// Both, in the order of the paper's Table III.
+    pub const BOTH: [Self; 2] = [Self::Smc, Self::Asmc];
+
+    /// Short lowercase name (`asmc`, `smc`), as in file names and scenario files.
+    pub fn id(self) -> &'static str {
+        match self {
+            Self::Asmc => "asmc",
+            Self::Smc => "smc",
+        }
+    }
+
+    /// The paper's label (`MPC–ASMC`, `MPC–SMC`).
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Asmc => "MPC–ASMC",
+            Self::Smc => "MPC–SMC",
+        }
+    }
+}
+
+impl fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.label())
+    }
 }
 
 /// Everything the cascade needs; plain data, validated by

@@ -5,18 +5,20 @@
 //! simulator's paper scenario (`kestrel_sim::scenario::Scenario::default()`): the 11th-order
 //! Bezier reference, the Table II half-sine pulses added at the plant input (eq. (33)),
 //! RK4 at 1 kHz, the attitude loop at 1 kHz and the MPC at `T_s = 0.02 s`, no actuator model
-//! and no sensor noise. The loop is driven here rather than through the simulator's run
-//! API because the QP of each outer tick is read directly from the MPC: just before the
-//! outer tick, [`kestrel_mpc::Mpc::condensed_qp`] is called with the measured state, the
+//! and no sensor noise. The loop is the simulator's closed-loop engine
+//! (`kestrel_sim::engine::Engine`) with the cascade as its control law, recording every
+//! outer tick, because the QP of each outer tick is read directly from the MPC:
+//! [`kestrel_mpc::Mpc::condensed_qp`] is called with the measured state, the
 //! acceleration applied since the last outer tick and the reference preview, which are
 //! exactly the inputs the cascade hands to its MPC on that tick.
 
 use kestrel::{CascadeSettings, ControllerKind, PaperFlightController, Reference};
 use kestrel_asmc::AttitudeReference;
 use kestrel_mpc::{ReferencePreview, TranslationalState};
-use kestrel_plant::{DisturbanceSchedule, Quadrotor, State};
+use kestrel_plant::State;
 use kestrel_sim::bezier::ReferenceSample;
-use kestrel_sim::scenario::{MAX_PULSES, Scenario};
+use kestrel_sim::engine::{End, Engine};
+use kestrel_sim::scenario::Scenario;
 use nalgebra::Vector3;
 
 use crate::corpus::{HORIZON, Weighting};
@@ -84,13 +86,10 @@ pub fn run_paper_scenario(
         .reference
         .trajectory()
         .map_err(|e| fail("reference", &e))?;
-    let plant = Quadrotor::new(scenario.plant_vehicle()).map_err(|e| fail("plant", &e))?;
-    let mut schedule = DisturbanceSchedule::<f64, MAX_PULSES>::new();
-    for pulse in &scenario.disturbances {
-        schedule
-            .push(pulse.to_plant())
-            .map_err(|e| fail("disturbance", &e))?;
-    }
+    let duration = duration.unwrap_or(scenario.duration);
+    let steps = (duration / scenario.rates.plant_step).round() as usize;
+    let mut engine =
+        Engine::new(&scenario, trajectory, steps).map_err(|e| fail("scenario", &e))?;
 
     let rates = scenario.rates;
     let mut settings = CascadeSettings::<f64>::paper(ControllerKind::Asmc);
@@ -102,62 +101,52 @@ pub fn run_paper_scenario(
     let mut controller =
         PaperFlightController::<f64>::new(&settings).map_err(|e| fail("controller", &e))?;
 
-    let dt = rates.plant_step;
-    let per_inner = rates.plant_steps_per_inner();
-    let duration = duration.unwrap_or(scenario.duration);
-    let steps = (duration / dt).round() as usize;
     let yaw = scenario.reference.yaw_deg.to_radians();
-
-    let start = trajectory.sample(0.0);
-    let mut state = State::hover_at(Vector3::from(start.position));
-    let mut samples = vec![ReferenceSample::default(); HORIZON];
-    let mut reference = Reference::hold(Vector3::from(start.position), yaw);
+    let start = engine.state().position;
+    let mut reference = Reference::hold(start, yaw);
     let mut last_acceleration = Vector3::zeros();
-    let mut command = kestrel_plant::GeneralizedInput::zero();
+    let per_tick = rates.plant_steps_per_inner() * per_outer as usize;
     let mut run = ClosedLoopRun {
-        ticks: Vec::with_capacity(steps / (per_inner * per_outer as usize).max(1) + 1),
+        ticks: Vec::with_capacity(engine.steps() / per_tick.max(1) + 1),
         max_position_error: 0.0,
         fault_ticks: 0,
     };
-    for k in 0..=steps {
-        let t = k as f64 * dt;
-        if k % per_inner == 0 {
-            let outer = controller.outer_due();
-            if outer {
-                trajectory.preview_into(t, rates.outer_period, &mut samples);
-                reference.preview = preview_from(&samples);
-            }
-            let out = controller.step(&state, &reference);
-            if !out.faults.is_empty() {
-                run.fault_ticks += 1;
-            }
-            if out.outer_ran {
-                let r = &out.outer.reference;
-                run.ticks.push(OuterTick {
-                    time: t,
-                    state,
-                    preview: reference.preview,
-                    last_acceleration,
-                    acceleration: out.outer.acceleration,
-                    attitude_reference: AttitudeReference::new(
-                        Vector3::new(r.roll, r.pitch, r.yaw),
-                        Vector3::new(r.roll_rate, r.pitch_rate, r.yaw_rate),
-                    ),
-                    mpc_iterations: out.outer.mpc.map(|d| d.iterations),
-                });
-                last_acceleration = out.outer.acceleration;
-            }
-            command = out.command;
-        }
-        let error = (state.position - Vector3::from(trajectory.sample(t).position)).norm();
+    while !engine.finished() {
+        let step = engine
+            .step(|input| {
+                if input.outer {
+                    reference.preview = preview_from(input.preview);
+                }
+                let out = controller.step(input.measured, &reference);
+                if !out.faults.is_empty() {
+                    run.fault_ticks += 1;
+                }
+                if out.outer_ran {
+                    let r = &out.outer.reference;
+                    run.ticks.push(OuterTick {
+                        time: input.time,
+                        state: *input.measured,
+                        preview: reference.preview,
+                        last_acceleration,
+                        acceleration: out.outer.acceleration,
+                        attitude_reference: AttitudeReference::new(
+                            Vector3::new(r.roll, r.pitch, r.yaw),
+                            Vector3::new(r.roll_rate, r.pitch_rate, r.yaw_rate),
+                        ),
+                        mpc_iterations: out.outer.mpc.map(|d| d.iterations),
+                    });
+                    last_acceleration = out.outer.acceleration;
+                }
+                out.command
+            })
+            .map_err(|e| fail("closed loop", &e.reason))?;
+        let record = &step.record;
+        let target = engine.reference().sample(record.time).position;
+        let error = (record.state.position - Vector3::from(target)).norm();
         run.max_position_error = run.max_position_error.max(error);
-        if k == steps {
-            break;
+        if let Some(End::Failed(reason)) = step.end {
+            return Err(fail("closed loop", &reason));
         }
-        let applied = command + schedule.at(t);
-        plant
-            .step(&mut state, &applied, dt)
-            .map_err(|e| fail(&format!("plant at t = {t:.3} s"), &e))?;
     }
     Ok(run)
 }

@@ -10,8 +10,12 @@
 //! - [`scenario`]: TOML scenario files ([`scenario::Scenario`]), validated field by field;
 //!   `scenarios/paper.toml` is the default and is embedded in the crate.
 //! - [`bezier`]: the Bernstein-form Bezier reference with analytic derivatives.
+//! - [`engine`]: the closed loop, [`engine::Engine`]: plant, actuators, disturbances and
+//!   sensor model behind one `step`; every closed loop here (and the benchmark corpus)
+//!   drives it. [`record`]: the typed records it produces.
 //! - [`run`]: [`run::run`]`(&Scenario, ControllerKind) -> Result<RunResult, SimError>`,
-//!   one deterministic closed-loop run, no I/O (reusable by sweeps).
+//!   one deterministic closed-loop run of the flight controller, no I/O (reusable by
+//!   sweeps).
 //! - [`metrics`]: eq. (34)–(36) and the paper's Table III values.
 //! - [`output`]: CSV log, `results.json`, `report.md`; [`plots`]: Fig. 1–4 as PNG.
 //! - [`sweep`]: Monte Carlo robustness sweeps (disturbance scale and sign, pulse timing,
@@ -54,10 +58,13 @@
 #![deny(missing_docs)]
 
 pub mod bezier;
+mod chart;
+pub mod engine;
 pub mod long_flight;
 pub mod metrics;
 pub mod output;
 pub mod plots;
+pub mod record;
 pub mod robustness_plots;
 pub mod run;
 pub mod scenario;

@@ -9,21 +9,20 @@
 //! The reference is the scenario's Bezier trajectory over `[0, duration]` played forward
 //! and then backward (`p(2D − t)`, velocity negated), which is continuous because the
 //! trajectory starts and ends at rest; the Table II pulses recur on every forward leg.
-//! The loop is the same as [`run::run`]'s (RK4 plant at `plant_step`, the
-//! cascade every inner period, disturbances at the plant input, eq. (33)) but records only
-//! a sample per `sample_period`, so an hour takes a few MB.
+//! The loop is the simulator's [`Engine`] (RK4 plant at `plant_step`, the scenario's
+//! actuator and sensor models, the cascade every inner period, disturbances at the plant
+//! input, eq. (33)) flying a [`PingPong`] reference; it records only a sample per
+//! `sample_period`, so an hour takes a few MB.
 
 use kestrel::kestrel_asmc::{AdaptiveEstimates, Safeguard};
 use kestrel::{PAPER_HORIZON, PaperFlightController, Reference, ReferencePreview};
-use kestrel_plant::{DisturbanceSchedule, GeneralizedInput, Quadrotor, State};
 use nalgebra::Vector3;
-use rand_chacha::ChaCha8Rng;
-use rand_chacha::rand_core::{Rng, SeedableRng};
 use serde::Serialize;
 
-use crate::bezier::ReferenceSample;
+use crate::bezier::{BezierTrajectory, ReferenceSample};
+use crate::engine::{End, Engine, ReferenceSource, tilt_deg};
 use crate::run::{self, ControllerKind, SimError};
-use crate::scenario::{MAX_PULSES, Scenario};
+use crate::scenario::Scenario;
 
 /// Which adaptation law flies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -137,33 +136,39 @@ impl LongFlight {
     }
 }
 
-/// The trajectory over `[0, period]` forward, then backward: the reference at `t`.
-fn ping_pong(trajectory: &crate::bezier::BezierTrajectory, period: f64, t: f64) -> ReferenceSample {
-    let phase = t.rem_euclid(2.0 * period);
-    if phase <= period {
-        trajectory.sample(phase)
-    } else {
-        let mut r = trajectory.sample(2.0 * period - phase);
-        r.velocity = r.velocity.map(|v| -v);
-        r
+/// The scenario's trajectory over `[0, period]` forward, then backward; the Table II
+/// pulses recur on every forward leg.
+#[derive(Debug, Clone)]
+pub struct PingPong {
+    trajectory: BezierTrajectory,
+    period: f64,
+}
+
+impl PingPong {
+    /// `trajectory` flown over `[0, period]` and back, repeatedly.
+    pub fn new(trajectory: BezierTrajectory, period: f64) -> Self {
+        Self { trajectory, period }
+    }
+
+    fn phase(&self, t: f64) -> f64 {
+        t.rem_euclid(2.0 * self.period)
     }
 }
 
-/// Seeded Gaussian noise (Box–Muller on ChaCha8), as the simulator's sensor model.
-struct Noise {
-    rng: ChaCha8Rng,
-}
-
-impl Noise {
-    fn normal(&mut self) -> f64 {
-        let mut uniform =
-            || ((self.rng.next_u64() >> 11) as f64 + 1.0) * (1.0 / (1u64 << 53) as f64);
-        let (u1, u2) = (uniform(), uniform());
-        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+impl ReferenceSource for PingPong {
+    fn sample(&self, t: f64) -> ReferenceSample {
+        let phase = self.phase(t);
+        if phase <= self.period {
+            self.trajectory.sample(phase)
+        } else {
+            let mut r = self.trajectory.sample(2.0 * self.period - phase);
+            r.velocity = r.velocity.map(|v| -v);
+            r
+        }
     }
 
-    fn vector(&mut self, std: f64) -> Vector3<f64> {
-        Vector3::new(self.normal(), self.normal(), self.normal()) * std
+    fn disturbance_time(&self, t: f64) -> f64 {
+        self.phase(t)
     }
 }
 
@@ -205,35 +210,15 @@ fn fly_on_thread(
     cascade
         .set_input_bounds(scenario.input_bounds)
         .map_err(|e| SimError::Controller(e.to_string()))?;
-    let trajectory = scenario.reference.trajectory()?;
-    let period = scenario.duration;
-    let plant = Quadrotor::new(scenario.plant_vehicle()).map_err(SimError::Plant)?;
-    let mut schedule = DisturbanceSchedule::<f64, MAX_PULSES>::new();
-    for pulse in &scenario.disturbances {
-        schedule.push(pulse.to_plant()).map_err(SimError::Plant)?;
-    }
-    let hover_offset = GeneralizedInput::from_array([
-        (scenario.vehicle.mass - plant.vehicle().mass) * scenario.vehicle.gravity,
-        0.0,
-        0.0,
-        0.0,
-    ]);
-    let noise_config = scenario.sensor_noise;
-    let mut noise = Noise {
-        rng: ChaCha8Rng::seed_from_u64(scenario.seed),
-    };
-    let rates = &scenario.rates;
-    let dt = rates.plant_step;
-    let per_inner = rates.plant_steps_per_inner();
-    let per_outer = rates.inner_ticks_per_outer();
+    let reference = PingPong::new(scenario.reference.trajectory()?, scenario.duration);
+    let dt = scenario.rates.plant_step;
     let per_sample = ((sample_period / dt).round() as usize).max(1);
     let steps = (duration / dt).round() as usize;
     let yaw = scenario.reference.yaw_deg.to_radians();
+    let start = reference.sample(0.0);
+    let mut engine = Engine::new(scenario, reference, steps)?;
 
-    let start = ping_pong(&trajectory, period, 0.0);
-    let mut state = State::hover_at(Vector3::from(start.position));
-    let mut reference = Reference::<f64, PAPER_HORIZON>::hold(Vector3::from(start.position), yaw);
-    let mut command = GeneralizedInput::zero();
+    let mut target = Reference::<f64, PAPER_HORIZON>::hold(Vector3::from(start.position), yaw);
     let mut effective_gain = [0.0; 3];
     let mut flight = LongFlight {
         law,
@@ -246,67 +231,60 @@ fn fly_on_thread(
         samples: Vec::with_capacity(steps / per_sample + 1),
     };
     let (mut last_sq, mut last_n) = (0.0, 0usize);
-    let last_period_start = duration - 2.0 * period;
-    for k in 0..=steps {
-        let t = k as f64 * dt;
-        if k.is_multiple_of(per_inner) {
-            if (k / per_inner).is_multiple_of(per_outer) {
-                reference.preview = ReferencePreview::from_fn(|i| {
-                    let r = ping_pong(&trajectory, period, t + (i + 1) as f64 * rates.outer_period);
+    let last_period_start = duration - 2.0 * scenario.duration;
+    for k in 0.. {
+        let step = engine.step(|input| {
+            if input.outer {
+                target.preview = ReferencePreview::from_fn(|i| {
+                    let r = input.preview.get(i).copied().unwrap_or_default();
                     (Vector3::from(r.position), Vector3::from(r.velocity))
                 });
             }
-            let c = &noise_config;
-            let measured = State {
-                position: state.position + noise.vector(c.position_std),
-                velocity: state.velocity + noise.vector(c.velocity_std),
-                attitude: state.attitude + noise.vector(c.attitude_std_deg.to_radians()),
-                body_rate: state.body_rate + noise.vector(c.rate_std_deg.to_radians()),
-            };
-            let out = cascade.step(&measured, &reference);
-            command = out.command;
-            effective_gain = [
-                out.attitude.effective_gain.x,
-                out.attitude.effective_gain.y,
-                out.attitude.effective_gain.z,
-            ];
-        }
-        let r = ping_pong(&trajectory, period, t);
+            let out = cascade.step(input.measured, &target);
+            effective_gain = out.attitude.effective_gain.into();
+            out.command
+        });
+        let step = match step {
+            Ok(step) => step,
+            Err(failure) => {
+                flight.failure = Some(failure.reason);
+                break;
+            }
+        };
+        let (t, state) = (step.record.time, step.record.state);
+        let r = engine.reference().sample(t);
         let error = (state.position - Vector3::from(r.position)).norm();
-        let tilt = (state.attitude.x.cos() * state.attitude.y.cos())
-            .clamp(-1.0, 1.0)
-            .acos()
-            .to_degrees();
+        let tilt = tilt_deg(&state.attitude);
         flight.max_position_error = flight.max_position_error.max(error);
         flight.max_tilt_deg = flight.max_tilt_deg.max(tilt);
         if t >= last_period_start {
             last_sq += error * error;
             last_n += 1;
         }
-        if k.is_multiple_of(per_sample) {
+        if k % per_sample == 0 {
             let e = cascade.attitude_controller().estimates();
             flight.samples.push(GainSample {
                 time: t,
-                a0: [e.a0.x, e.a0.y, e.a0.z],
-                a1: [e.a1.x, e.a1.y, e.a1.z],
-                a2: [e.a2.x, e.a2.y, e.a2.z],
+                a0: e.a0.into(),
+                a1: e.a1.into(),
+                a2: e.a2.into(),
                 effective_gain,
                 position_error: error,
                 tilt_deg: tilt,
             });
         }
         flight.end_time = t;
-        if k == steps {
-            flight.in_control = flight.max_position_error < run::LOSS_OF_CONTROL_POSITION_ERROR
-                && flight.max_tilt_deg < run::LOSS_OF_CONTROL_TILT_DEG;
-            break;
-        }
-        // The Table II pulses recur on every forward leg.
-        let phase = t.rem_euclid(2.0 * period);
-        let applied = command + hover_offset + schedule.at(phase);
-        if let Err(e) = plant.step(&mut state, &applied, dt) {
-            flight.failure = Some(format!("plant at t = {t:.3} s: {e}"));
-            break;
+        match step.end {
+            None => {}
+            Some(End::Completed) => {
+                flight.in_control = flight.max_position_error < run::LOSS_OF_CONTROL_POSITION_ERROR
+                    && flight.max_tilt_deg < run::LOSS_OF_CONTROL_TILT_DEG;
+                break;
+            }
+            Some(End::Failed(reason)) => {
+                flight.failure = Some(reason);
+                break;
+            }
         }
     }
     if last_n > 0 {
@@ -358,17 +336,18 @@ mod tests {
         let scenario = Scenario::paper().unwrap();
         let trajectory = scenario.reference.trajectory().unwrap();
         let period = scenario.duration;
-        let end = ping_pong(&trajectory, period, period);
-        let after = ping_pong(&trajectory, period, period + 1e-6);
+        let reference = PingPong::new(trajectory, period);
+        let end = reference.sample(period);
+        let after = reference.sample(period + 1e-6);
         for i in 0..3 {
             assert!((end.position[i] - after.position[i]).abs() < 1e-9);
         }
-        let back = ping_pong(&trajectory, period, 2.0 * period);
-        let start = ping_pong(&trajectory, period, 0.0);
+        let back = reference.sample(2.0 * period);
+        let start = reference.sample(0.0);
         assert_eq!(back.position, start.position);
         // Halfway back along the path, the velocity is the forward one negated.
-        let fwd = ping_pong(&trajectory, period, 40.0);
-        let bwd = ping_pong(&trajectory, period, 2.0 * period - 40.0);
+        let fwd = reference.sample(40.0);
+        let bwd = reference.sample(2.0 * period - 40.0);
         for i in 0..3 {
             assert!((fwd.position[i] - bwd.position[i]).abs() < 1e-12);
             assert!((fwd.velocity[i] + bwd.velocity[i]).abs() < 1e-12);

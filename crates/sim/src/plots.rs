@@ -1,7 +1,6 @@
 //! PNG figures equivalent to the paper's Fig. 1–4, drawn with `plotters`.
 //!
-//! Text is rendered with DejaVu Sans, shipped in `assets/fonts/` and embedded in the binary,
-//! so figures render identically on a machine without system fonts.
+//! The canvas, font, colours and axis and legend styles are the shared ones of `chart`.
 //!
 //! - `fig1_position.png`: (a) 3-D trajectory, (b) x/y/z responses, (c) x/y/z errors,
 //!   (d) position error norm, eq. (34);
@@ -10,42 +9,18 @@
 //! - `fig4_adaptive.png`: effective switching gains K_eff and sliding surfaces s, roll and
 //!   pitch.
 
-use std::error::Error;
 use std::path::Path;
-use std::sync::OnceLock;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use plotters::style::{FontStyle, register_font};
 
-use crate::run::{ControllerKind, RunResult, Sample};
-
-/// The family name the embedded font is registered under (shared with `robustness_plots`).
-pub(crate) const FONT: &str = "sans-serif";
-static FONT_BYTES: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
-static FONT_REGISTERED: OnceLock<bool> = OnceLock::new();
-
-pub(crate) type PlotResult<T = ()> = Result<T, Box<dyn Error>>;
-
-/// Registers the embedded DejaVu Sans once per process (no system fonts are needed).
-pub(crate) fn ensure_font() -> PlotResult {
-    let ok =
-        *FONT_REGISTERED.get_or_init(|| register_font(FONT, FontStyle::Normal, FONT_BYTES).is_ok());
-    if ok {
-        Ok(())
-    } else {
-        Err("the embedded DejaVu Sans font could not be loaded".into())
-    }
-}
-
-const REFERENCE: RGBColor = RGBColor(0, 0, 0);
-
-fn color(kind: ControllerKind) -> RGBColor {
-    match kind {
-        ControllerKind::Smc => RGBColor(214, 39, 40),
-        ControllerKind::Asmc => RGBColor(31, 119, 180),
-    }
-}
+use crate::chart::{
+    FONT, PlotResult, REFERENCE, builder, canvas, color, ensure_font, line_legend, style_legend,
+    style_mesh,
+};
+#[cfg(test)]
+use crate::run::ControllerKind;
+use crate::run::{RunResult, Sample};
 
 /// One curve of a panel.
 struct Curve {
@@ -89,23 +64,17 @@ where
 {
     let (x0, x1) = range(curves, |p| p.0);
     let (y0, y1) = range(curves, |p| p.1);
-    let mut chart = ChartBuilder::on(area)
-        .caption(title, (FONT, 22))
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(70)
-        .build_cartesian_2d(x0..x1, y0..y1)?;
+    let mut chart = builder(area, title, 22).build_cartesian_2d(x0..x1, y0..y1)?;
     let y_digits = tick_digits(y1 - y0);
     let x_digits = tick_digits(x1 - x0);
-    chart
-        .configure_mesh()
-        .x_desc(x_label)
-        .y_desc(y_label)
-        .x_label_formatter(&|v| tick_label(*v, x_digits))
-        .y_label_formatter(&|v| tick_label(*v, y_digits))
-        .label_style((FONT, 15))
-        .axis_desc_style((FONT, 16))
-        .light_line_style(RGBColor(235, 235, 235))
+    let (x_fmt, y_fmt) = (
+        |v: &f64| tick_label(*v, x_digits),
+        |v: &f64| tick_label(*v, y_digits),
+    );
+    let mut mesh = chart.configure_mesh();
+    style_mesh(&mut mesh, x_label, y_label);
+    mesh.x_label_formatter(&x_fmt)
+        .y_label_formatter(&y_fmt)
         .draw()?;
     for c in curves {
         let style = c.color.stroke_width(2);
@@ -114,18 +83,11 @@ where
         } else {
             chart.draw_series(LineSeries::new(c.points.iter().copied(), style))?
         };
-        let legend_color = c.color;
-        anno.label(c.label.as_str()).legend(move |(x, y)| {
-            PathElement::new(vec![(x, y), (x + 20, y)], legend_color.stroke_width(2))
-        });
+        anno.label(c.label.as_str()).legend(line_legend(c.color, 2));
     }
-    chart
-        .configure_series_labels()
-        .position(legend_corner(curves, (x0, x1), (y0, y1)))
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(160, 160, 160))
-        .label_font((FONT, 15))
-        .draw()?;
+    let mut legend = chart.configure_series_labels();
+    style_legend(&mut legend, legend_corner(curves, (x0, x1), (y0, y1)));
+    legend.draw()?;
     Ok(())
 }
 
@@ -227,8 +189,7 @@ pub const FIGURES: [(&str, &str); 4] = [
 const AXES: [&str; 3] = ["x", "y", "z"];
 
 fn fig1(path: &Path, runs: &[RunResult]) -> PlotResult {
-    let root = BitMapBackend::new(path, (1800, 1500)).into_drawing_area();
-    root.fill(&WHITE)?;
+    let root = canvas(path, (1800, 1500))?;
     let rows = root.split_evenly((3, 1));
     let top = rows[0].split_evenly((1, 2));
 
@@ -375,8 +336,7 @@ impl IntoRgb for RGBAColor {
 }
 
 fn fig2(path: &Path, runs: &[RunResult]) -> PlotResult {
-    let root = BitMapBackend::new(path, (1600, 1100)).into_drawing_area();
-    root.fill(&WHITE)?;
+    let root = canvas(path, (1600, 1100))?;
     let p = root.split_evenly((2, 2));
     panel(
         &p[0],
@@ -415,8 +375,7 @@ fn fig2(path: &Path, runs: &[RunResult]) -> PlotResult {
 }
 
 fn fig3(path: &Path, runs: &[RunResult]) -> PlotResult {
-    let root = BitMapBackend::new(path, (1600, 1300)).into_drawing_area();
-    root.fill(&WHITE)?;
+    let root = canvas(path, (1600, 1300))?;
     let p = root.split_evenly((3, 1));
     panel(
         &p[0],
@@ -444,8 +403,7 @@ fn fig3(path: &Path, runs: &[RunResult]) -> PlotResult {
 }
 
 fn fig4(path: &Path, runs: &[RunResult]) -> PlotResult {
-    let root = BitMapBackend::new(path, (1600, 1100)).into_drawing_area();
-    root.fill(&WHITE)?;
+    let root = canvas(path, (1600, 1100))?;
     let p = root.split_evenly((2, 2));
     panel(
         &p[0],

@@ -1,33 +1,23 @@
 //! PNG figures of the robustness campaign: position RMSE against the disturbance scale,
 //! success rate by scale, and the adaptive estimates over a long flight.
 //!
-//! Same setup as [`plots`](crate::plots): `plotters` with the bitmap backend and DejaVu Sans
-//! embedded from `assets/fonts/` (registered under the same family name), the same colours
-//! per controller.
+//! Drawn with the shared chart setup of the paper figures (`chart`): the embedded font,
+//! the same colours per controller, the same axis and legend styles.
 
 use std::path::Path;
 
 use plotters::prelude::*;
 
+use crate::chart::{PlotResult, builder, canvas, color, line_legend, style_legend, style_mesh};
 use crate::long_flight::{Law, LongFlight};
-use crate::plots::{FONT, PlotResult, ensure_font};
 use crate::run::ControllerKind;
 use crate::sweep::{SweepResult, slot};
-
-fn color(kind: ControllerKind) -> RGBColor {
-    match kind {
-        ControllerKind::Smc => RGBColor(214, 39, 40),
-        ControllerKind::Asmc => RGBColor(31, 119, 180),
-    }
-}
 
 /// `rmse_vs_scale.png`: Monte Carlo position RMSE of the runs in control (dots) and the
 /// scale grid of the base scenario (lines, drawn while in control), both controllers, log
 /// scale from 1 mm.
 pub fn rmse_vs_scale(path: &Path, result: &SweepResult, max_scale: f64) -> PlotResult {
-    ensure_font()?;
-    let root = BitMapBackend::new(path, (1000, 650)).into_drawing_area();
-    root.fill(&WHITE)?;
+    let root = canvas(path, (1000, 650))?;
     let values = result
         .runs
         .iter()
@@ -53,23 +43,11 @@ pub fn rmse_vs_scale(path: &Path, result: &SweepResult, max_scale: f64) -> PlotR
     if !(lo.is_finite() && hi > lo) {
         (lo, hi) = (1e-3, 1.0);
     }
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            "Position RMSE vs disturbance scale (× Table II)",
-            (FONT, 22),
-        )
-        .margin(14)
-        .x_label_area_size(45)
-        .y_label_area_size(75)
+    let mut chart = builder(&root, "Position RMSE vs disturbance scale (× Table II)", 22)
         .build_cartesian_2d(0.0..max_scale, (lo * 0.8..hi * 1.25).log_scale())?;
-    chart
-        .configure_mesh()
-        .x_desc("disturbance scale")
-        .y_desc("position RMSE [m]")
-        .label_style((FONT, 15))
-        .axis_desc_style((FONT, 16))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()?;
+    let mut mesh = chart.configure_mesh();
+    style_mesh(&mut mesh, "disturbance scale", "position RMSE [m]");
+    mesh.draw()?;
     for c in ControllerKind::BOTH {
         let col = color(c);
         let dots = result
@@ -101,46 +79,34 @@ pub fn rmse_vs_scale(path: &Path, result: &SweepResult, max_scale: f64) -> PlotR
             } else {
                 chart.draw_series(LineSeries::new(points, style))?
             };
-            anno.label(label).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(3))
-            });
+            anno.label(label).legend(line_legend(col, 3));
         }
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(160, 160, 160))
-        .label_font((FONT, 14))
-        .draw()?;
+    let mut legend = chart.configure_series_labels();
+    style_legend(&mut legend, SeriesLabelPosition::LowerRight);
+    legend.draw()?;
     root.present()?;
     Ok(())
 }
 
 /// `success_vs_scale.png`: share of Monte Carlo draws kept in control per scale bin.
 pub fn success_vs_scale(path: &Path, result: &SweepResult, max_scale: f64) -> PlotResult {
-    ensure_font()?;
-    let root = BitMapBackend::new(path, (1000, 500)).into_drawing_area();
-    root.fill(&WHITE)?;
+    let root = canvas(path, (1000, 500))?;
     let width = 0.25;
     let bins = (max_scale / width).ceil() as usize;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            "Monte Carlo draws in control, by disturbance scale",
-            (FONT, 22),
-        )
-        .margin(14)
-        .x_label_area_size(45)
-        .y_label_area_size(75)
-        .build_cartesian_2d(0.0..max_scale, 0.0..105.0)?;
-    chart
-        .configure_mesh()
-        .x_desc("disturbance scale (bins of 0.25)")
-        .y_desc("in control [%]")
-        .label_style((FONT, 15))
-        .axis_desc_style((FONT, 16))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()?;
+    let mut chart = builder(
+        &root,
+        "Monte Carlo draws in control, by disturbance scale",
+        22,
+    )
+    .build_cartesian_2d(0.0..max_scale, 0.0..105.0)?;
+    let mut mesh = chart.configure_mesh();
+    style_mesh(
+        &mut mesh,
+        "disturbance scale (bins of 0.25)",
+        "in control [%]",
+    );
+    mesh.draw()?;
     for c in ControllerKind::BOTH {
         let points: Vec<(f64, f64)> = (0..bins)
             .filter_map(|b| {
@@ -164,16 +130,12 @@ pub fn success_vs_scale(path: &Path, result: &SweepResult, max_scale: f64) -> Pl
         chart
             .draw_series(LineSeries::new(points.clone(), col.stroke_width(3)))?
             .label(c.label())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(3)));
+            .legend(line_legend(col, 3));
         chart.draw_series(points.into_iter().map(|p| Circle::new(p, 4, col.filled())))?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(160, 160, 160))
-        .label_font((FONT, 15))
-        .draw()?;
+    let mut legend = chart.configure_series_labels();
+    style_legend(&mut legend, SeriesLabelPosition::LowerLeft);
+    legend.draw()?;
     root.present()?;
     Ok(())
 }
@@ -181,9 +143,7 @@ pub fn success_vs_scale(path: &Path, result: &SweepResult, max_scale: f64) -> Pl
 /// `long_flight_gains.png`: â₀ of roll and pitch over the flight for both laws (top), and
 /// the position error (bottom, 10 s maxima).
 pub fn long_flight_gains(path: &Path, flights: &[LongFlight]) -> PlotResult {
-    ensure_font()?;
-    let root = BitMapBackend::new(path, (1000, 800)).into_drawing_area();
-    root.fill(&WHITE)?;
+    let root = canvas(path, (1000, 800))?;
     let (top, bottom) = root.split_vertically(450);
     let hours = |t: f64| t / 3600.0;
     let t_max = flights
@@ -199,23 +159,11 @@ pub fn long_flight_gains(path: &Path, flights: &[LongFlight]) -> PlotResult {
         Law::Plain => RGBColor(214, 39, 40),
         Law::Safeguarded => RGBColor(44, 160, 44),
     };
-    let mut chart = ChartBuilder::on(&top)
-        .caption(
-            "Adaptive estimate â₀ (roll solid, pitch dashed)",
-            (FONT, 22),
-        )
-        .margin(14)
-        .x_label_area_size(40)
-        .y_label_area_size(75)
+    let mut chart = builder(&top, "Adaptive estimate â₀ (roll solid, pitch dashed)", 22)
         .build_cartesian_2d(0.0..t_max, 0.0..a_max * 1.05)?;
-    chart
-        .configure_mesh()
-        .x_desc("time [h]")
-        .y_desc("â₀ [rad/s²]")
-        .label_style((FONT, 15))
-        .axis_desc_style((FONT, 16))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()?;
+    let mut mesh = chart.configure_mesh();
+    style_mesh(&mut mesh, "time [h]", "â₀ [rad/s²]");
+    mesh.draw()?;
     for f in flights {
         let col = law_color(f.law);
         let roll: Vec<(f64, f64)> = f.samples.iter().map(|s| (hours(s.time), s.a0[0])).collect();
@@ -223,16 +171,12 @@ pub fn long_flight_gains(path: &Path, flights: &[LongFlight]) -> PlotResult {
         chart
             .draw_series(LineSeries::new(roll, col.stroke_width(2)))?
             .label(format!("{} law", f.law.id()))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
+            .legend(line_legend(col, 2));
         chart.draw_series(DashedLineSeries::new(pitch, 8, 5, col.stroke_width(2)))?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(160, 160, 160))
-        .label_font((FONT, 15))
-        .draw()?;
+    let mut legend = chart.configure_series_labels();
+    style_legend(&mut legend, SeriesLabelPosition::UpperLeft);
+    legend.draw()?;
 
     let e_max = flights
         .iter()
@@ -240,20 +184,11 @@ pub fn long_flight_gains(path: &Path, flights: &[LongFlight]) -> PlotResult {
         .map(|s| s.position_error)
         .filter(|e| e.is_finite())
         .fold(1e-6, f64::max);
-    let mut chart = ChartBuilder::on(&bottom)
-        .caption("Position error ‖p − pʳ‖ (maximum per 10 s)", (FONT, 20))
-        .margin(14)
-        .x_label_area_size(40)
-        .y_label_area_size(75)
+    let mut chart = builder(&bottom, "Position error ‖p − pʳ‖ (maximum per 10 s)", 20)
         .build_cartesian_2d(0.0..t_max, 0.0..e_max * 1.05)?;
-    chart
-        .configure_mesh()
-        .x_desc("time [h]")
-        .y_desc("error [m]")
-        .label_style((FONT, 15))
-        .axis_desc_style((FONT, 16))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()?;
+    let mut mesh = chart.configure_mesh();
+    style_mesh(&mut mesh, "time [h]", "error [m]");
+    mesh.draw()?;
     for f in flights {
         let col = law_color(f.law);
         let maxima: Vec<(f64, f64)> = f
@@ -268,15 +203,11 @@ pub fn long_flight_gains(path: &Path, flights: &[LongFlight]) -> PlotResult {
         chart
             .draw_series(LineSeries::new(maxima, col.stroke_width(2)))?
             .label(format!("{} law", f.law.id()))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
+            .legend(line_legend(col, 2));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(160, 160, 160))
-        .label_font((FONT, 15))
-        .draw()?;
+    let mut legend = chart.configure_series_labels();
+    style_legend(&mut legend, SeriesLabelPosition::UpperLeft);
+    legend.draw()?;
     root.present()?;
     Ok(())
 }

@@ -1,82 +1,33 @@
 //! One closed-loop run: the cascade against the QDrone2 plant. No I/O here.
 //!
-//! Per plant step `dt` (1 ms by default), at `t = k dt`:
-//!
-//! 1. every inner tick (every `dt_inner / dt` plant steps) the controller sees the measured
-//!    state (the true state plus optional seeded noise, optionally delayed by
-//!    `sensor_noise.latency`) and, refreshed on outer ticks, the
-//!    reference preview `p^r, v^r` at `t + Ts, …, t + N Ts`; its generalized input
-//!    `GF_ctrl` is then held constant (zero-order hold) until the next inner tick;
-//! 2. the optional actuator model turns `GF_ctrl` into what the rotors produce;
-//! 3. the Table II pulses are added at the plant input, eq. (33):
-//!    `GF_plant = GF_ctrl + dGF(t)`;
-//! 4. the plant is advanced by one RK4 step with `GF_plant` held over the step.
-//!
-//! Every `log_period` the signals are recorded in a [`Sample`]; the metrics of eq. (34)–(36)
-//! are computed from exactly those samples inside the scenario's window.
+//! [`run`] builds the flight controller of the scenario and drives the closed-loop
+//! [`Engine`] with it (plant, actuators, the eq. (33) pulses and the sensor model live
+//! there). Every `log_period` the signals are recorded in a [`Sample`]; the metrics of
+//! eq. (34)–(36) are computed from exactly those samples inside the scenario's window.
 
-use std::collections::VecDeque;
 use std::fmt;
 
-use kestrel::kestrel_qp::{SolverKind, Status};
 use kestrel::{
-    CascadeSettings, InputBounds, PAPER_HORIZON, PaperFlightController, Reference,
-    ReferencePreview, TickOutput,
+    CascadeSettings, InputBounds, PAPER_HORIZON, PaperFlightController, Reference, ReferencePreview,
 };
-use kestrel_plant::{
-    Actuators, DisturbanceSchedule, GeneralizedInput, PlantError, Quadrotor, State,
-};
+use kestrel_plant::{GeneralizedInput, PlantError, State};
 use nalgebra::{RealField, Vector3};
-use rand_chacha::ChaCha8Rng;
-use rand_chacha::rand_core::{Rng, SeedableRng};
+use serde::Serialize;
 use serde::de::DeserializeOwned;
-use serde::{Deserialize, Serialize};
 
-use crate::bezier::ReferenceSample;
-use crate::metrics::{MetricSample, Metrics};
-use crate::scenario::{MAX_PULSES, Scalar, Scenario, ScenarioError, SensorNoiseConfig};
+use crate::engine::{ControlInput, End, Engine, tilt_deg};
+use crate::metrics::Metrics;
+use crate::record::control_output;
+pub use crate::record::{ControlOutput, RunSummary, Sample};
+use crate::scenario::{Scalar, Scenario, ScenarioError};
 
 /// Position error from which a run counts as a loss of control, m.
 pub const LOSS_OF_CONTROL_POSITION_ERROR: f64 = 1.0;
 /// Tilt from which a run counts as a loss of control, deg.
 pub const LOSS_OF_CONTROL_TILT_DEG: f64 = 60.0;
 
-/// Inner-loop law of the cascade.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ControllerKind {
-    /// MPC–ASMC: adaptive switching gain, eq. (19)–(21).
-    Asmc,
-    /// MPC–SMC: the paper's fixed-gain baseline.
-    Smc,
-}
-
-impl ControllerKind {
-    /// Both, in the order of Table III.
-    pub const BOTH: [Self; 2] = [Self::Smc, Self::Asmc];
-
-    /// Short lowercase name (`asmc`, `smc`), used in file names.
-    pub fn id(self) -> &'static str {
-        match self {
-            Self::Asmc => "asmc",
-            Self::Smc => "smc",
-        }
-    }
-
-    /// The paper's label (`MPC–ASMC`, `MPC–SMC`).
-    pub fn label(self) -> &'static str {
-        match self {
-            Self::Asmc => "MPC–ASMC",
-            Self::Smc => "MPC–SMC",
-        }
-    }
-}
-
-impl fmt::Display for ControllerKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.label())
-    }
-}
+/// Inner-loop law of the cascade: the flight controller's own choice.
+pub use kestrel::ControllerKind;
 
 /// Why a run could not be carried out. A run that starts but diverges is not an error: it
 /// ends early and says so in [`RunSummary`].
@@ -110,124 +61,6 @@ impl From<ScenarioError> for SimError {
     fn from(e: ScenarioError) -> Self {
         Self::Scenario(e)
     }
-}
-
-/// One logged instant. Angles in rad, rates in rad/s, GF entries in N and N m.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Sample {
-    /// Time, s.
-    pub time: f64,
-    /// True position p, m.
-    pub position: [f64; 3],
-    /// True velocity v, m/s.
-    pub velocity: [f64; 3],
-    /// True Euler attitude η = [φ θ ψ], rad.
-    pub attitude: [f64; 3],
-    /// True body rate ω = [p q r], rad/s.
-    pub body_rate: [f64; 3],
-    /// Position reference p^r at this time, m.
-    pub position_ref: [f64; 3],
-    /// Velocity reference v^r at this time, m/s.
-    pub velocity_ref: [f64; 3],
-    /// What the controller last produced (held since its last inner tick).
-    pub control: ControlOutput,
-    /// Generalized-input disturbance dGF of eq. (33).
-    pub disturbance: [f64; 4],
-    /// GF reaching the plant: actuator output plus dGF (U_z relative to the controller's
-    /// hover thrust, like the command).
-    pub applied: [f64; 4],
-    /// Rotor saturation bitmask of the actuator model (0 when off).
-    pub rotor_saturation: u8,
-}
-
-/// What the cascade produces in one inner tick, as the simulator records it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ControlOutput {
-    /// Commanded GF = [U_z τ_φ τ_θ τ_ψ], eq. (7), N and N m.
-    pub gf: [f64; 4],
-    /// MPC acceleration command a_c, m/s² (held between outer ticks).
-    pub acceleration_cmd: [f64; 3],
-    /// Attitude reference [φ_d θ_d ψ_d] of eq. (6), rad.
-    pub attitude_ref: [f64; 3],
-    /// Euler-rate reference [φ̇_d θ̇_d ψ̇_d] of eq. (6), rad/s.
-    pub attitude_rate_ref: [f64; 3],
-    /// Sliding surface s, eq. (16), rad/s.
-    pub sliding_surface: [f64; 3],
-    /// Effective switching gain K_eff,i = K_2,i + γ̂_i, eq. (19), rad/s².
-    pub switching_gain: [f64; 3],
-    /// QP outcome of the last outer tick.
-    pub qp_status: &'static str,
-    /// Iterations of the last QP solve.
-    pub qp_iterations: u32,
-    /// Which solver answered the last QP.
-    pub solver: &'static str,
-    /// Fault reported this tick (`none` when healthy).
-    pub fault: &'static str,
-}
-
-impl Default for ControlOutput {
-    fn default() -> Self {
-        Self {
-            gf: [0.0; 4],
-            acceleration_cmd: [0.0; 3],
-            attitude_ref: [0.0; 3],
-            attitude_rate_ref: [0.0; 3],
-            sliding_surface: [0.0; 3],
-            switching_gain: [0.0; 3],
-            qp_status: "none",
-            qp_iterations: 0,
-            solver: "none",
-            fault: "none",
-        }
-    }
-}
-
-/// What the controller is given at one inner tick.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct ControlInput<'a> {
-    /// Measured state (true state plus sensor noise).
-    pub(crate) measured: &'a State<f64>,
-    /// Reference at `t + k Ts`, k = 1..=N, with `t` the last outer tick.
-    pub(crate) preview: &'a [ReferenceSample],
-}
-
-/// How the run went, beyond the windowed metrics.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RunSummary {
-    /// The run reached the scenario's duration.
-    pub completed: bool,
-    /// Simulated time reached, s.
-    pub end_time: f64,
-    /// Why the run stopped early (plant error), if it did.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub failure: Option<String>,
-    /// Largest ‖p − p^r‖ over the whole run (logged samples), m.
-    pub max_position_error: f64,
-    /// Largest tilt (angle of the body z axis from vertical) over the whole run, deg.
-    pub max_tilt_deg: f64,
-    /// Position error stayed under [`LOSS_OF_CONTROL_POSITION_ERROR`] and tilt under
-    /// [`LOSS_OF_CONTROL_TILT_DEG`] throughout, and the run completed.
-    pub in_control: bool,
-    /// Largest roll–pitch torque effort ‖[τ_φ τ_θ]‖ commanded, N m.
-    pub max_roll_pitch_torque: f64,
-    /// Inner ticks run.
-    pub inner_ticks: u64,
-    /// Inner ticks whose output reported a fault.
-    pub fault_ticks: u64,
-    /// Largest QP iteration count seen.
-    pub max_qp_iterations: u32,
-    /// Plant steps with at least one rotor at a thrust limit.
-    pub saturated_steps: u64,
-    /// Switching activity of the attitude loop: total variation of the commanded roll and
-    /// pitch torques over the inner ticks, Σ_k (|Δτ_φ,k| + |Δτ_θ,k|), per second of
-    /// simulated time, N m/s.
-    #[serde(default)]
-    pub torque_variation_rate: f64,
-    /// Switching activity of the attitude loop: sign changes of sat_φ(s_φ) and sat_φ(s_θ)
-    /// (i.e. of s_φ and s_θ) between consecutive inner ticks, both axes summed, per second of
-    /// simulated time, 1/s.
-    #[serde(default)]
-    pub surface_sign_changes_rate: f64,
 }
 
 /// Everything one run produced.
@@ -343,114 +176,9 @@ fn convert_bounds<T: RealField + Copy>(b: &InputBounds<f64>) -> InputBounds<T> {
     }
 }
 
-/// T → f64 (exact for f32 and f64).
-fn f<T: RealField + Copy>(x: T) -> f64 {
-    nalgebra::try_convert::<T, f64>(x).unwrap_or(f64::NAN)
-}
-
-fn f3<T: RealField + Copy>(v: &Vector3<T>) -> [f64; 3] {
-    [f(v.x), f(v.y), f(v.z)]
-}
-
-/// The record of one tick of the cascade.
-fn control_output<T: RealField + Copy>(out: &TickOutput<T>) -> ControlOutput {
-    let r = &out.outer.reference;
-    let (qp_status, qp_iterations, solver) = match &out.outer.mpc {
-        Some(d) => (
-            match d.status {
-                Status::Optimal => "optimal",
-                Status::MaxIterations => "max_iterations",
-                Status::PrimalInfeasible => "primal_infeasible",
-                Status::NumericalError => "numerical_error",
-                _ => "other",
-            },
-            u32::try_from(d.iterations).unwrap_or(u32::MAX),
-            match d.solver {
-                SolverKind::ActiveSet => "active_set",
-                SolverKind::Admm => "admm",
-                _ => "other",
-            },
-        ),
-        None => ("fault", 0, "none"),
-    };
-    // Every stage's fault, the input plausibility checks included.
-    let fault = out.faults.label();
-    ControlOutput {
-        gf: [
-            f(out.command.thrust),
-            f(out.command.torque.x),
-            f(out.command.torque.y),
-            f(out.command.torque.z),
-        ],
-        acceleration_cmd: f3(&out.outer.acceleration),
-        attitude_ref: [f(r.roll), f(r.pitch), f(r.yaw)],
-        attitude_rate_ref: [f(r.roll_rate), f(r.pitch_rate), f(r.yaw_rate)],
-        sliding_surface: f3(&out.attitude.sliding_surface),
-        switching_gain: f3(&out.attitude.effective_gain),
-        qp_status,
-        qp_iterations,
-        solver,
-        fault,
-    }
-}
-
-/// Seeded zero-mean Gaussian measurement noise.
-#[derive(Debug)]
-struct SensorNoise {
-    config: SensorNoiseConfig,
-    rng: ChaCha8Rng,
-}
-
-impl SensorNoise {
-    fn new(config: SensorNoiseConfig, seed: u64) -> Self {
-        Self {
-            config,
-            rng: ChaCha8Rng::seed_from_u64(seed),
-        }
-    }
-
-    /// Uniform in (0, 1].
-    fn uniform(&mut self) -> f64 {
-        ((self.rng.next_u64() >> 11) as f64 + 1.0) * (1.0 / (1u64 << 53) as f64)
-    }
-
-    /// Standard normal (Box–Muller).
-    fn normal(&mut self) -> f64 {
-        let (u1, u2) = (self.uniform(), self.uniform());
-        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-    }
-
-    fn vector(&mut self, std: f64) -> Vector3<f64> {
-        Vector3::new(self.normal(), self.normal(), self.normal()) * std
-    }
-
-    fn measure(&mut self, truth: &State<f64>) -> State<f64> {
-        if !self.config.enabled {
-            return *truth;
-        }
-        let c = self.config;
-        State {
-            position: truth.position + self.vector(c.position_std),
-            velocity: truth.velocity + self.vector(c.velocity_std),
-            attitude: truth.attitude + self.vector(c.attitude_std_deg.to_radians()),
-            body_rate: truth.body_rate + self.vector(c.rate_std_deg.to_radians()),
-        }
-    }
-}
-
-fn arr3(v: &Vector3<f64>) -> [f64; 3] {
-    [v.x, v.y, v.z]
-}
-
-/// Tilt of the body z axis from vertical for Z-Y-X Euler angles: acos(cos φ cos θ), deg.
-fn tilt_deg(attitude: &Vector3<f64>) -> f64 {
-    (attitude.x.cos() * attitude.y.cos())
-        .clamp(-1.0, 1.0)
-        .acos()
-        .to_degrees()
-}
-
-/// The closed loop around any per-inner-tick control law.
+/// The closed loop around any per-inner-tick control law: the [`Engine`] of the scenario,
+/// with every `log_period` recorded as a [`Sample`] and the [`RunSummary`] kept over the
+/// run.
 pub(crate) fn simulate<F>(
     scenario: &Scenario,
     controller: ControllerKind,
@@ -459,44 +187,10 @@ pub(crate) fn simulate<F>(
 where
     F: FnMut(&ControlInput<'_>) -> ControlOutput,
 {
-    scenario.validate()?;
-    let trajectory = scenario.reference.trajectory()?;
-    let plant = Quadrotor::new(scenario.plant_vehicle()).map_err(SimError::Plant)?;
-    let mut actuators =
-        Actuators::new(plant.vehicle(), scenario.actuator).map_err(SimError::Plant)?;
-    let mut schedule = DisturbanceSchedule::<f64, MAX_PULSES>::new();
-    for pulse in &scenario.disturbances {
-        schedule.push(pulse.to_plant()).map_err(SimError::Plant)?;
-    }
-    let mut noise = SensorNoise::new(scenario.sensor_noise, scenario.seed);
-    // Measurement latency in whole inner ticks: the controller gets the oldest of the last
-    // `latency_ticks + 1` measurements (the first one until the buffer has filled).
-    let latency_ticks =
-        (scenario.sensor_noise.latency * scenario.rates.inner_rate).round() as usize;
-    let mut delayed: VecDeque<State<f64>> = VecDeque::with_capacity(latency_ticks + 1);
-    // GF's thrust is relative to hover, U_T = m g + U_z (eq. 5), and the controller's m may
-    // differ from the plant's (`plant.mass_scale`). The physical total thrust is what
-    // carries over, so U_z is re-referenced to the plant's hover at the plant boundary;
-    // everything logged stays relative to the controller's hover.
-    let hover_offset = GeneralizedInput::from_array([
-        (scenario.vehicle.mass - plant.vehicle().mass) * scenario.vehicle.gravity,
-        0.0,
-        0.0,
-        0.0,
-    ]);
-
-    let rates = &scenario.rates;
-    let dt = rates.plant_step;
-    let steps = scenario.plant_steps();
-    let per_inner = rates.plant_steps_per_inner();
-    let per_outer = rates.inner_ticks_per_outer();
-    let per_log = rates.plant_steps_per_log();
-
-    let start = trajectory.sample(0.0);
-    let mut state = State::hover_at(Vector3::from(start.position));
-    let mut preview = vec![ReferenceSample::default(); PAPER_HORIZON];
+    let mut engine = Engine::for_scenario(scenario)?;
+    let per_log = scenario.rates.plant_steps_per_log();
     let mut output = ControlOutput::default();
-    let mut samples = Vec::with_capacity(steps / per_log + 1);
+    let mut samples = Vec::with_capacity(engine.steps() / per_log + 1);
     let mut summary = RunSummary {
         completed: false,
         end_time: 0.0,
@@ -516,23 +210,21 @@ where
     let (mut torque_variation, mut sign_changes) = (0.0_f64, 0u64);
     let mut previous: Option<ControlOutput> = None;
 
-    for k in 0..=steps {
-        let t = k as f64 * dt;
-        if k.is_multiple_of(per_inner) {
-            if (k / per_inner).is_multiple_of(per_outer) {
-                trajectory.preview_into(t, rates.outer_period, &mut preview);
+    for k in 0.. {
+        let step = engine.step(|input| {
+            output = control(input);
+            GeneralizedInput::from_array(output.gf)
+        });
+        let step = match step {
+            Ok(step) => step,
+            Err(failure) => {
+                summary.failure = Some(failure.reason);
+                break;
             }
-            let fresh = noise.measure(&state);
-            delayed.push_back(fresh);
-            let measured = if delayed.len() > latency_ticks {
-                delayed.pop_front().unwrap_or(fresh)
-            } else {
-                delayed.front().copied().unwrap_or(fresh)
-            };
-            output = control(&ControlInput {
-                measured: &measured,
-                preview: &preview,
-            });
+        };
+        let record = &step.record;
+        let t = record.time;
+        if record.inner_tick {
             summary.inner_ticks += 1;
             if output.fault != "none" {
                 summary.fault_ticks += 1;
@@ -551,47 +243,40 @@ where
             }
             previous = Some(output);
         }
-        let disturbance = schedule.at(t);
-        let command = GeneralizedInput::from_array(output.gf) + hover_offset;
-        let actuated = match actuators.step(&command, dt) {
-            Ok(a) => a,
-            Err(e) => {
-                summary.failure = Some(format!("actuators at t = {t:.3} s: {e}"));
-                break;
-            }
-        };
-        if !actuated.saturation.is_empty() {
+        if !record.saturation.is_empty() {
             summary.saturated_steps += 1;
         }
-        let applied = actuated.applied + disturbance;
-        let applied_logged = applied - hover_offset;
         summary.end_time = t;
-        if k.is_multiple_of(per_log) {
-            let reference = trajectory.sample(t);
+        if k % per_log == 0 {
+            let state = &record.state;
+            let reference = engine.reference().sample(t);
             let error = (state.position - Vector3::from(reference.position)).norm();
             summary.max_position_error = summary.max_position_error.max(error);
             summary.max_tilt_deg = summary.max_tilt_deg.max(tilt_deg(&state.attitude));
             samples.push(Sample {
                 time: t,
-                position: arr3(&state.position),
-                velocity: arr3(&state.velocity),
-                attitude: arr3(&state.attitude),
-                body_rate: arr3(&state.body_rate),
+                position: state.position.into(),
+                velocity: state.velocity.into(),
+                attitude: state.attitude.into(),
+                body_rate: state.body_rate.into(),
                 position_ref: reference.position,
                 velocity_ref: reference.velocity,
                 control: output,
-                disturbance: disturbance.to_array(),
-                applied: applied_logged.to_array(),
-                rotor_saturation: actuated.saturation.bits(),
+                disturbance: record.disturbance.to_array(),
+                applied: record.applied.to_array(),
+                rotor_saturation: record.saturation.bits(),
             });
         }
-        if k == steps {
-            summary.completed = true;
-            break;
-        }
-        if let Err(e) = plant.step(&mut state, &applied, dt) {
-            summary.failure = Some(format!("plant at t = {t:.3} s: {e}"));
-            break;
+        match step.end {
+            None => {}
+            Some(End::Completed) => {
+                summary.completed = true;
+                break;
+            }
+            Some(End::Failed(reason)) => {
+                summary.failure = Some(reason);
+                break;
+            }
         }
     }
     if summary.end_time > 0.0 {
@@ -615,20 +300,6 @@ where
         metrics,
         summary,
     })
-}
-
-impl Sample {
-    /// The part of the sample the metrics use: roll/pitch against the attitude reference
-    /// φ_d, θ_d the flatness mapping produced (what the inner loop tracks, Fig. 2).
-    pub fn metric_sample(&self) -> MetricSample {
-        MetricSample {
-            time: self.time,
-            position: self.position,
-            position_ref: self.position_ref,
-            roll_pitch: [self.attitude[0], self.attitude[1]],
-            roll_pitch_ref: [self.control.attitude_ref[0], self.control.attitude_ref[1]],
-        }
-    }
 }
 
 #[cfg(test)]
@@ -877,28 +548,6 @@ pub(crate) mod tests {
         assert!(!r.summary.in_control);
         assert!(r.summary.failure.is_some());
         assert!(r.summary.end_time < 10.0);
-    }
-
-    #[test]
-    fn noise_is_zero_mean_with_the_given_spread() {
-        let config = SensorNoiseConfig {
-            enabled: true,
-            position_std: 0.5,
-            ..SensorNoiseConfig::default()
-        };
-        let mut n = SensorNoise::new(config, 7);
-        let truth = State::hover_at(Vector3::new(1.0, 2.0, 3.0));
-        let count = 20_000;
-        let (mut sum, mut sq) = (0.0, 0.0);
-        for _ in 0..count {
-            let e = n.measure(&truth).position.x - 1.0;
-            sum += e;
-            sq += e * e;
-        }
-        let mean = sum / count as f64;
-        let std = (sq / count as f64 - mean * mean).sqrt();
-        assert!(mean.abs() < 0.02, "{mean}");
-        assert!((std - 0.5).abs() < 0.02, "{std}");
     }
 
     #[test]

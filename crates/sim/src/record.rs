@@ -1,0 +1,185 @@
+//! The simulator's typed records: what one logged instant holds ([`Sample`]), what the
+//! cascade produced on an inner tick ([`ControlOutput`]), and how a whole run went
+//! ([`RunSummary`]). The engine produces them, the reports (CSV, JSON, Markdown, figures)
+//! read them.
+
+use kestrel::TickOutput;
+use kestrel::kestrel_qp::{SolverKind, Status};
+use nalgebra::{RealField, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::metrics::MetricSample;
+
+/// One logged instant. Angles in rad, rates in rad/s, GF entries in N and N m.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sample {
+    /// Time, s.
+    pub time: f64,
+    /// True position p, m.
+    pub position: [f64; 3],
+    /// True velocity v, m/s.
+    pub velocity: [f64; 3],
+    /// True Euler attitude η = [φ θ ψ], rad.
+    pub attitude: [f64; 3],
+    /// True body rate ω = [p q r], rad/s.
+    pub body_rate: [f64; 3],
+    /// Position reference p^r at this time, m.
+    pub position_ref: [f64; 3],
+    /// Velocity reference v^r at this time, m/s.
+    pub velocity_ref: [f64; 3],
+    /// What the controller last produced (held since its last inner tick).
+    pub control: ControlOutput,
+    /// Generalized-input disturbance dGF of eq. (33).
+    pub disturbance: [f64; 4],
+    /// GF reaching the plant: actuator output plus dGF (U_z relative to the controller's
+    /// hover thrust, like the command).
+    pub applied: [f64; 4],
+    /// Rotor saturation bitmask of the actuator model (0 when off).
+    pub rotor_saturation: u8,
+}
+
+/// What the cascade produces in one inner tick, as the simulator records it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlOutput {
+    /// Commanded GF = [U_z τ_φ τ_θ τ_ψ], eq. (7), N and N m.
+    pub gf: [f64; 4],
+    /// MPC acceleration command a_c, m/s² (held between outer ticks).
+    pub acceleration_cmd: [f64; 3],
+    /// Attitude reference [φ_d θ_d ψ_d] of eq. (6), rad.
+    pub attitude_ref: [f64; 3],
+    /// Euler-rate reference [φ̇_d θ̇_d ψ̇_d] of eq. (6), rad/s.
+    pub attitude_rate_ref: [f64; 3],
+    /// Sliding surface s, eq. (16), rad/s.
+    pub sliding_surface: [f64; 3],
+    /// Effective switching gain K_eff,i = K_2,i + γ̂_i, eq. (19), rad/s².
+    pub switching_gain: [f64; 3],
+    /// QP outcome of the last outer tick.
+    pub qp_status: &'static str,
+    /// Iterations of the last QP solve.
+    pub qp_iterations: u32,
+    /// Which solver answered the last QP.
+    pub solver: &'static str,
+    /// Fault reported this tick (`none` when healthy).
+    pub fault: &'static str,
+}
+
+impl Default for ControlOutput {
+    fn default() -> Self {
+        Self {
+            gf: [0.0; 4],
+            acceleration_cmd: [0.0; 3],
+            attitude_ref: [0.0; 3],
+            attitude_rate_ref: [0.0; 3],
+            sliding_surface: [0.0; 3],
+            switching_gain: [0.0; 3],
+            qp_status: "none",
+            qp_iterations: 0,
+            solver: "none",
+            fault: "none",
+        }
+    }
+}
+
+/// How the run went, beyond the windowed metrics.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunSummary {
+    /// The run reached the scenario's duration.
+    pub completed: bool,
+    /// Simulated time reached, s.
+    pub end_time: f64,
+    /// Why the run stopped early (plant error), if it did.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub failure: Option<String>,
+    /// Largest ‖p − p^r‖ over the whole run (logged samples), m.
+    pub max_position_error: f64,
+    /// Largest tilt (angle of the body z axis from vertical) over the whole run, deg.
+    pub max_tilt_deg: f64,
+    /// Position error stayed under [`LOSS_OF_CONTROL_POSITION_ERROR`](crate::run::LOSS_OF_CONTROL_POSITION_ERROR) and tilt under
+    /// [`LOSS_OF_CONTROL_TILT_DEG`](crate::run::LOSS_OF_CONTROL_TILT_DEG) throughout, and the run completed.
+    pub in_control: bool,
+    /// Largest roll–pitch torque effort ‖[τ_φ τ_θ]‖ commanded, N m.
+    pub max_roll_pitch_torque: f64,
+    /// Inner ticks run.
+    pub inner_ticks: u64,
+    /// Inner ticks whose output reported a fault.
+    pub fault_ticks: u64,
+    /// Largest QP iteration count seen.
+    pub max_qp_iterations: u32,
+    /// Plant steps with at least one rotor at a thrust limit.
+    pub saturated_steps: u64,
+    /// Switching activity of the attitude loop: total variation of the commanded roll and
+    /// pitch torques over the inner ticks, Σ_k (|Δτ_φ,k| + |Δτ_θ,k|), per second of
+    /// simulated time, N m/s.
+    #[serde(default)]
+    pub torque_variation_rate: f64,
+    /// Switching activity of the attitude loop: sign changes of sat_φ(s_φ) and sat_φ(s_θ)
+    /// (i.e. of s_φ and s_θ) between consecutive inner ticks, both axes summed, per second of
+    /// simulated time, 1/s.
+    #[serde(default)]
+    pub surface_sign_changes_rate: f64,
+}
+
+/// T → f64 (exact for f32 and f64).
+pub(crate) fn f<T: RealField + Copy>(x: T) -> f64 {
+    nalgebra::try_convert::<T, f64>(x).unwrap_or(f64::NAN)
+}
+
+fn f3<T: RealField + Copy>(v: &Vector3<T>) -> [f64; 3] {
+    [f(v.x), f(v.y), f(v.z)]
+}
+
+/// The record of one tick of the cascade.
+pub(crate) fn control_output<T: RealField + Copy>(out: &TickOutput<T>) -> ControlOutput {
+    let r = &out.outer.reference;
+    let (qp_status, qp_iterations, solver) = match &out.outer.mpc {
+        Some(d) => (
+            match d.status {
+                Status::Optimal => "optimal",
+                Status::MaxIterations => "max_iterations",
+                Status::PrimalInfeasible => "primal_infeasible",
+                Status::NumericalError => "numerical_error",
+                _ => "other",
+            },
+            u32::try_from(d.iterations).unwrap_or(u32::MAX),
+            match d.solver {
+                SolverKind::ActiveSet => "active_set",
+                SolverKind::Admm => "admm",
+                _ => "other",
+            },
+        ),
+        None => ("fault", 0, "none"),
+    };
+    // Every stage's fault, the input plausibility checks included.
+    let fault = out.faults.label();
+    ControlOutput {
+        gf: [
+            f(out.command.thrust),
+            f(out.command.torque.x),
+            f(out.command.torque.y),
+            f(out.command.torque.z),
+        ],
+        acceleration_cmd: f3(&out.outer.acceleration),
+        attitude_ref: [f(r.roll), f(r.pitch), f(r.yaw)],
+        attitude_rate_ref: [f(r.roll_rate), f(r.pitch_rate), f(r.yaw_rate)],
+        sliding_surface: f3(&out.attitude.sliding_surface),
+        switching_gain: f3(&out.attitude.effective_gain),
+        qp_status,
+        qp_iterations,
+        solver,
+        fault,
+    }
+}
+
+impl Sample {
+    /// The part of the sample the metrics use: roll/pitch against the attitude reference
+    /// φ_d, θ_d the flatness mapping produced (what the inner loop tracks, Fig. 2).
+    pub fn metric_sample(&self) -> MetricSample {
+        MetricSample {
+            time: self.time,
+            position: self.position,
+            position_ref: self.position_ref,
+            roll_pitch: [self.attitude[0], self.attitude[1]],
+            roll_pitch_ref: [self.control.attitude_ref[0], self.control.attitude_ref[1]],
+        }
+    }
+}
