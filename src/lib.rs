@@ -63,12 +63,22 @@
 #![deny(missing_docs)]
 
 use kestrel_asmc::{AsmcDiagnostics, AttitudeController};
-use kestrel_mpc::{Flatness, FlatnessSettings, MpcError};
+use kestrel_mpc::{DisturbanceEstimator, Flatness, FlatnessSettings, MpcError};
+
+/// What [`FlightController::validated_parts`] builds: the flatness mapping, the attitude
+/// controller and the estimator (when on).
+type ValidatedParts<T> = (
+    Flatness<T>,
+    AttitudeController<T>,
+    Option<DisturbanceEstimator<T>>,
+    Option<(Mixer<T>, T, T)>,
+    Option<Predictor<T>>,
+);
 use nalgebra::{RealField, Vector3};
 
 pub use kestrel_asmc;
 pub use kestrel_core;
-pub use kestrel_core::{GeneralizedInput, Mixer, State, Vehicle};
+pub use kestrel_core::{Allocation, AllocationLimits, GeneralizedInput, Mixer, State, Vehicle};
 pub use kestrel_mpc;
 pub use kestrel_mpc::{AttitudeReference as ThrustAttitudeReference, ReferencePreview};
 pub use kestrel_qp;
@@ -78,8 +88,9 @@ mod input;
 mod loops;
 mod settings;
 pub use input::{Faults, InputBound, InputBounds, InputFault, Reference};
+use loops::Predictor;
 pub use loops::{InnerLoop, InnerOutput, OuterDiagnostics, OuterLoop, OuterOutput, Setpoint};
-pub use settings::{CascadeError, CascadeSettings, ControllerKind};
+pub use settings::{CascadeError, CascadeSettings, ControllerKind, Delays, RotorAllocation};
 
 /// The paper's horizon, `N = 20`.
 pub const PAPER_HORIZON: usize = kestrel_mpc::PAPER_HORIZON;
@@ -93,6 +104,9 @@ pub struct TickOutput<T: RealField + Copy> {
     /// The generalized input to apply, eq. (7): `U_z` (N, hover-relative) and the body
     /// torques (N m).
     pub command: GeneralizedInput<T>,
+    /// The four rotor thrusts of `command` and what was given up, when the cascade
+    /// allocates ([`RotorAllocation`]).
+    pub rotors: Option<kestrel_core::Allocation<T>>,
     /// Whether the outer loop ran on this tick.
     pub outer_ran: bool,
     /// The outer loop's current (held) decision.
@@ -193,7 +207,7 @@ impl<T: RealField + Copy, const HORIZON: usize> FlightController<T, HORIZON> {
     /// [`CascadeError::InconsistentLimits`], [`CascadeError::Attitude`], in this order.
     pub fn unconfigured(settings: &CascadeSettings<T>) -> Result<Self, CascadeError> {
         match Self::validated_parts(settings) {
-            Ok((flatness, attitude)) => Ok(Self::placeholder(settings, flatness, attitude)),
+            Ok(parts) => Ok(Self::placeholder(settings, parts)),
             Err(error) => Err(error),
         }
     }
@@ -210,24 +224,25 @@ impl<T: RealField + Copy, const HORIZON: usize> FlightController<T, HORIZON> {
     /// MPC holds no QP: every outer tick reports [`Faults::mpc`] and applies the MPC's
     /// safe acceleration until a `reinit` succeeds; the rest of the controller is unchanged.
     pub fn reinit(&mut self, settings: &CascadeSettings<T>) -> Result<(), CascadeError> {
-        let (flatness, attitude) = Self::validated_parts(settings)?;
+        let (flatness, attitude, estimator, rotors, predictor) = Self::validated_parts(settings)?;
         let outer = &mut self.outer;
         outer
             .mpc
             .reinit(settings.mpc, settings.qp)
             .map_err(CascadeError::Mpc)?;
         outer.flatness = flatness;
+        outer.estimator = estimator;
+        outer.latency = settings.delays.latency;
         outer.last_acceleration = Vector3::zeros();
-        outer.decision = OuterDiagnostics {
-            acceleration: Vector3::zeros(),
-            reference: flatness.hover(T::zero()),
-            mpc: None,
-        };
+        outer.applied = Vector3::zeros();
+        outer.decision = OuterDiagnostics::hover(flatness.hover(T::zero()));
         outer.faults = Faults::default();
         self.inner = InnerLoop {
             attitude,
             period: settings.inner_period(),
             input_bounds: self.input_bounds,
+            rotors,
+            predictor,
         };
         self.inner_ticks_per_outer = settings.inner_ticks_per_outer;
         self.phase = 0;
@@ -235,9 +250,7 @@ impl<T: RealField + Copy, const HORIZON: usize> FlightController<T, HORIZON> {
     }
 
     /// The checks of [`Self::new`] that need no condensing, and the small parts they build.
-    fn validated_parts(
-        settings: &CascadeSettings<T>,
-    ) -> Result<(Flatness<T>, AttitudeController<T>), CascadeError> {
+    fn validated_parts(settings: &CascadeSettings<T>) -> Result<ValidatedParts<T>, CascadeError> {
         if settings.inner_ticks_per_outer == 0 {
             return Err(CascadeError::ZeroInnerTicks);
         }
@@ -266,7 +279,35 @@ impl<T: RealField + Copy, const HORIZON: usize> FlightController<T, HORIZON> {
         }
         let attitude = AttitudeController::new(settings.attitude, settings.vehicle.inertia)
             .map_err(CascadeError::Attitude)?;
-        Ok((flatness, attitude))
+        let estimator = if settings.estimator.enabled {
+            Some(
+                DisturbanceEstimator::new(&settings.estimator, settings.mpc.sample_time)
+                    .map_err(CascadeError::Estimator)?,
+            )
+        } else {
+            None
+        };
+        let rotors = if settings.rotors.enabled {
+            settings.rotors.validate(hover_thrust)?;
+            let mixer =
+                Mixer::new(&settings.vehicle).map_err(|_| CascadeError::InvalidRotorLimits)?;
+            Some((
+                mixer,
+                settings.rotors.thrust_min,
+                settings.rotors.thrust_max,
+            ))
+        } else {
+            None
+        };
+        settings.delays.validate(settings.mpc.sample_time)?;
+        let predictor = (!settings.delays.is_none()).then(|| {
+            Predictor::new(
+                &settings.delays,
+                settings.inner_period(),
+                &settings.vehicle.inertia,
+            )
+        });
+        Ok((flatness, attitude, estimator, rotors, predictor))
     }
 
     /// The controller with validated small parts and an MPC without a QP
@@ -276,20 +317,18 @@ impl<T: RealField + Copy, const HORIZON: usize> FlightController<T, HORIZON> {
     #[inline(never)]
     fn placeholder(
         settings: &CascadeSettings<T>,
-        flatness: Flatness<T>,
-        attitude: AttitudeController<T>,
+        (flatness, attitude, estimator, rotors, predictor): ValidatedParts<T>,
     ) -> Self {
         let hover = flatness.hover(T::zero());
         Self {
             outer: OuterLoop {
                 mpc: kestrel_mpc::Mpc::unconfigured(settings.mpc),
                 flatness,
+                estimator,
                 last_acceleration: Vector3::zeros(),
-                decision: OuterDiagnostics {
-                    acceleration: Vector3::zeros(),
-                    reference: hover,
-                    mpc: None,
-                },
+                applied: Vector3::zeros(),
+                latency: settings.delays.latency,
+                decision: OuterDiagnostics::hover(hover),
                 faults: Faults::default(),
                 input_bounds: InputBounds::default(),
             },
@@ -297,6 +336,8 @@ impl<T: RealField + Copy, const HORIZON: usize> FlightController<T, HORIZON> {
                 attitude,
                 period: settings.inner_period(),
                 input_bounds: InputBounds::default(),
+                rotors,
+                predictor,
             },
             inner_ticks_per_outer: settings.inner_ticks_per_outer,
             phase: 0,
@@ -435,6 +476,7 @@ impl<T: RealField + Copy, const HORIZON: usize> FlightController<T, HORIZON> {
         }
         TickOutput {
             command: inner.command,
+            rotors: inner.rotors,
             outer_ran,
             outer: self.outer.decision,
             attitude: inner.attitude,

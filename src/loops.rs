@@ -11,8 +11,12 @@
 //! turn; split use gives the same commands bit for bit (tested).
 
 use kestrel_asmc::{AsmcDiagnostics, AttitudeController};
-use kestrel_mpc::{Flatness, Mpc, MpcDiagnostics, TranslationalState, WarmStart};
+use kestrel_mpc::{
+    DisturbanceEstimator, Flatness, Mpc, MpcDiagnostics, TranslationalState, WarmStart,
+};
 use nalgebra::{RealField, Vector3};
+
+use kestrel_core::{Allocation, Mixer};
 
 use crate::{CascadeError, Faults, GeneralizedInput, InputBounds, InputFault, Reference, State};
 
@@ -31,6 +35,21 @@ pub struct OuterDiagnostics<T> {
     /// QP diagnostics of the last successful MPC solve on this outer tick, `None` when the
     /// MPC faulted.
     pub mpc: Option<MpcDiagnostics<T>>,
+    /// The disturbance estimate `d̂` the flatness command `a_c − d̂` compensated, m/s²
+    /// (zero without the estimator).
+    pub disturbance: Vector3<T>,
+}
+
+impl<T: RealField + Copy> OuterDiagnostics<T> {
+    /// The decision before the first tick: hover, no MPC solve, no disturbance.
+    pub(crate) fn hover(reference: Setpoint<T>) -> Self {
+        Self {
+            acceleration: Vector3::zeros(),
+            reference,
+            mpc: None,
+            disturbance: Vector3::zeros(),
+        }
+    }
 }
 
 /// The result of one outer tick.
@@ -46,8 +65,12 @@ pub struct OuterOutput<T> {
 /// The result of one inner tick.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct InnerOutput<T: RealField + Copy> {
-    /// The generalized input to apply, eq. (7): the setpoint's `U_z` and the torque.
+    /// The generalized input to apply, eq. (7): the setpoint's `U_z` and the torque, or,
+    /// with rotor allocation on, what the allocated rotor thrusts produce.
     pub command: GeneralizedInput<T>,
+    /// The rotor allocation of `command`, when the cascade allocates
+    /// ([`RotorAllocation`](crate::RotorAllocation)).
+    pub rotors: Option<Allocation<T>>,
     /// Attitude-loop diagnostics: `s`, `K_eff`, torque before and after limiting.
     pub attitude: AsmcDiagnostics<T>,
     /// Faults of the inner loop: `input` (attitude or body rate beyond [`InputBounds`])
@@ -64,8 +87,15 @@ pub struct InnerOutput<T: RealField + Copy> {
 pub struct OuterLoop<T: RealField + Copy, const HORIZON: usize> {
     pub(crate) mpc: Mpc<T, HORIZON>,
     pub(crate) flatness: Flatness<T>,
+    /// The offset-free estimator (off in the paper's design).
+    pub(crate) estimator: Option<DisturbanceEstimator<T>>,
     /// The acceleration last sent on, for the Δu₀ term of eq. (10).
     pub(crate) last_acceleration: Vector3<T>,
+    /// The acceleration the last flatness output asks for (after its limits): the input of
+    /// the estimator's prediction.
+    pub(crate) applied: Vector3<T>,
+    /// The measurement latency the estimator's state is moved forward over, s.
+    pub(crate) latency: T,
     pub(crate) decision: OuterDiagnostics<T>,
     pub(crate) faults: Faults,
     pub(crate) input_bounds: InputBounds<T>,
@@ -156,22 +186,33 @@ impl<T: RealField + Copy, const HORIZON: usize> OuterLoop<T, HORIZON> {
         self.mpc.set_warm_start(policy);
     }
 
-    /// Forgets the warm start, the rate filter and the held decision (back to hover).
+    /// The offset-free estimator, when the settings turn it on.
+    pub fn estimator(&self) -> Option<&DisturbanceEstimator<T>> {
+        self.estimator.as_ref()
+    }
+
+    /// Forgets the warm start, the rate filter, the estimate and the held decision (back
+    /// to hover).
     pub fn reset(&mut self) {
         self.mpc.reset();
         self.flatness.reset();
+        if let Some(estimator) = &mut self.estimator {
+            estimator.reset();
+        }
         self.last_acceleration = Vector3::zeros();
-        self.decision = OuterDiagnostics {
-            acceleration: Vector3::zeros(),
-            reference: self.flatness.hover(T::zero()),
-            mpc: None,
-        };
+        self.applied = Vector3::zeros();
+        self.decision = OuterDiagnostics::hover(self.flatness.hover(T::zero()));
         self.faults = Faults::default();
     }
 
-    /// The outer loop: MPC, then flatness. `rejected` names a finite but implausible
-    /// translational measurement or reference, for which the MPC is not run: its safe
-    /// acceleration is applied (warm start dropped), at the previous yaw reference.
+    /// The outer loop: estimator (when on), MPC, then flatness. `rejected` names a finite
+    /// but implausible translational measurement or reference, for which neither the
+    /// estimator nor the MPC is run: the MPC's safe acceleration is applied (warm start
+    /// dropped), at the previous yaw reference.
+    ///
+    /// With the estimator, the MPC plans from the filtered state predicted over the
+    /// measurement latency, and the flatness mapping is asked for `a_c − d̂`; a measurement
+    /// the estimator cannot use (not finite) goes to the MPC as is, which reports it.
     pub(crate) fn run(
         &mut self,
         measured: &State<T>,
@@ -182,16 +223,29 @@ impl<T: RealField + Copy, const HORIZON: usize> OuterLoop<T, HORIZON> {
             input: rejected,
             ..Faults::default()
         };
+        let raw = TranslationalState::new(measured.position, measured.velocity);
+        let (planning, disturbance) = match &mut self.estimator {
+            Some(estimator) => {
+                let used = rejected.is_none()
+                    && estimator.update(&measured.position, &measured.velocity, &self.applied);
+                let planning = if used {
+                    estimator.predicted(&self.applied, self.latency)
+                } else {
+                    raw
+                };
+                (planning, Some(estimator.disturbance()))
+            }
+            None => (raw, None),
+        };
         let (acceleration, diagnostics, yaw, yaw_rate) = if rejected.is_some() {
             self.mpc.reset();
             let yaw = self.decision.reference.yaw;
             (self.mpc.safe_acceleration(), None, yaw, T::zero())
         } else {
-            let translational = TranslationalState::new(measured.position, measured.velocity);
             let (acceleration, diagnostics) =
                 match self
                     .mpc
-                    .step(&translational, &self.last_acceleration, &reference.preview)
+                    .step(&planning, &self.last_acceleration, &reference.preview)
                 {
                     Ok(out) => (out.acceleration, Some(out.diagnostics)),
                     Err(fault) => {
@@ -202,17 +256,23 @@ impl<T: RealField + Copy, const HORIZON: usize> OuterLoop<T, HORIZON> {
             (acceleration, diagnostics, reference.yaw, reference.yaw_rate)
         };
         self.last_acceleration = acceleration;
-        let thrust_attitude = match self.flatness.map(&acceleration, yaw, yaw_rate) {
+        let command = match disturbance {
+            Some(d) => acceleration - d,
+            None => acceleration,
+        };
+        let thrust_attitude = match self.flatness.map(&command, yaw, yaw_rate) {
             Ok(r) => r,
             Err(fault) => {
                 faults.flatness = Some(fault.error);
                 fault.safe_reference
             }
         };
+        self.applied = thrust_attitude.achieved_acceleration;
         self.decision = OuterDiagnostics {
             acceleration,
             reference: thrust_attitude,
             mpc: diagnostics,
+            disturbance: disturbance.unwrap_or_else(Vector3::zeros),
         };
         self.faults = faults;
     }
@@ -227,6 +287,73 @@ pub struct InnerLoop<T: RealField + Copy> {
     pub(crate) attitude: AttitudeController<T>,
     pub(crate) period: T,
     pub(crate) input_bounds: InputBounds<T>,
+    /// The controller-side rotor allocation: the mixer and the rotor range, N.
+    pub(crate) rotors: Option<(Mixer<T>, T, T)>,
+    /// The latency and motor-lag prediction of the measured attitude and rate.
+    pub(crate) predictor: Option<Predictor<T>>,
+}
+
+/// The inner loop's compensation of [`Delays`](crate::Delays): the torque the rotors
+/// produce, modelled as the command through the motor lag, and the measurement moved
+/// forward over the latency with it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Predictor<T: RealField + Copy> {
+    latency: T,
+    /// `1 − e^{−dt/τ_m}` per inner tick (1 without a lag).
+    blend: T,
+    inverse_inertia: Vector3<T>,
+    /// The torque the rotors are producing now (model), N m.
+    torque: Vector3<T>,
+}
+
+impl<T: RealField + Copy> Predictor<T> {
+    /// The predictor for `delays` at inner period `dt` and inertia `inertia` (validated).
+    pub(crate) fn new(delays: &crate::Delays<T>, dt: T, inertia: &Vector3<T>) -> Self {
+        let blend = if delays.motor_time_constant > T::zero() {
+            T::one() - (-dt / delays.motor_time_constant).exp()
+        } else {
+            T::one()
+        };
+        Self {
+            latency: delays.latency,
+            blend,
+            inverse_inertia: inertia.map(|j| T::one() / j),
+            torque: Vector3::zeros(),
+        }
+    }
+
+    /// The measured attitude and rate moved forward over the latency:
+    /// `ω + J⁻¹ τ̂ L`, and `η + T(η) ω̄ L` with the mean rate `ω̄` over the interval
+    /// (eq. 3). Unchanged when the measurement or the prediction is not usable (the
+    /// attitude law then reports the measurement as it is).
+    fn predict(&self, measured: &State<T>) -> State<T> {
+        let l = self.latency;
+        if l == T::zero() {
+            return *measured;
+        }
+        let rate = measured.body_rate + self.torque.component_mul(&self.inverse_inertia) * l;
+        let mean = (measured.body_rate + rate) * nalgebra::convert::<f64, T>(0.5);
+        let Ok(map) = kestrel_core::euler_rate_map(&measured.attitude) else {
+            return *measured;
+        };
+        let attitude = measured.attitude + map * mean * l;
+        let finite = |v: &Vector3<T>| v.iter().all(|x| x.is_finite());
+        if !(finite(&rate) && finite(&attitude)) {
+            return *measured;
+        }
+        State {
+            body_rate: rate,
+            attitude,
+            ..*measured
+        }
+    }
+
+    /// One inner tick of the motor model with the torque just commanded.
+    fn advance(&mut self, command: &Vector3<T>) {
+        if command.iter().all(|x| x.is_finite()) {
+            self.torque += (command - self.torque) * self.blend;
+        }
+    }
 }
 
 impl<T: RealField + Copy> InnerLoop<T> {
@@ -271,18 +398,38 @@ impl<T: RealField + Copy> InnerLoop<T> {
         let inner = if rejected.is_some() {
             self.attitude.reject()
         } else {
+            let seen = match &self.predictor {
+                Some(p) => p.predict(measured),
+                None => *measured,
+            };
             self.attitude.step(
-                measured.attitude,
-                measured.body_rate,
+                seen.attitude,
+                seen.body_rate,
                 &attitude_reference,
                 self.period,
             )
         };
+        let requested = GeneralizedInput {
+            thrust: r.hover_relative_thrust,
+            torque: inner.torque,
+        };
+        let (command, rotors) = match &self.rotors {
+            Some((mixer, min, max)) => {
+                let allocation = mixer.allocate(&requested, *min, *max);
+                // An axis whose torque the rotors could not make does not adapt next tick.
+                let l = allocation.limits;
+                self.attitude
+                    .hold_adaptation([l.roll_pitch, l.roll_pitch, l.yaw]);
+                (allocation.achieved, Some(allocation))
+            }
+            None => (requested, None),
+        };
+        if let Some(p) = &mut self.predictor {
+            p.advance(&command.torque);
+        }
         InnerOutput {
-            command: GeneralizedInput {
-                thrust: r.hover_relative_thrust,
-                torque: inner.torque,
-            },
+            command,
+            rotors,
             attitude: inner.diagnostics,
             faults: Faults {
                 input: rejected,

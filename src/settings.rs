@@ -4,7 +4,9 @@
 use core::fmt;
 
 use kestrel_asmc::{AsmcError, AsmcSettings};
-use kestrel_mpc::{FlatnessError, FlatnessSettings, MpcError, MpcSettings};
+use kestrel_mpc::{
+    EstimatorError, EstimatorSettings, FlatnessError, FlatnessSettings, MpcError, MpcSettings,
+};
 use kestrel_qp::FallbackSettings;
 use nalgebra::RealField;
 
@@ -73,6 +75,137 @@ pub struct CascadeSettings<T: RealField + Copy> {
     /// time; firmware sizes them for its outer period (see `docs/firmware.md`).
     /// Default: [`kestrel_mpc::default_qp_settings`].
     pub qp: FallbackSettings<T>,
+    /// The offset-free estimator of the outer loop (`kestrel_mpc::estimator`): off by
+    /// default, as in the paper. Absent from a settings file: off.
+    #[cfg_attr(feature = "serde", serde(default = "EstimatorSettings::default"))]
+    pub estimator: EstimatorSettings<T>,
+    /// Rotor allocation on the controller side ([`RotorAllocation`]): off by default (the
+    /// cascade ends at the generalized input, as in the paper). Absent from a settings
+    /// file: off.
+    #[cfg_attr(feature = "serde", serde(default = "RotorAllocation::default"))]
+    pub rotors: RotorAllocation<T>,
+    /// The delays between the controller and the vehicle that the cascade compensates
+    /// ([`Delays`]): none by default (the paper's ideal loop). Absent from a settings
+    /// file: none.
+    #[cfg_attr(feature = "serde", serde(default = "Delays::default"))]
+    pub delays: Delays<T>,
+}
+
+/// The delays the cascade compensates by prediction. The outer loop moves its estimated
+/// translational state forward over `latency` (with the estimator on); the inner loop
+/// moves the measured attitude and body rate forward over `latency` with the torque the
+/// rotors are producing, modelled as the commanded torque through a first-order lag of
+/// `motor_time_constant`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(
+        deny_unknown_fields,
+        default,
+        bound(
+            serialize = "T: nalgebra::Scalar + serde::Serialize",
+            deserialize = "T: nalgebra::RealField + Copy + serde::Deserialize<'de>"
+        )
+    )
+)]
+pub struct Delays<T> {
+    /// Measurement latency, s, in `[0, T_s]`. Default 0 (no prediction).
+    pub latency: T,
+    /// Motor time constant τ_m of the rotors, s, ≥ 0. Default 0 (torque applied at once).
+    pub motor_time_constant: T,
+}
+
+impl<T: RealField + Copy> Default for Delays<T> {
+    fn default() -> Self {
+        Self {
+            latency: T::zero(),
+            motor_time_constant: T::zero(),
+        }
+    }
+}
+
+impl<T: RealField + Copy> Delays<T> {
+    /// `latency` in `[0, sample_time]` and `motor_time_constant` finite and ≥ 0.
+    ///
+    /// # Errors
+    /// [`CascadeError::InvalidDelays`].
+    pub fn validate(&self, sample_time: T) -> Result<(), CascadeError> {
+        let ok = self.latency.is_finite()
+            && self.latency >= T::zero()
+            && self.latency <= sample_time
+            && self.motor_time_constant.is_finite()
+            && self.motor_time_constant >= T::zero();
+        if ok {
+            Ok(())
+        } else {
+            Err(CascadeError::InvalidDelays)
+        }
+    }
+
+    /// `true` when there is nothing to compensate.
+    pub fn is_none(&self) -> bool {
+        self.latency == T::zero() && self.motor_time_constant == T::zero()
+    }
+}
+
+/// Rotor allocation inside the cascade: the inner loop turns its generalized input into
+/// four rotor thrusts within the rotors' range with the priority of
+/// [`Mixer::allocate`](kestrel_core::Mixer::allocate) (roll–pitch torque, then collective
+/// thrust, yaw last), outputs what those thrusts produce, and holds the adaptation of an
+/// axis whose torque it had to give up.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(
+        deny_unknown_fields,
+        default,
+        bound(
+            serialize = "T: nalgebra::Scalar + serde::Serialize",
+            deserialize = "T: nalgebra::RealField + Copy + serde::Deserialize<'de>"
+        )
+    )
+)]
+pub struct RotorAllocation<T> {
+    /// Allocate (and limit) on the controller side. Default `false`.
+    pub enabled: bool,
+    /// Smallest rotor thrust, N, ≥ 0. Default 0.
+    pub thrust_min: T,
+    /// Largest rotor thrust, N, > `thrust_min`. Default 9 (the QDrone2's rotors).
+    pub thrust_max: T,
+}
+
+impl<T: RealField + Copy> Default for RotorAllocation<T> {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            thrust_min: T::zero(),
+            thrust_max: nalgebra::convert(9.0),
+        }
+    }
+}
+
+impl<T: RealField + Copy> RotorAllocation<T> {
+    /// `thrust_min` finite and ≥ 0, `thrust_max` finite and above it, and four rotors at
+    /// `thrust_max` lift the vehicle's weight `hover_thrust`.
+    ///
+    /// # Errors
+    /// [`CascadeError::InvalidRotorLimits`].
+    pub fn validate(&self, hover_thrust: T) -> Result<(), CascadeError> {
+        let four: T = nalgebra::convert(4.0);
+        let ok = self.thrust_min.is_finite()
+            && self.thrust_max.is_finite()
+            && self.thrust_min >= T::zero()
+            && self.thrust_max > self.thrust_min
+            && four * self.thrust_min <= hover_thrust
+            && four * self.thrust_max >= hover_thrust;
+        if ok {
+            Ok(())
+        } else {
+            Err(CascadeError::InvalidRotorLimits)
+        }
+    }
 }
 
 impl<T: RealField + Copy> CascadeSettings<T> {
@@ -89,6 +222,9 @@ impl<T: RealField + Copy> CascadeSettings<T> {
             },
             inner_ticks_per_outer: 20,
             qp: kestrel_mpc::default_qp_settings(),
+            estimator: EstimatorSettings::default(),
+            rotors: RotorAllocation::default(),
+            delays: Delays::default(),
         }
     }
 
@@ -125,6 +261,14 @@ pub enum CascadeError {
     InconsistentLimits,
     /// An [`InputBounds`](crate::InputBounds) field is not finite and positive.
     InvalidInputBounds(InputBound),
+    /// The estimator settings are invalid.
+    Estimator(EstimatorError),
+    /// The rotor range of [`RotorAllocation`] is not `0 ≤ thrust_min < thrust_max`
+    /// (finite) with hover `m g` inside `[4 thrust_min, 4 thrust_max]`.
+    InvalidRotorLimits,
+    /// [`Delays::latency`] is not in `[0, T_s]` or the motor time constant is negative or
+    /// not finite.
+    InvalidDelays,
 }
 
 impl fmt::Display for CascadeError {
@@ -141,6 +285,15 @@ impl fmt::Display for CascadeError {
             Self::InvalidInputBounds(b) => {
                 write!(f, "input bound {} must be finite and positive", b.field())
             }
+            Self::Estimator(e) => write!(f, "{e}"),
+            Self::InvalidDelays => f.write_str(
+                "delays.latency must be finite and in [0, T_s], delays.motor_time_constant \
+                 finite and >= 0",
+            ),
+            Self::InvalidRotorLimits => f.write_str(
+                "rotors.thrust_min and rotors.thrust_max must be finite with \
+                 0 <= thrust_min < thrust_max and m g within [4 thrust_min, 4 thrust_max]",
+            ),
         }
     }
 }

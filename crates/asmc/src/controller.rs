@@ -88,6 +88,8 @@ pub struct AttitudeController<T: RealField + Copy> {
     inertia: Vector3<T>,
     inv_boundary_layer: Vector3<T>,
     estimates: AdaptiveEstimates<T>,
+    /// Axes whose adaptation the next step holds (see [`Self::hold_adaptation`]).
+    held: [bool; 3],
 }
 
 fn finite<T: RealField + Copy>(v: &Vector3<T>) -> bool {
@@ -107,6 +109,7 @@ impl<T: RealField + Copy> AttitudeController<T> {
             inertia,
             inv_boundary_layer: settings.boundary_layer.map(|phi| T::one() / phi),
             estimates: settings.adaptation.initial,
+            held: [false; 3],
         })
     }
 
@@ -135,6 +138,15 @@ impl<T: RealField + Copy> AttitudeController<T> {
     /// Restores the estimates to [`Adaptation::initial`](crate::Adaptation::initial).
     pub fn reset(&mut self) {
         self.estimates = self.settings.adaptation.initial;
+        self.held = [false; 3];
+    }
+
+    /// The next [`step`](Self::step) does not adapt the axes set in `axes`, as if their
+    /// torque had been clipped: for a caller that finds after the step that the torque could
+    /// not be delivered (the rotors saturated). Like the torque limit, it only acts with
+    /// [`Adaptation::freeze_when_limited`](crate::Adaptation::freeze_when_limited).
+    pub fn hold_adaptation(&mut self, axes: [bool; 3]) {
+        self.held = axes;
     }
 
     /// One inner-loop tick: the torque of eq. (18) for the measured Euler attitude η (rad),
@@ -208,7 +220,7 @@ impl<T: RealField + Copy> AttitudeController<T> {
         let dt_ok = dt.is_finite() && dt > T::zero();
         let a = &s.adaptation;
         if a.enabled && dt_ok {
-            let adapt = [0, 1, 2].map(|i| !(a.freeze_when_limited && limited[i]));
+            let adapt = [0, 1, 2].map(|i| !(a.freeze_when_limited && (limited[i] || self.held[i])));
             self.estimates = integrate_estimates(
                 a,
                 &self.estimates,
@@ -220,6 +232,7 @@ impl<T: RealField + Copy> AttitudeController<T> {
             );
         }
 
+        self.held = [false; 3];
         let fault = if !dt_ok {
             Some(AsmcError::InvalidTimeStep)
         } else if near_singularity {

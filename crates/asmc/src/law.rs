@@ -82,18 +82,25 @@ pub(crate) fn adaptation_rate<T: RealField + Copy>(
     let mut rate = AdaptiveEstimates::zeros();
     for i in 0..3 {
         let s_abs = sliding_surface[i].abs();
-        if let Safeguard::DeadZone { width } = &adaptation.safeguard
-            && s_abs <= width[i]
-        {
+        let (width, sigma) = match &adaptation.safeguard {
+            Safeguard::Plain => (None, None),
+            Safeguard::Leakage { sigma } => (None, Some(sigma[i])),
+            Safeguard::DeadZone { width } => (Some(width[i]), None),
+            Safeguard::DeadZoneLeakage { width, sigma } => (Some(width[i]), Some(sigma[i])),
+        };
+        let inside = width.is_some_and(|w| s_abs <= w);
+        if inside && sigma.is_none() {
             continue;
         }
-        rate.a0[i] = adaptation.rho0[i] * s_abs;
-        rate.a1[i] = adaptation.rho1[i] * s_abs * attitude_error[i].abs();
-        rate.a2[i] = adaptation.rho2[i] * s_abs * body_rate_error[i].abs();
-        if let Safeguard::Leakage { sigma } = &adaptation.safeguard {
-            rate.a0[i] -= sigma[i] * estimates.a0[i];
-            rate.a1[i] -= sigma[i] * estimates.a1[i];
-            rate.a2[i] -= sigma[i] * estimates.a2[i];
+        if !inside {
+            rate.a0[i] = adaptation.rho0[i] * s_abs;
+            rate.a1[i] = adaptation.rho1[i] * s_abs * attitude_error[i].abs();
+            rate.a2[i] = adaptation.rho2[i] * s_abs * body_rate_error[i].abs();
+        }
+        if let Some(sigma) = sigma {
+            rate.a0[i] -= sigma * estimates.a0[i];
+            rate.a1[i] -= sigma * estimates.a1[i];
+            rate.a2[i] -= sigma * estimates.a2[i];
         }
     }
     rate

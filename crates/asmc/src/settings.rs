@@ -103,6 +103,18 @@ pub enum Safeguard<T: RealField + Copy> {
         /// Dead-zone half-width per axis (rad/s), 0 < width_i ≤ φ_i.
         width: Vector3<T>,
     },
+    /// Dead zone and σ-modification together: inside the dead zone (|s_i| ≤ width_i)
+    /// only the leakage acts, dâ/dt = −σ_i â, so noise alone bleeds the estimates back to
+    /// zero; outside it the law is that of [`Safeguard::Leakage`]. With
+    /// [`Adaptation::upper_bound`] (projection) this is the flight combination: K_eff
+    /// stays near K₂ in noisy hover and still rises within a pulse.
+    DeadZoneLeakage {
+        /// Dead-zone half-width per axis (rad/s), 0 < width_i ≤ φ_i. Size it above the
+        /// noise level of s.
+        width: Vector3<T>,
+        /// Leakage rate σ per axis (1/s), > 0.
+        sigma: Vector3<T>,
+    },
 }
 
 /// The adaptive switching gain of eq. (19)–(21) and its safeguards.
@@ -236,6 +248,15 @@ impl<T: RealField + Copy> AsmcSettings<T> {
         }
     }
 
+    /// A dead-zone width is positive and within the boundary layer on every axis.
+    fn dead_zone_fits(&self, width: &Vector3<T>) -> bool {
+        all(width, |x| x > T::zero())
+            && width
+                .iter()
+                .zip(self.boundary_layer.iter())
+                .all(|(w, p)| w <= p)
+    }
+
     /// Checks every field; the first offending one is named in the error.
     pub fn validate(&self) -> Result<(), AsmcError> {
         let zero = T::zero();
@@ -291,13 +312,16 @@ impl<T: RealField + Copy> AsmcSettings<T> {
                 }
             }
             Safeguard::DeadZone { width } => {
-                let ok = all(width, |x| x > zero)
-                    && width
-                        .iter()
-                        .zip(self.boundary_layer.iter())
-                        .all(|(w, p)| w <= p);
-                if !ok {
+                if !self.dead_zone_fits(width) {
                     return bad(Setting::DeadZone);
+                }
+            }
+            Safeguard::DeadZoneLeakage { width, sigma } => {
+                if !self.dead_zone_fits(width) {
+                    return bad(Setting::DeadZone);
+                }
+                if !all(sigma, |x| x > zero) {
+                    return bad(Setting::Leakage);
                 }
             }
         }

@@ -88,8 +88,7 @@ pub fn run_paper_scenario(
         .map_err(|e| fail("reference", &e))?;
     let duration = duration.unwrap_or(scenario.duration);
     let steps = (duration / scenario.rates.plant_step).round() as usize;
-    let mut engine =
-        Engine::new(&scenario, trajectory, steps).map_err(|e| fail("scenario", &e))?;
+    let mut engine = Engine::new(&scenario, trajectory, steps).map_err(|e| fail("scenario", &e))?;
 
     let rates = scenario.rates;
     let mut settings = CascadeSettings::<f64>::paper(ControllerKind::Asmc);

@@ -62,7 +62,7 @@ pub use input::GeneralizedInput;
 pub use kinematics::{
     EULER_SINGULARITY_COS, check_attitude, euler_rate_map, rotation, thrust_direction,
 };
-pub use mixer::{Mixer, ROTOR_COUNT, SaturationFlags};
+pub use mixer::{Allocation, AllocationLimits, Mixer, ROTOR_COUNT, SaturationFlags};
 pub use state::State;
 pub use vehicle::Vehicle;
 

@@ -102,6 +102,121 @@ impl<T: RealField + Copy> Mixer<T> {
         let [collective, roll, pitch, yaw] = total;
         GeneralizedInput::from_array([collective - self.hover_thrust, roll, pitch, yaw])
     }
+
+    /// Rotor thrusts within `[min, max]` (N) for `input`, giving things up in a fixed
+    /// priority order, as flight stacks do: roll and pitch torque first, then the
+    /// collective thrust, yaw torque last.
+    ///
+    /// 1. The roll–pitch thrust differences are kept if their spread fits `max − min`;
+    ///    otherwise both torques are scaled by the same factor until it fits (the torque
+    ///    direction is kept).
+    /// 2. The collective (each rotor's share of `U_T`) is moved the least needed to bring
+    ///    every rotor within the limits with that roll–pitch part.
+    /// 3. The yaw differences are added scaled by the largest factor in `[0, 1]` that keeps
+    ///    every rotor within the limits.
+    ///
+    /// Unsaturated inputs come back unchanged (to rounding). A non-finite input, or
+    /// `min > max`, gives every rotor the collective clamped into the limits (hover if
+    /// possible) with every flag set; nothing panics.
+    pub fn allocate(&self, input: &GeneralizedInput<T>, min: T, max: T) -> Allocation<T> {
+        let zero = T::zero();
+        let quarter = lit::<T>(0.25);
+        let every = AllocationLimits {
+            roll_pitch: true,
+            thrust: true,
+            yaw: true,
+        };
+        if !(input.is_finite() && min.is_finite() && max.is_finite() && min <= max) {
+            let hover = (self.hover_thrust * quarter).clamp(min.min(max), max.max(min));
+            let thrusts = Vector4::repeat(if hover.is_finite() { hover } else { zero });
+            return Allocation {
+                thrusts,
+                achieved: self.generalized_input(&thrusts),
+                limits: every,
+            };
+        }
+        // Per-rotor parts: collective share, roll–pitch differences, yaw differences.
+        let collective = (self.hover_thrust + input.thrust) * quarter;
+        let part = |row: usize, value: T| -> Vector4<T> {
+            let share = value / (self.scale[row] * lit(4.0));
+            Vector4::from_fn(|i, _| if SIGNS[row][i] > 0 { share } else { -share })
+        };
+        let mut roll_pitch = part(1, input.torque.x) + part(2, input.torque.y);
+        let yaw = part(3, input.torque.z);
+        let mut limits = AllocationLimits::default();
+
+        let range = max - min;
+        let spread = roll_pitch.max() - roll_pitch.min();
+        if spread > range {
+            roll_pitch *= if spread > zero { range / spread } else { zero };
+            limits.roll_pitch = true;
+        }
+        let (low, high) = (min - roll_pitch.min(), max - roll_pitch.max());
+        let shifted = if low <= high {
+            collective.clamp(low, high)
+        } else {
+            // Only rounding can get here: centre the band.
+            (low + high) * lit(0.5)
+        };
+        if shifted != collective {
+            limits.thrust = true;
+        }
+        let base = roll_pitch.add_scalar(shifted);
+        let mut scale = T::one();
+        for i in 0..ROTOR_COUNT {
+            let y = yaw[i];
+            let room = if y > zero {
+                (max - base[i]) / y
+            } else if y < zero {
+                (min - base[i]) / y
+            } else {
+                continue;
+            };
+            scale = scale.min(room.max(zero));
+        }
+        if scale < T::one() {
+            limits.yaw = true;
+        }
+        let thrusts = (base + yaw * scale).map(|f| f.clamp(min, max));
+        Allocation {
+            thrusts,
+            achieved: self.generalized_input(&thrusts),
+            limits,
+        }
+    }
+}
+
+/// Which parts of a requested generalized input a prioritized allocation
+/// ([`Mixer::allocate`]) had to give up.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct AllocationLimits {
+    /// Roll and pitch torque were scaled down together (their thrust differences alone
+    /// exceed the rotors' range).
+    pub roll_pitch: bool,
+    /// The collective thrust was moved to make room for roll and pitch.
+    pub thrust: bool,
+    /// The yaw torque was scaled down (it comes last).
+    pub yaw: bool,
+}
+
+impl AllocationLimits {
+    /// `true` when anything was given up.
+    pub const fn any(&self) -> bool {
+        self.roll_pitch || self.thrust || self.yaw
+    }
+}
+
+/// The result of [`Mixer::allocate`]: rotor thrusts inside the limits and what they
+/// produce.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Allocation<T> {
+    /// Rotor thrusts `f_0..f_3`, N, each within `[min, max]`.
+    pub thrusts: Vector4<T>,
+    /// The generalized input these thrusts produce (hover-relative `U_z`): what the
+    /// vehicle really gets.
+    pub achieved: GeneralizedInput<T>,
+    /// What was given up.
+    pub limits: AllocationLimits,
 }
 
 /// Which rotors hit a thrust limit, as a bitmask: bit `i` = rotor `i` clamped at its
@@ -146,5 +261,66 @@ impl SaturationFlags {
     /// Number of saturated rotors.
     pub const fn count(self) -> u32 {
         ((self.0 & 0x0f) | (self.0 >> 4)).count_ones()
+    }
+}
+
+#[cfg(test)]
+mod allocation_tests {
+    use super::*;
+    use nalgebra::Vector3;
+
+    fn mixer() -> Mixer<f64> {
+        Mixer::new(&Vehicle::qdrone2()).unwrap()
+    }
+
+    fn gf(thrust: f64, torque: [f64; 3]) -> GeneralizedInput<f64> {
+        GeneralizedInput {
+            thrust,
+            torque: Vector3::from(torque),
+        }
+    }
+
+    #[test]
+    fn an_input_within_the_limits_is_kept() {
+        let m = mixer();
+        let input = gf(1.0, [0.2, -0.1, 0.02]);
+        let a = m.allocate(&input, 0.0, 9.0);
+        assert!(!a.limits.any());
+        assert!((a.achieved.to_array()[1] - 0.2).abs() < 1e-12);
+        assert!((a.achieved.thrust - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn roll_pitch_beyond_the_range_keeps_its_direction_and_every_rotor_stays_inside() {
+        let m = mixer();
+        let input = gf(0.0, [3.0, 1.5, 0.1]);
+        let a = m.allocate(&input, 0.0, 9.0);
+        assert!(a.limits.roll_pitch && a.limits.yaw);
+        assert!(a.thrusts.iter().all(|f| (0.0..=9.0).contains(f)));
+        let ratio = a.achieved.torque.x / a.achieved.torque.y;
+        assert!((ratio - 2.0).abs() < 1e-9, "{ratio}");
+    }
+
+    #[test]
+    fn thrust_gives_way_to_attitude_and_yaw_goes_last() {
+        let m = mixer();
+        // A roll pulse the rotors can make only by lowering the collective near the top.
+        let hover = Vehicle::<f64>::qdrone2().hover_thrust();
+        let input = gf(36.0 - hover - 1.0, [1.3, 0.0, 0.2]);
+        let a = m.allocate(&input, 0.0, 9.0);
+        assert!(a.limits.thrust);
+        assert!((a.achieved.torque.x - 1.3).abs() < 1e-9);
+        assert!(a.achieved.torque.z.abs() <= 0.2 + 1e-12);
+        assert!(a.thrusts.iter().all(|f| (0.0..=9.0 + 1e-12).contains(f)));
+    }
+
+    #[test]
+    fn bad_input_gives_a_defined_allocation() {
+        let m = mixer();
+        let a = m.allocate(&gf(f64::NAN, [0.0; 3]), 0.0, 9.0);
+        assert!(a.limits.roll_pitch && a.limits.thrust && a.limits.yaw);
+        assert!(a.thrusts.iter().all(|f| f.is_finite()));
+        let b = m.allocate(&gf(0.0, [0.0; 3]), 9.0, 0.0);
+        assert!(b.thrusts.iter().all(|f| f.is_finite()));
     }
 }

@@ -90,6 +90,7 @@ pub mod condense;
 pub mod controller;
 pub mod dense;
 pub mod error;
+pub mod estimator;
 pub mod flatness;
 mod kernels;
 pub mod reference;
@@ -105,6 +106,7 @@ pub use controller::{
 };
 pub use dense::{CondensedQp, DenseQp};
 pub use error::{FlatnessError, MpcError, MpcFault, Weight};
+pub use estimator::{DisturbanceEstimator, EstimatorError, EstimatorField, EstimatorSettings};
 pub use flatness::{
     AttitudeReference, Flatness, FlatnessFault, FlatnessSettings, Saturation,
     saturated_thrust_acceleration,

@@ -40,6 +40,11 @@ struct Cli {
     #[arg(long, value_enum)]
     scalar: Option<ScalarArg>,
 
+    /// Seed of the sensor noise (and of anything else random in the scenario), replacing
+    /// the scenario's `seed`; the output folder gets a `-seed<N>` suffix by default.
+    #[arg(long)]
+    seed: Option<u64>,
+
     /// Skip the PNG figures (the CSV, JSON and Markdown outputs are still written).
     #[arg(long)]
     no_plots: bool,
@@ -86,17 +91,23 @@ fn try_main() -> Result<(), String> {
             ScalarArg::F32 => Scalar::F32,
         };
     }
+    if let Some(seed) = cli.seed {
+        scenario.seed = seed;
+    }
     let kinds: &[ControllerKind] = match cli.controller {
         ControllerArg::Asmc => &[ControllerKind::Asmc],
         ControllerArg::Smc => &[ControllerKind::Smc],
         ControllerArg::Both => &ControllerKind::BOTH,
     };
     let out = cli.out.clone().unwrap_or_else(|| {
-        let suffix = if scenario.scalar == Scalar::F32 {
-            "-f32"
+        let mut suffix = if scenario.scalar == Scalar::F32 {
+            "-f32".to_owned()
         } else {
-            ""
+            String::new()
         };
+        if let Some(seed) = cli.seed {
+            suffix.push_str(&format!("-seed{seed}"));
+        }
         PathBuf::from("out").join(format!("{}{suffix}", scenario.name))
     });
 

@@ -46,9 +46,11 @@ use std::fmt;
 use std::path::Path;
 
 use kestrel::kestrel_asmc::{AsmcError, AsmcSettings};
-use kestrel::kestrel_mpc::{FlatnessSettings, MpcSettings, default_qp_settings};
+use kestrel::kestrel_mpc::{
+    EstimatorError, EstimatorSettings, FlatnessSettings, MpcSettings, default_qp_settings,
+};
 use kestrel::kestrel_qp::{FallbackSettings, QpError};
-use kestrel::{CascadeError, CascadeSettings, InputBounds};
+use kestrel::{CascadeError, CascadeSettings, Delays, InputBounds, RotorAllocation};
 use kestrel_plant::{
     ActuatorSettings, Channel as PlantChannel, DisturbanceSchedule, HalfSinePulse, PlantError,
     TABLE2_PULSES, Vehicle,
@@ -103,6 +105,14 @@ pub struct Scenario {
     pub qp: toml::Table,
     /// Plausibility bounds on the cascade's measurements and references.
     pub input_bounds: InputBounds<f64>,
+    /// The outer loop's offset-free estimator (off by default, as in the paper).
+    pub estimator: EstimatorSettings<f64>,
+    /// Rotor allocation on the controller side (off by default: the cascade ends at the
+    /// generalized input). The plant's rotors are `[actuator]`.
+    pub rotors: RotorAllocation<f64>,
+    /// The delays the cascade compensates (none by default). The plant's own delays are
+    /// `[actuator] motor_time_constant` and `[sensor_noise] latency`.
+    pub delays: Delays<f64>,
     /// Position and yaw reference.
     pub reference: ReferenceConfig,
     /// Half-sine pulses added to the generalized input at the plant, eq. (33).
@@ -137,6 +147,9 @@ impl Default for Scenario {
             smc: SmcConfig::default(),
             qp: toml::Table::new(),
             input_bounds: InputBounds::default(),
+            estimator: EstimatorSettings::default(),
+            rotors: RotorAllocation::default(),
+            delays: Delays::default(),
             reference: ReferenceConfig::default(),
             disturbances: DisturbancePulse::table2(),
             actuator: ActuatorSettings::default(),
@@ -721,6 +734,20 @@ impl Scenario {
             "rates.outer_period",
             self.rates.outer_period,
         )?;
+        self.delays
+            .validate(self.rates.outer_period)
+            .map_err(|e| invalid("delays", e.to_string()))?;
+        self.estimator.validate().map_err(|e| match e {
+            EstimatorError::InvalidSetting(field) => {
+                invalid(format!("estimator.{}", field.name()), e.to_string())
+            }
+            _ => invalid("estimator", e.to_string()),
+        })?;
+        if self.rotors.enabled {
+            self.rotors
+                .validate(self.vehicle.mass * self.vehicle.gravity)
+                .map_err(|e| invalid("rotors", e.to_string()))?;
+        }
         let d = FlatnessSettings::<f64>::default();
         let f = &self.flatness;
         fixed_by(
@@ -870,6 +897,9 @@ impl Scenario {
             inner_ticks_per_outer: u32::try_from(self.rates.inner_ticks_per_outer())
                 .unwrap_or(u32::MAX),
             qp: default_qp_settings::<f64>(),
+            estimator: self.estimator,
+            rotors: self.rotors,
+            delays: self.delays,
         };
         let mut settings: CascadeSettings<T> = convert(&f64_settings)?;
         settings.qp = self.qp_settings::<T>()?;
@@ -1303,6 +1333,23 @@ mod tests {
                     eps_primal_infeasible: 4e-6,
                 },
             },
+            estimator: EstimatorSettings {
+                enabled: true,
+                position_std: 0.004,
+                velocity_std: 0.02,
+                acceleration_std: 0.6,
+                disturbance_rate_std: 1.5,
+                disturbance_limit: 4.0,
+            },
+            rotors: RotorAllocation {
+                enabled: true,
+                thrust_min: 0.5,
+                thrust_max: 8.5,
+            },
+            delays: Delays {
+                latency: 0.005,
+                motor_time_constant: 0.02,
+            },
         };
         let bounds = InputBounds {
             position: 500.0,
@@ -1340,6 +1387,9 @@ mod tests {
             round_trip(&c.qp);
             round_trip(&c.qp.active_set);
             round_trip(&c.qp.admm);
+            round_trip(&c.estimator);
+            round_trip(&c.rotors);
+            round_trip(&c.delays);
         }
         round_trip(&CascadeSettings::<f32>::paper(
             kestrel::ControllerKind::Asmc,
@@ -1408,6 +1458,9 @@ mod tests {
         section("asmc", v(&full.attitude));
         section("qp", v(&full.qp));
         section("input_bounds", v(&bounds));
+        section("estimator", v(&full.estimator));
+        section("rotors", v(&full.rotors));
+        section("delays", v(&full.delays));
         section(
             "smc",
             v(&SmcConfig {
