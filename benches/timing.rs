@@ -1,4 +1,4 @@
-//! Criterion benchmarks of the MPC QP solvers and the control ticks (issue 7).
+//! Criterion benchmarks of the MPC QP solvers and the control ticks.
 //!
 //! - `qp-soft/PATH/CLASS`, `qp-stiff/PATH/CLASS`: one QP solve per iteration, cycling
 //!   through the instances of the class of the seeded corpus (`kestrel_bench`); class e is

@@ -31,8 +31,8 @@ Builds the firmware images (firmware/, thumbv7em-none-eabihf), runs them in QEMU
 firmware/snapshot.toml: it fails when a figure grew by more than 10 %, when a figure is
 missing from the snapshot or the snapshot names one no image reports, and when any image
 exits with a non-zero status (a golden-vector mismatch, a failed calibration, a panic).
-It also compares the figures with the budgets (the goals of the firmware issue) and
-marks those over budget.
+It also compares the figures with the budgets (the firmware's goals) and marks those over
+budget.
 
   --update            rewrite firmware/snapshot.toml with the figures just measured
   --enforce-budgets   fail when a figure is over its budget
@@ -63,7 +63,7 @@ const MAX_GROWTH_PERCENT: u64 = 10;
 const TARGET: &str = "thumbv7em-none-eabihf";
 const QEMU: &str = "qemu-system-arm";
 
-/// A hard limit on a figure (the goals of the firmware issue).
+/// A hard limit on a figure (the firmware's goals).
 struct Budget {
     figure: &'static str,
     limit: u64,

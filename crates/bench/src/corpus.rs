@@ -57,7 +57,7 @@ impl Weighting {
     }
 }
 
-/// A class of the corpus (issue 7).
+/// A class of the corpus.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Class {
     /// a: hover, nothing active.

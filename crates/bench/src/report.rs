@@ -1,5 +1,5 @@
 //! The Markdown report: per-class statistics of every path, ratios to clarabel and to the
-//! floor, the goals of issue 7 checked against the numbers, and the machine it ran on.
+//! floor, the benchmark goals checked against the numbers, and the machine it ran on.
 
 use std::fmt::Write as _;
 
@@ -441,7 +441,7 @@ pub fn render(input: &ReportInput<'_>) -> String {
     }
 
     // Goals.
-    let _ = writeln!(md, "## Goals (issue 7), checked on this run\n");
+    let _ = writeln!(md, "## Goals, checked on this run\n");
     let cd = [Class::Hard, Class::Random];
     let mut all_g1 = true;
     let mut g1_lines = String::new();
