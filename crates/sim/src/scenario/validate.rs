@@ -1,0 +1,329 @@
+//! [`Scenario::validate`]: the checks of every section, naming the offending field.
+
+use kestrel::CascadeError;
+use kestrel::kestrel_asmc::AsmcError;
+use kestrel::kestrel_mpc::{FlatnessSettings, MpcSettings};
+use kestrel_plant::PlantError;
+
+use super::{MAX_PULSES, Scalar, Scenario, ScenarioError};
+use crate::bezier::MAX_CONTROL_POINTS;
+use crate::run::ControllerKind;
+
+/// Relative tolerance for "a whole multiple of".
+const RATIO_TOLERANCE: f64 = 1e-6;
+
+/// `a / b` when it is (within [`RATIO_TOLERANCE`]) a positive whole number.
+pub(super) fn whole_ratio(a: f64, b: f64) -> Option<usize> {
+    if !(a.is_finite() && b.is_finite() && a > 0.0 && b > 0.0) {
+        return None;
+    }
+    let r = a / b;
+    let n = r.round();
+    if n >= 1.0 && (r - n).abs() <= RATIO_TOLERANCE * n && n < 1e12 {
+        // In range by the checks above.
+        Some(n as usize)
+    } else {
+        None
+    }
+}
+
+pub(super) fn invalid(field: impl Into<String>, reason: impl Into<String>) -> ScenarioError {
+    ScenarioError::Invalid {
+        field: field.into(),
+        reason: reason.into(),
+    }
+}
+
+fn positive(field: &str, v: f64) -> Result<(), ScenarioError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(
+            field,
+            format!("must be a finite number > 0, got {v}"),
+        ))
+    }
+}
+
+fn non_negative(field: &str, v: f64) -> Result<(), ScenarioError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(
+            field,
+            format!("must be a finite number ≥ 0, got {v}"),
+        ))
+    }
+}
+
+fn finite(field: &str, v: f64) -> Result<(), ScenarioError> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(invalid(field, format!("must be finite, got {v}")))
+    }
+}
+
+fn each<const N: usize>(
+    field: &str,
+    v: &[f64; N],
+    check: fn(&str, f64) -> Result<(), ScenarioError>,
+) -> Result<(), ScenarioError> {
+    v.iter()
+        .enumerate()
+        .try_for_each(|(i, &x)| check(&format!("{field}[{i}]"), x))
+}
+
+impl Scenario {
+    /// Checks every value; the error names the first offending field.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        if self.name.is_empty()
+            || !self
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+        {
+            return Err(invalid(
+                "name",
+                "must be non-empty and use only ASCII letters, digits, `-` and `_` \
+                 (it names the output folder)",
+            ));
+        }
+        positive("duration", self.duration)?;
+
+        self.vehicle
+            .validate()
+            .map_err(|e| plant_setting("vehicle", e))?;
+        positive("plant.mass_scale", self.plant.mass_scale)?;
+        each("plant.inertia_scale", &self.plant.inertia_scale, positive)?;
+
+        let r = &self.rates;
+        positive("rates.outer_period", r.outer_period)?;
+        positive("rates.inner_rate", r.inner_rate)?;
+        positive("rates.plant_step", r.plant_step)?;
+        positive("rates.log_period", r.log_period)?;
+        if whole_ratio(r.inner_period(), r.plant_step).is_none() {
+            return Err(invalid(
+                "rates.inner_rate",
+                format!(
+                    "the inner period 1/{} s must be a whole multiple of rates.plant_step = {} s",
+                    r.inner_rate, r.plant_step
+                ),
+            ));
+        }
+        if whole_ratio(r.outer_period, r.inner_period()).is_none() {
+            return Err(invalid(
+                "rates.outer_period",
+                format!(
+                    "must be a whole multiple of the inner period 1/{} s, got {} s",
+                    r.inner_rate, r.outer_period
+                ),
+            ));
+        }
+        if whole_ratio(r.log_period, r.plant_step).is_none() {
+            return Err(invalid(
+                "rates.log_period",
+                format!(
+                    "must be a whole multiple of rates.plant_step = {} s, got {} s",
+                    r.plant_step, r.log_period
+                ),
+            ));
+        }
+        if whole_ratio(self.duration, r.plant_step).is_none() {
+            return Err(invalid(
+                "duration",
+                format!(
+                    "must be a whole multiple of rates.plant_step = {} s, got {} s",
+                    r.plant_step, self.duration
+                ),
+            ));
+        }
+
+        self.validate_controller()?;
+
+        let rf = &self.reference;
+        non_negative("reference.start_time", rf.start_time)?;
+        positive("reference.duration", rf.duration)?;
+        finite("reference.yaw_deg", rf.yaw_deg)?;
+        if rf.control_points.len() < 2 || rf.control_points.len() > MAX_CONTROL_POINTS {
+            return Err(invalid(
+                "reference.control_points",
+                format!(
+                    "needs between 2 and {MAX_CONTROL_POINTS} points, got {}",
+                    rf.control_points.len()
+                ),
+            ));
+        }
+        for (i, p) in rf.control_points.iter().enumerate() {
+            each(&format!("reference.control_points[{i}]"), p, finite)?;
+        }
+
+        if self.disturbances.len() > MAX_PULSES {
+            return Err(invalid(
+                "disturbances",
+                format!(
+                    "at most {MAX_PULSES} pulses, got {}",
+                    self.disturbances.len()
+                ),
+            ));
+        }
+        for (i, d) in self.disturbances.iter().enumerate() {
+            non_negative(&format!("disturbances[{i}].onset"), d.onset)?;
+            positive(&format!("disturbances[{i}].duration"), d.duration)?;
+            finite(&format!("disturbances[{i}].amplitude"), d.amplitude)?;
+        }
+
+        self.actuator
+            .validate()
+            .map_err(|e| plant_setting("actuator", e))?;
+
+        let n = &self.sensor_noise;
+        non_negative("sensor_noise.position_std", n.position_std)?;
+        non_negative("sensor_noise.velocity_std", n.velocity_std)?;
+        non_negative("sensor_noise.attitude_std_deg", n.attitude_std_deg)?;
+        non_negative("sensor_noise.rate_std_deg", n.rate_std_deg)?;
+        non_negative("sensor_noise.latency", n.latency)?;
+
+        non_negative("metrics.start", self.metrics.start)?;
+        let (start, end) = self.metric_window();
+        finite("metrics.end", end)?;
+        if end <= start || end > self.duration + 1e-9 {
+            return Err(invalid(
+                "metrics.end",
+                format!(
+                    "the window [{start}, {end}] s must be non-empty and end by duration = {} s",
+                    self.duration
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Checks the controller sections with their types' own `validate`, the fields fixed by
+    /// another section, and the QP overrides (in the scenario's scalar type).
+    fn validate_controller(&self) -> Result<(), ScenarioError> {
+        MpcSettings {
+            sample_time: self.rates.outer_period,
+            ..self.mpc
+        }
+        .validate()
+        .map_err(|e| invalid(prefixed("mpc", e.field()), e.to_string()))?;
+        fixed_by(
+            "mpc.sample_time",
+            self.mpc.sample_time,
+            MpcSettings::<f64>::default().sample_time,
+            "rates.outer_period",
+            self.rates.outer_period,
+        )?;
+        let d = FlatnessSettings::<f64>::default();
+        let f = &self.flatness;
+        fixed_by(
+            "flatness.mass",
+            f.mass,
+            d.mass,
+            "vehicle.mass",
+            self.vehicle.mass,
+        )?;
+        fixed_by(
+            "flatness.gravity",
+            f.gravity,
+            d.gravity,
+            "vehicle.gravity",
+            self.vehicle.gravity,
+        )?;
+        fixed_by(
+            "flatness.sample_time",
+            f.sample_time,
+            d.sample_time,
+            "rates.outer_period",
+            self.rates.outer_period,
+        )?;
+        self.flatness_settings().validate().map_err(|e| {
+            let field = match e.field() {
+                Some("mass") => "vehicle.mass".to_owned(),
+                Some("gravity") => "vehicle.gravity".to_owned(),
+                Some("sample_time") => "rates.outer_period".to_owned(),
+                other => prefixed("flatness", other),
+            };
+            invalid(field, e.to_string())
+        })?;
+
+        if !self.asmc.adaptation.enabled {
+            return Err(invalid(
+                "asmc.adaptation.enabled",
+                "must be true: the `asmc` section is the adaptive inner loop (the fixed-gain \
+                 baseline is the `smc` section)",
+            ));
+        }
+        self.asmc
+            .validate()
+            .map_err(|e| attitude_setting("asmc", e))?;
+        if let Err(e) = self.attitude(ControllerKind::Smc).validate() {
+            return Err(match e {
+                AsmcError::InvalidSetting(s) if s.field() == "k2" => {
+                    invalid("smc.switching_gain", s.requirement())
+                }
+                other => attitude_setting("asmc", other),
+            });
+        }
+
+        match self.scalar {
+            Scalar::F64 => self.qp_settings::<f64>().map(drop)?,
+            Scalar::F32 => self.qp_settings::<f32>().map(drop)?,
+        }
+        self.input_bounds.validate().map_err(|e| match e {
+            CascadeError::InvalidInputBounds(b) => invalid(
+                format!("input_bounds.{}", b.field()),
+                "must be finite and > 0",
+            ),
+            other => invalid("input_bounds", other.to_string()),
+        })
+    }
+}
+
+/// `section.field`, or `section` alone when the error names no field.
+fn prefixed(section: &str, field: Option<&str>) -> String {
+    match field {
+        Some(f) => format!("{section}.{f}"),
+        None => section.to_owned(),
+    }
+}
+
+/// A rejected plant-crate setting of `section`.
+fn plant_setting(section: &str, e: PlantError) -> ScenarioError {
+    match e {
+        PlantError::InvalidParameter { which } => {
+            invalid(format!("{section}.{}", which.field()), which.describe())
+        }
+        other => invalid(section, other.to_string()),
+    }
+}
+
+/// A rejected attitude-controller setting of `section`.
+fn attitude_setting(section: &str, e: AsmcError) -> ScenarioError {
+    match e {
+        AsmcError::InvalidSetting(s) => {
+            invalid(format!("{section}.{}", s.field()), s.requirement())
+        }
+        other => invalid(section, other.to_string()),
+    }
+}
+
+/// A controller field whose value another section fixes: it must be left at its default
+/// (left out) or equal the value of `home`.
+fn fixed_by(
+    field: &str,
+    value: f64,
+    default: f64,
+    home: &str,
+    home_value: f64,
+) -> Result<(), ScenarioError> {
+    if value == default || value == home_value {
+        Ok(())
+    } else {
+        Err(invalid(
+            field,
+            format!("is {home} = {home_value} (leave it out), got {value}"),
+        ))
+    }
+}
