@@ -32,8 +32,8 @@ pub type PaperMpc<T> = Mpc<T, PAPER_HORIZON>;
 /// On the condensed QP of eq. (10) the bounds and the acceleration-rate rows share their
 /// units (m/s²), which is what the raw violation needs, and the per-axis 20-variable
 /// solves take as many iterations with it as with the dual-gain rule while skipping the
-/// curvature updates that rule keeps; the instruction counts of both on the Cortex-M4F
-/// are in `docs/firmware.md`.
+/// curvature updates that rule keeps; the instruction counts of both on the Cortex-M4F,
+/// measured when this rule was chosen, are in `CHANGELOG.md`.
 pub fn default_qp_settings<T: RealField + Copy>() -> FallbackSettings<T> {
     let mut settings = FallbackSettings::default();
     settings.active_set.selection = kestrel_qp::Selection::LargestViolation;
