@@ -118,7 +118,10 @@
 //! ticks the active set changes little: passing the previous [`WorkingSet`] back makes the
 //! solve reuse the factors it already holds (`H` and `A` never change, so they are still
 //! exact) and usually finish in a handful of iterations; a working set that differs in a
-//! few constraints is reached by editing the held factors.
+//! few constraints is reached by editing the held factors. A warm set that is mostly wrong
+//! (more than half of its constraints get negative multipliers at the first solve on it,
+//! as after a large jump of the reference) is abandoned for a cold start, so it costs no
+//! more iterations than a cold start, plus the loading when its factors were not held.
 //!
 //! # Real-time properties
 //!
@@ -151,7 +154,11 @@
 //!   takes 59 (one per loaded constraint). Over 20 ticks of a drifting linear cost on a
 //!   block-structured (three-axis) 60-variable problem, warm starts take 94 iterations in
 //!   total against 1 805 cold (`cargo test -p kestrel-qp --test api sequence --
-//!   --nocapture`).
+//!   --nocapture`). A warm start from the working set of the same problem with `f`
+//!   negated, over 40 ticks of the dense 60-variable MPC problem, takes 2 939 iterations
+//!   with the set's factors held, as many as cold (5 246 before the cold restart), and
+//!   1 026 on the 20-variable axis problem (cold 1 026, before 1 771)
+//!   (`cargo test -p kestrel-mpc --release --test warm_restart -- --nocapture`).
 //!
 //! # Example
 //!

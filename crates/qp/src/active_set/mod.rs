@@ -23,6 +23,12 @@
 //! reused as they are: `H` and `A` never change, so `J` and `R` are still exact. When it
 //! differs from the held set by fewer constraints than it holds, the held factors are
 //! edited (drops and adds) instead of rebuilt.
+//!
+//! A wrong warm set costs more than none: each constraint with a negative multiplier is a
+//! drop before the iterations proper, and the constraints of the optimum are added after
+//! them. So when more than half of the loaded constraints have a multiplier below
+//! `−dual_tolerance` at the first equality-constrained optimum, the solve restarts cold
+//! from the empty set (once; the iterations spent loading stay counted against the cap).
 
 mod factors;
 mod selection;
@@ -368,8 +374,17 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             self.primal_from_factor(f, bounds);
             return (Status::PrimalInfeasible, iterations);
         }
+        self.primal_from_factor(f, bounds);
+        // A warm set whose equality-constrained optimum has more wrong-signed multipliers
+        // than right ones costs more (a drop for each wrong one, then the adds) than a cold
+        // start: restart cold. Checked once, on the solve just made; the iterations spent
+        // on loading stay counted against the cap.
+        if warm.is_some() && self.warm_set_is_wrong(settings) {
+            self.reset();
+            self.primal_from_factor(f, bounds);
+        }
         // Make the starting pair dual feasible (only a warm start can violate this).
-        if !self.dual_feasible_from_factor(problem, settings, f, bounds, &mut iterations) {
+        if !self.drop_negative_multipliers(problem, settings, f, bounds, &mut iterations) {
             return self.finish(Status::MaxIterations, iterations);
         }
         let eps = T::default_epsilon();
@@ -516,8 +531,37 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         bounds: &Bounds<T, N, M>,
         iterations: &mut usize,
     ) -> bool {
+        self.primal_from_factor(f, bounds);
+        self.drop_negative_multipliers(problem, settings, f, bounds, iterations)
+    }
+
+    /// `true` when more than half of the active constraints have a multiplier below
+    /// `−dual_tolerance` at the equality-constrained optimum (`x` and the multipliers as
+    /// [`Self::primal_from_factor`] left them). Each such constraint costs a drop before
+    /// the iterations proper, and the constraints kept are fewer than the ones dropped, so
+    /// a cold start (no drops, the kept ones added again) is cheaper. `O(q)`.
+    fn warm_set_is_wrong(&self, settings: &ActiveSetSettings<T>) -> bool {
+        let q = self.q;
+        let wrong = self
+            .mult
+            .iter()
+            .take(q)
+            .filter(|&&u| u < -settings.dual_tolerance)
+            .count();
+        2 * wrong > q
+    }
+
+    /// [`Self::dual_feasible_from_factor`] after its first solve: `x` and the multipliers
+    /// are those of [`Self::primal_from_factor`] on the held factors.
+    fn drop_negative_multipliers(
+        &mut self,
+        problem: &Problem<T, N, M>,
+        settings: &ActiveSetSettings<T>,
+        f: &SVector<T, N>,
+        bounds: &Bounds<T, N, M>,
+        iterations: &mut usize,
+    ) -> bool {
         loop {
-            self.primal_from_factor(f, bounds);
             let mut worst = None;
             let mut worst_val = -settings.dual_tolerance;
             for a in 0..self.q {
@@ -532,6 +576,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             }
             *iterations += 1;
             self.drop_slot(problem, pos);
+            self.primal_from_factor(f, bounds);
         }
         for a in 0..self.q {
             self.mult[a] = self.mult[a].max(T::zero());

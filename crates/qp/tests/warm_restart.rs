@@ -1,0 +1,128 @@
+#![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
+//! Warm starts from a wrong working set restart cold; warm starts from the right one keep
+//! their cost. Box- and rate-constrained problems of the MPC's sizes: 60 variables with the
+//! three-axis block structure, and one 20-variable axis.
+//!
+//! The iteration counts are printed: `cargo test -p kestrel-qp --release --test
+//! warm_restart -- --nocapture`.
+
+mod common;
+
+use common::{Class, RandomQp, random_qp};
+use kestrel_qp::{ActiveSetSettings, ActiveSetSolver, QpSolver, Selection, WorkingSet};
+use nalgebra::SVector;
+
+/// Seeds of the problems each test draws.
+const SEEDS: std::ops::Range<u64> = 0..12;
+
+fn settings(selection: Selection) -> ActiveSetSettings<f64> {
+    ActiveSetSettings {
+        selection,
+        ..ActiveSetSettings::default()
+    }
+}
+
+/// Total iterations over the seeds: cold, and warm from the working set of the same
+/// problem with the linear term flipped, with that set's factors held by the solver (as
+/// after the previous tick) and loaded into a fresh solver.
+fn flipped<const N: usize>(class: Class, selection: Selection) -> (usize, usize, usize) {
+    let (mut cold, mut held, mut loaded) = (0, 0, 0);
+    for seed in SEEDS {
+        let qp: RandomQp<N, N> = random_qp(seed, class);
+        let mut solver = Box::new(ActiveSetSolver::new(&qp.h, &qp.a, settings(selection)).unwrap());
+        let wrong = solver
+            .solve(&-qp.f, &qp.bounds, None)
+            .unwrap()
+            .certificate
+            .working_set;
+        let warm = *solver.solve(&qp.f, &qp.bounds, Some(&wrong)).unwrap();
+        let reference = *solver.solve(&qp.f, &qp.bounds, None).unwrap();
+        let mut fresh = Box::new(ActiveSetSolver::new(&qp.h, &qp.a, settings(selection)).unwrap());
+        let load = *fresh.solve(&qp.f, &qp.bounds, Some(&wrong)).unwrap();
+        for s in [&warm, &reference, &load] {
+            assert!(s.is_optimal(), "seed {seed}: {:?}", s.certificate.status);
+            assert!((s.x - reference.x).amax() < 1e-9, "seed {seed}");
+        }
+        cold += reference.certificate.iterations;
+        held += warm.certificate.iterations;
+        loaded += load.certificate.iterations;
+    }
+    (cold, held, loaded)
+}
+
+#[test]
+fn a_wrong_warm_set_costs_no_more_than_a_cold_start() {
+    for selection in [Selection::LargestViolation, Selection::LargestDualGain] {
+        for (size, (cold, held, loaded)) in [
+            (60, flipped::<60>(Class::Blocks, selection)),
+            (20, flipped::<20>(Class::RateLimited, selection)),
+        ] {
+            println!(
+                "{selection:?}, {size} variables, {} problems: cold {cold}, warm from the \
+                 flipped problem's set {held} (factors held), {loaded} (loaded)",
+                SEEDS.end
+            );
+            // The restart costs nothing beyond the cold solve when the factors are held.
+            assert!(held <= cold + cold / 20, "held {held}, cold {cold}");
+            // Loading the set into fresh factors costs one iteration per constraint, then
+            // the cold solve.
+            assert!(
+                loaded <= cold + size * SEEDS.end as usize,
+                "loaded {loaded}, cold {cold}"
+            );
+        }
+    }
+}
+
+/// Total iterations of a drifting sequence warm started from the previous working set, and
+/// of the same problems warm started from the previous answer's set after a small change.
+fn right<const N: usize>(class: Class, selection: Selection) -> (usize, usize) {
+    let (mut sequence, mut nearby) = (0, 0);
+    for seed in SEEDS {
+        let qp: RandomQp<N, N> = random_qp(seed, class);
+        let mut solver = Box::new(ActiveSetSolver::new(&qp.h, &qp.a, settings(selection)).unwrap());
+        let mut cold = Box::new(ActiveSetSolver::new(&qp.h, &qp.a, settings(selection)).unwrap());
+        let mut ws: Option<WorkingSet<N, N>> = None;
+        for tick in 0..20 {
+            let drift = SVector::<f64, N>::from_fn(|i, _| {
+                3.0 * ((tick as f64) * 0.3 + i as f64 * 0.1).sin()
+            });
+            let f = qp.f + drift;
+            let warm = *solver.solve(&f, &qp.bounds, ws.as_ref()).unwrap();
+            let reference = *cold.solve(&f, &qp.bounds, None).unwrap();
+            assert!(warm.is_optimal() && reference.is_optimal());
+            assert!(
+                (warm.x - reference.x).amax() < 1e-9,
+                "seed {seed}, tick {tick}"
+            );
+            sequence += warm.certificate.iterations;
+            ws = Some(warm.certificate.working_set);
+            let near = *cold.solve(&(f * 1.02), &qp.bounds, ws.as_ref()).unwrap();
+            assert!(near.is_optimal());
+            nearby += near.certificate.iterations;
+        }
+    }
+    (sequence, nearby)
+}
+
+#[test]
+fn a_right_warm_set_keeps_its_cost() {
+    // The totals the solver took before it restarted from wrong warm sets: a warm start
+    // from the previous tick's set must not cost more than they.
+    let before = [
+        (Selection::LargestViolation, [(3113, 50), (1060, 12)]),
+        (Selection::LargestDualGain, [(3091, 50), (1078, 12)]),
+    ];
+    for (selection, [big, small]) in before {
+        for (size, (sequence, nearby), (was_sequence, was_nearby)) in [
+            (60, right::<60>(Class::Blocks, selection), big),
+            (20, right::<20>(Class::RateLimited, selection), small),
+        ] {
+            println!(
+                "{selection:?}, {size} variables: drifting sequence {sequence}, nearby {nearby}"
+            );
+            assert!(sequence <= was_sequence, "{sequence} > {was_sequence}");
+            assert!(nearby <= was_nearby, "{nearby} > {was_nearby}");
+        }
+    }
+}
