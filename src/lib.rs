@@ -14,6 +14,15 @@
 //!   torque. MPC–ASMC and the MPC–SMC baseline are the same type; [`ControllerKind`] picks
 //!   the attitude settings (adaptation on or off).
 //!
+//! Three parts beyond the paper, each off by default and a field of [`CascadeSettings`], make
+//! the cascade fly a real vehicle: an offset-free estimator of the translational state and
+//! of a force disturbance before the MPC ([`CascadeSettings::estimator`],
+//! [`kestrel_mpc::DisturbanceEstimator`]); rotor allocation within the rotors' range with
+//! roll–pitch first, thrust next, yaw last, after the attitude law
+//! ([`CascadeSettings::rotors`], [`Mixer::allocate`]); and prediction over the measurement
+//! latency and motor lag ([`CascadeSettings::delays`]). Each is a fixed number of
+//! operations per tick.
+//!
 //! The paper fixes `T_s = 0.02 s` and `N = 20` but not the inner rate; 1 kHz is the default
 //! here (20 inner ticks per outer tick) and [`CascadeSettings::inner_ticks_per_outer`] sets
 //! it.

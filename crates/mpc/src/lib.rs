@@ -22,6 +22,10 @@
 //!   and [`MpcDiagnostics`] (status, iterations, which solver answered, cost). The dense
 //!   60-variable formulation ([`dense`]) is the reference the per-axis solve is tested and
 //!   benchmarked against.
+//! - **Offset-free estimation** ([`DisturbanceEstimator`], beyond the paper; off in its
+//!   design): a per-axis Kalman filter on `[p, v, d]` with a steady-state gain computed at
+//!   construction, so that a steady force or a mass error leaves no steady error
+//!   ([`estimator`]).
 //! - **Flatness mapping** ([`Flatness`]), eq. (11)–(13): `U_z`, `φ_d`, `θ_d` from `a_c` and
 //!   `ψ_d`, with ordered vertical-floor / tilt / thrust-range saturation that keeps the thrust
 //!   direction where possible, and a dirty-derivative filter for `φ̇_d, θ̇_d`.

@@ -149,7 +149,7 @@ fn monte_carlo(cli: &Cli, base: &Scenario) -> Result<(), String> {
     write(&out.join("sweep.json"), &json)?;
     let mut md = format!(
         "# Robustness sweep\n\nBase scenario `{}`; {} draws, seed {}; {} flights in {:.1} s \
-         wall time on {} worker threads.\n\nCommand: `cargo xtask sweep --runs {} --seed {} \
+         wall time on {} worker threads.\n\nCommand: `cargo xtask sweep{} --runs {} --seed {} \
          --max-scale {} --grid-step {} --bisection-max {}`\n\n",
         base.name,
         settings.runs,
@@ -158,6 +158,7 @@ fn monte_carlo(cli: &Cli, base: &Scenario) -> Result<(), String> {
             + 4 * settings.bisection_steps,
         wall,
         rayon::current_num_threads(),
+        scenario_arg(cli),
         settings.runs,
         settings.seed,
         settings.max_scale,
@@ -279,7 +280,7 @@ fn long_flights(cli: &Cli, base: &Scenario) -> Result<(), String> {
         "# Long flight\n\nBase scenario `{}` flown forward and back (period {:.0} s) for {:.0} s \
          with sensor noise (σ = {} m, {} m/s, {}°, {}°/s) and the disturbance pulses on \
          every forward leg; MPC–ASMC, 1 sample per second. {wall:.1} s wall time.\n\n\
-         Command: `cargo xtask sweep --long-flight --duration {}`\n\n\
+         Command: `cargo xtask sweep{} --long-flight --duration {}`\n\n\
          | law | completed | in control | max position error [m] | RMSE last period [m] | max tilt [°] | â₀ at end (roll, pitch, yaw) [rad/s²] | â₀ growth, 2nd half (roll, pitch, yaw) [rad/s² per h] | K_eff max (roll, pitch) [rad/s²] |\n\
          |---|---|---|---|---|---|---|---|---|\n",
         base.name,
@@ -289,6 +290,7 @@ fn long_flights(cli: &Cli, base: &Scenario) -> Result<(), String> {
         base.sensor_noise.velocity_std,
         base.sensor_noise.attitude_std_deg,
         base.sensor_noise.rate_std_deg,
+        scenario_arg(cli),
         cli.duration
     );
     for f in &flights {
@@ -334,4 +336,13 @@ fn long_flights(cli: &Cli, base: &Scenario) -> Result<(), String> {
     }
     println!("{wall:.1} s wall time; outputs in {}", out.display());
     Ok(())
+}
+
+/// ` --scenario FILE` when a scenario file was given (for the command lines the reports
+/// print), else nothing.
+fn scenario_arg(cli: &Cli) -> String {
+    cli.scenario
+        .as_ref()
+        .map(|p| format!(" --scenario {}", p.display()))
+        .unwrap_or_default()
 }

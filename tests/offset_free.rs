@@ -1,0 +1,106 @@
+//! The offset-free outer loop against the QDrone2 plant: a constant horizontal force and a
+//! wrong controller mass leave no steady position error with the estimator, and do without.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+mod common;
+
+use common::*;
+use kestrel::kestrel_mpc::EstimatorSettings;
+use kestrel::{
+    CascadeSettings, ControllerKind, PaperFlightController, RotorAllocation, State, Vehicle,
+};
+use kestrel_plant::{Disturbance, Quadrotor};
+use nalgebra::Vector3;
+
+/// What a hover flight under a constant force showed.
+struct Hover {
+    /// Largest position error after the force came on, m.
+    peak: f64,
+    /// Largest position error over the last `tail` seconds, m.
+    steady: f64,
+}
+
+/// Hovers at [`HOVER`] for `duration` s; the plant feels `force` (N, inertial frame) from
+/// `onset` on. The controller believes the mass is `mass_scale` times the real one.
+fn hover(estimator: bool, mass_scale: f64, force: Vector3<f64>, onset: f64) -> Hover {
+    let duration = onset + 10.0;
+    let tail = 5.0;
+    let plant = Quadrotor::qdrone2();
+    let mut settings = CascadeSettings::<f64>::paper(ControllerKind::Asmc);
+    settings.vehicle = Vehicle {
+        mass: plant.vehicle().mass * mass_scale,
+        ..settings.vehicle
+    };
+    settings.flatness.mass = settings.vehicle.mass;
+    settings.estimator = EstimatorSettings {
+        enabled: estimator,
+        disturbance_rate_std: 0.5,
+        ..EstimatorSettings::default()
+    };
+    settings.rotors = RotorAllocation {
+        enabled: true,
+        ..RotorAllocation::default()
+    };
+    let mut controller = PaperFlightController::new(&settings).unwrap();
+    let dt = controller.inner_period();
+    let mut state = State::hover_at(hover_point());
+    let reference = Ref64::hold(hover_point(), 0.0);
+    let (mut peak, mut steady) = (0.0_f64, 0.0_f64);
+    let ticks = (duration / dt).round() as usize;
+    // The thrust is relative to the controller's hover; the plant's differs by the mass
+    // error, so the physical thrust is re-referenced as the simulator does.
+    let hover_offset = (settings.vehicle.mass - plant.vehicle().mass) * settings.vehicle.gravity;
+    for k in 0..ticks {
+        let t = k as f64 * dt;
+        let out = controller.step(&state, &reference);
+        assert_finite(&out, &format!("t = {t:.3}"));
+        let mut applied = out.command;
+        applied.thrust += hover_offset;
+        let d = Disturbance {
+            force: if t >= onset { force } else { Vector3::zeros() },
+            torque: Vector3::zeros(),
+        };
+        plant.step_with(&mut state, &applied, &d, dt).unwrap();
+        let error = (state.position - hover_point::<f64>()).norm();
+        if t >= onset {
+            peak = peak.max(error);
+        }
+        if t >= duration - tail {
+            steady = steady.max(error);
+        }
+    }
+    Hover { peak, steady }
+}
+
+#[test]
+fn a_constant_horizontal_force_leaves_no_steady_error_with_the_estimator() {
+    with_large_stack(|| {
+        let wind = Vector3::new(4.0, 0.0, 0.0);
+        let with = hover(true, 1.0, wind, 2.0);
+        let without = hover(false, 1.0, wind, 2.0);
+        assert!(with.steady <= 1e-3, "steady error {} m", with.steady);
+        assert!(with.peak <= 0.10, "peak error {} m", with.peak);
+        // Without the estimator the MPC's proportional action leaves an offset.
+        assert!(
+            without.steady > 10.0 * with.steady.max(1e-4),
+            "{}",
+            without.steady
+        );
+    });
+}
+
+#[test]
+fn a_thirty_percent_mass_error_leaves_no_steady_error_with_the_estimator() {
+    with_large_stack(|| {
+        for scale in [0.7, 1.3] {
+            let with = hover(true, scale, Vector3::zeros(), 0.0);
+            let without = hover(false, scale, Vector3::zeros(), 0.0);
+            assert!(with.steady <= 1e-3, "mass ×{scale}: {} m", with.steady);
+            assert!(
+                without.steady > 1e-2,
+                "mass ×{scale} without: {} m",
+                without.steady
+            );
+        }
+    });
+}
