@@ -5,6 +5,9 @@
 //! (eq. 33).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+mod common;
+
+use common::with_large_stack;
 use kestrel::kestrel_mpc::dense::dense_solver;
 use kestrel::kestrel_mpc::{TranslationalState, default_qp_settings};
 use kestrel::kestrel_qp::{Bounds, QpSolver};
@@ -18,17 +21,6 @@ use nalgebra::Vector3;
 const NV: usize = 3 * PAPER_HORIZON;
 /// 3 s at 1 kHz.
 const TICKS: usize = 3000;
-
-/// Runs `f` on a thread with a stack large enough for several `f64` controllers by value
-/// in an unoptimized build.
-fn with_large_stack(f: impl FnOnce() + Send + 'static) {
-    std::thread::Builder::new()
-        .stack_size(64 << 20)
-        .spawn(f)
-        .unwrap()
-        .join()
-        .unwrap();
-}
 
 fn reference(t: f64) -> Reference<f64, PAPER_HORIZON> {
     let goal = if t >= 0.2 {

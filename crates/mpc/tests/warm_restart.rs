@@ -8,6 +8,9 @@
 //! The iteration counts are printed: `cargo test -p kestrel-mpc --release --test
 //! warm_restart -- --nocapture`.
 
+mod common;
+
+use common::with_large_stack;
 use kestrel_mpc::condense::Axis;
 use kestrel_mpc::{MpcSettings, PaperMpc, ReferencePreview, TranslationalState};
 use kestrel_qp::{ActiveSetSettings, ActiveSetSolver, Bounds, QpSolver, Selection, WorkingSet};
@@ -31,17 +34,6 @@ impl Rng {
 
     fn v3(&mut self, r: f64) -> Vector3<f64> {
         Vector3::from_fn(|_, _| r * (2.0 * self.unit() - 1.0))
-    }
-}
-
-/// Runs `f` on a thread with a large stack (the 60-variable solvers are large).
-fn with_large_stack<F: FnOnce() + Send + 'static>(f: F) {
-    let handle = std::thread::Builder::new()
-        .stack_size(64 << 20)
-        .spawn(f)
-        .unwrap();
-    if let Err(panic) = handle.join() {
-        std::panic::resume_unwind(panic);
     }
 }
 

@@ -8,16 +8,9 @@ use kestrel_qp::{
 };
 use nalgebra::{SMatrix, SVector};
 
-/// Runs `body` on a thread with a large stack: unoptimized builds keep copies of the
-/// solvers' fixed-size matrices on the stack.
-fn with_large_stack(body: impl FnOnce() + Send + 'static) {
-    std::thread::Builder::new()
-        .stack_size(64 << 20)
-        .spawn(body)
-        .unwrap()
-        .join()
-        .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
-}
+mod common;
+
+use common::with_large_stack;
 
 fn box_and_rows<const N: usize>(
     lower: f64,

@@ -5,23 +5,12 @@
 
 mod common;
 
-use common::{Class, RandomQp, random_qp};
+use common::{Class, RandomQp, random_qp, with_large_stack};
 use kestrel_qp::{
     ActiveSetSettings, ActiveSetSolver, Bounds, FallbackSettings, FallbackSolver, QpSolver,
     Selection, Solution, Status,
 };
 use nalgebra::{RealField, SMatrix, SVector};
-
-/// Runs `body` on a thread with a large stack: the solvers are fixed-size values that
-/// unoptimized builds copy on the stack.
-fn with_large_stack(body: impl FnOnce() + Send + 'static) {
-    std::thread::Builder::new()
-        .stack_size(64 << 20)
-        .spawn(body)
-        .unwrap()
-        .join()
-        .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
-}
 
 const RULES: [Selection; 3] = [
     Selection::LargestViolation,

@@ -353,3 +353,14 @@ pub(crate) fn random_qp<const N: usize, const M: usize>(seed: u64, class: Class)
         bounds: Bounds::new(lower, upper, row_lower, row_upper),
     }
 }
+
+/// Runs `body` on a thread with a large stack: the solvers are fixed-size values that
+/// unoptimized builds copy on the stack.
+pub(crate) fn with_large_stack(body: impl FnOnce() + Send + 'static) {
+    std::thread::Builder::new()
+        .stack_size(64 << 20)
+        .spawn(body)
+        .unwrap()
+        .join()
+        .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+}

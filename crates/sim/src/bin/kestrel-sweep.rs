@@ -11,7 +11,7 @@ use kestrel_sim::long_flight::{self, Law, LongFlight};
 use kestrel_sim::robustness_plots;
 use kestrel_sim::run::ControllerKind;
 use kestrel_sim::scenario::Scenario;
-use kestrel_sim::sweep::{self, SweepSettings, slot};
+use kestrel_sim::sweep::{self, DrawRanges, INNER_RATES, SweepSettings, slot};
 
 /// Robustness campaign of the cascade on the QDrone2 model.
 ///
@@ -50,6 +50,24 @@ struct Cli {
     /// Upper end of the survivable-scale bisection.
     #[arg(long, default_value_t = 12.0)]
     bisection_max: f64,
+    /// Largest measurement latency of the draws, whole ms.
+    #[arg(long, default_value_t = 30)]
+    max_latency_ms: u32,
+    /// Motor time-constant range of the draws, s: `LO,HI`.
+    #[arg(long, value_name = "LO,HI", default_value = "0.005,0.05")]
+    motor_lag: String,
+    /// Longest pulse duration of the draws, s (shortest 0.5 s).
+    #[arg(long, default_value_t = 3.0)]
+    max_pulse_duration: f64,
+    /// Largest pulse-onset shift of the draws, s (either way).
+    #[arg(long, default_value_t = 5.0)]
+    max_onset_shift: f64,
+    /// The rotor model on in every draw (default: in three of four).
+    #[arg(long)]
+    rotor_model_always: bool,
+    /// Fly every draw at this inner rate, Hz (default: drawn from 1000, 500, 250, 100).
+    #[arg(long)]
+    inner_rate: Option<f64>,
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -118,12 +136,14 @@ fn monte_carlo(cli: &Cli, base: &Scenario) -> Result<(), String> {
     if !(cli.grid_step.is_finite() && cli.grid_step > 0.0) {
         return Err("--grid-step must be positive".into());
     }
+    let ranges = draw_ranges(cli)?;
     let settings = SweepSettings {
         runs: cli.runs,
         seed: cli.seed,
         max_scale: cli.max_scale,
         grid_step: cli.grid_step,
         bisection_max: cli.bisection_max,
+        ranges,
         ..SweepSettings::default()
     };
     let out = cli
@@ -150,7 +170,7 @@ fn monte_carlo(cli: &Cli, base: &Scenario) -> Result<(), String> {
     let mut md = format!(
         "# Robustness sweep\n\nBase scenario `{}`; {} draws, seed {}; {} flights in {:.1} s \
          wall time on {} worker threads.\n\nCommand: `cargo xtask sweep{} --runs {} --seed {} \
-         --max-scale {} --grid-step {} --bisection-max {}`\n\n",
+         --max-scale {} --grid-step {} --bisection-max {}{}`\n\n",
         base.name,
         settings.runs,
         settings.seed,
@@ -163,7 +183,8 @@ fn monte_carlo(cli: &Cli, base: &Scenario) -> Result<(), String> {
         settings.seed,
         settings.max_scale,
         settings.grid_step,
-        settings.bisection_max
+        settings.bisection_max,
+        ranges_args(&settings.ranges)
     );
     md.push_str(&sweep::summary_markdown(&result, &settings));
     write(&out.join("summary.md"), &md)?;
@@ -336,6 +357,69 @@ fn long_flights(cli: &Cli, base: &Scenario) -> Result<(), String> {
     }
     println!("{wall:.1} s wall time; outputs in {}", out.display());
     Ok(())
+}
+
+/// The draw-range options that differ from their defaults, as command-line text.
+fn ranges_args(r: &DrawRanges) -> String {
+    let d = DrawRanges::default();
+    let mut out = String::new();
+    if r.max_latency_ms != d.max_latency_ms {
+        out.push_str(&format!(" --max-latency-ms {}", r.max_latency_ms));
+    }
+    if r.motor_time_constant != d.motor_time_constant {
+        let [lo, hi] = r.motor_time_constant;
+        out.push_str(&format!(" --motor-lag {lo},{hi}"));
+    }
+    if r.max_pulse_duration != d.max_pulse_duration {
+        out.push_str(&format!(" --max-pulse-duration {}", r.max_pulse_duration));
+    }
+    if r.max_onset_shift != d.max_onset_shift {
+        out.push_str(&format!(" --max-onset-shift {}", r.max_onset_shift));
+    }
+    if r.rotor_model_always {
+        out.push_str(" --rotor-model-always");
+    }
+    if let Some(rate) = r.inner_rate {
+        out.push_str(&format!(" --inner-rate {rate}"));
+    }
+    out
+}
+
+/// The draw ranges of the command line, checked.
+fn draw_ranges(cli: &Cli) -> Result<DrawRanges, String> {
+    let lag: Vec<f64> = cli
+        .motor_lag
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("--motor-lag: {e} (expected LO,HI in s)"))?;
+    let [lo, hi] = lag[..] else {
+        return Err("--motor-lag: expected two values LO,HI in s".into());
+    };
+    if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && hi > lo) {
+        return Err("--motor-lag: need 0 < LO < HI (a zero lag: use a small LO)".into());
+    }
+    if !(cli.max_pulse_duration.is_finite() && cli.max_pulse_duration > 0.5) {
+        return Err("--max-pulse-duration must be above 0.5 s".into());
+    }
+    if !(cli.max_onset_shift.is_finite() && cli.max_onset_shift >= 0.0) {
+        return Err("--max-onset-shift must be finite and >= 0".into());
+    }
+    if let Some(rate) = cli.inner_rate
+        && !INNER_RATES.contains(&rate)
+    {
+        return Err(format!(
+            "--inner-rate must be one of {INNER_RATES:?} Hz (whole plant steps per tick)"
+        ));
+    }
+    Ok(DrawRanges {
+        max_latency_ms: cli.max_latency_ms,
+        motor_time_constant: [lo, hi],
+        max_pulse_duration: cli.max_pulse_duration,
+        max_onset_shift: cli.max_onset_shift,
+        rotor_model_always: cli.rotor_model_always,
+        inner_rate: cli.inner_rate,
+    })
 }
 
 /// ` --scenario FILE` when a scenario file was given (for the command lines the reports

@@ -46,6 +46,43 @@ pub struct SweepSettings {
     pub bisection_max: f64,
     /// Bisection steps (the limit is known to `bisection_max / 2^(steps - 1)`). Default 10.
     pub bisection_steps: usize,
+    /// The ranges of the draws other than the scale. Default: [`DrawRanges::default`].
+    pub ranges: DrawRanges,
+}
+
+/// The ranges the Monte Carlo draws take their parameters from (the disturbance scale is
+/// [`SweepSettings::max_scale`]). The defaults are the sweep's historical ranges; a draw
+/// consumes its random stream the same way whatever the ranges, so a draw's index keeps
+/// its other parameters when one range changes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct DrawRanges {
+    /// Largest measurement latency, whole ms (drawn uniformly in 0..=max). Default 30.
+    pub max_latency_ms: u32,
+    /// Motor time constant range, s, `[lo, hi)`. Default [0.005, 0.05).
+    pub motor_time_constant: [f64; 2],
+    /// Longest pulse duration, s (drawn in [0.5, max)). Default 3.
+    pub max_pulse_duration: f64,
+    /// Largest shift of a pulse's onset, s (drawn in [−max, max)). Default 5.
+    pub max_onset_shift: f64,
+    /// The rotor model is on in every draw (`false`: in three draws of four). Default
+    /// `false`.
+    pub rotor_model_always: bool,
+    /// Fly every draw at this inner rate, Hz (`None`: one of [`INNER_RATES`]). Default
+    /// `None`.
+    pub inner_rate: Option<f64>,
+}
+
+impl Default for DrawRanges {
+    fn default() -> Self {
+        Self {
+            max_latency_ms: 30,
+            motor_time_constant: [0.005, 0.05],
+            max_pulse_duration: 3.0,
+            max_onset_shift: 5.0,
+            rotor_model_always: false,
+            inner_rate: None,
+        }
+    }
 }
 
 impl Default for SweepSettings {
@@ -57,6 +94,7 @@ impl Default for SweepSettings {
             grid_step: 0.25,
             bisection_max: 12.0,
             bisection_steps: 10,
+            ranges: DrawRanges::default(),
         }
     }
 }
@@ -131,12 +169,23 @@ impl Perturbation {
         }
     }
 
-    /// Draw `index` of a sweep seeded with `seed`. Ranges: scale U[0, max_scale); each
-    /// pulse's sign ±1, onset shift U[−5, 5) s, duration U[0.5, 3) s; mass and each inertia
-    /// ×U[0.7, 1.3); noise ×U[0, 2); latency 0–30 ms in whole ms; rotor model on in three
-    /// draws of four, with motor lag U[5, 50) ms and rotor limit U[6, 9) N; inner rate one
-    /// of [`INNER_RATES`].
+    /// Draw `index` of a sweep seeded with `seed`, with the default [`DrawRanges`]: scale
+    /// U[0, max_scale); each pulse's sign ±1, onset shift U[−5, 5) s, duration U[0.5, 3) s;
+    /// mass and each inertia ×U[0.7, 1.3); noise ×U[0, 2); latency 0–30 ms in whole ms;
+    /// rotor model on in three draws of four, with motor lag U[5, 50) ms and rotor limit
+    /// U[6, 9) N; inner rate one of [`INNER_RATES`].
     pub fn sample(base: &Scenario, seed: u64, index: usize, max_scale: f64) -> Self {
+        Self::sample_in(base, seed, index, max_scale, &DrawRanges::default())
+    }
+
+    /// As [`Perturbation::sample`] with the ranges `ranges`.
+    pub fn sample_in(
+        base: &Scenario,
+        seed: u64,
+        index: usize,
+        max_scale: f64,
+        ranges: &DrawRanges,
+    ) -> Self {
         // One stream per run: the draw does not depend on the order runs are executed in.
         let mut rng =
             ChaCha8Rng::seed_from_u64(seed ^ (index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
@@ -146,8 +195,8 @@ impl Perturbation {
             .iter()
             .map(|_| PulsePerturbation {
                 sign: if rng.next_u32() & 1 == 0 { 1.0 } else { -1.0 },
-                onset_shift: uniform(&mut rng, -5.0, 5.0),
-                duration: uniform(&mut rng, 0.5, 3.0),
+                onset_shift: uniform(&mut rng, -ranges.max_onset_shift, ranges.max_onset_shift),
+                duration: uniform(&mut rng, 0.5, ranges.max_pulse_duration),
             })
             .collect();
         let mass_scale = uniform(&mut rng, 0.7, 1.3);
@@ -157,11 +206,13 @@ impl Perturbation {
             uniform(&mut rng, 0.7, 1.3),
         ];
         let noise_level = uniform(&mut rng, 0.0, 2.0);
-        let latency = f64::from(rng.next_u32() % 31) * 1e-3;
-        let actuator = rng.next_u32() % 4 != 0;
-        let motor_time_constant = uniform(&mut rng, 0.005, 0.05);
+        let latency = f64::from(rng.next_u32() % (ranges.max_latency_ms + 1)) * 1e-3;
+        let actuator = rng.next_u32() % 4 != 0 || ranges.rotor_model_always;
+        let [lag_lo, lag_hi] = ranges.motor_time_constant;
+        let motor_time_constant = uniform(&mut rng, lag_lo, lag_hi);
         let rotor_thrust_max = uniform(&mut rng, 6.0, 9.0);
-        let inner_rate = INNER_RATES[(rng.next_u32() % INNER_RATES.len() as u32) as usize];
+        let drawn_rate = INNER_RATES[(rng.next_u32() % INNER_RATES.len() as u32) as usize];
+        let inner_rate = ranges.inner_rate.unwrap_or(drawn_rate);
         Self {
             index,
             scale,
@@ -391,11 +442,12 @@ pub fn sweep(
     let grid_points = (settings.max_scale / settings.grid_step).round() as usize + 1;
     let mut jobs: Vec<Job> = (0..settings.runs)
         .map(|i| {
-            Job::MonteCarlo(Perturbation::sample(
+            Job::MonteCarlo(Perturbation::sample_in(
                 base,
                 settings.seed,
                 i,
                 settings.max_scale,
+                &settings.ranges,
             ))
         })
         .collect();
@@ -589,6 +641,42 @@ mod tests {
         assert_ne!(
             Perturbation::sample(&base, 7, 0, 3.0),
             Perturbation::sample(&base, 8, 0, 3.0)
+        );
+    }
+
+    #[test]
+    fn draw_ranges_bound_the_draws_and_keep_the_other_parameters() {
+        let base = Scenario::paper().unwrap();
+        let ranges = DrawRanges {
+            max_latency_ms: 20,
+            motor_time_constant: [0.001, 0.04],
+            max_pulse_duration: 5.0,
+            max_onset_shift: 2.0,
+            rotor_model_always: true,
+            inner_rate: Some(1000.0),
+        };
+        for i in 0..50 {
+            let wide = Perturbation::sample(&base, 7, i, 1.5);
+            let d = Perturbation::sample_in(&base, 7, i, 1.5, &ranges);
+            assert!((0.0..=0.020_000_1).contains(&d.latency));
+            assert!((0.001..0.04).contains(&d.motor_time_constant));
+            assert!(d.actuator);
+            assert_eq!(d.inner_rate, 1000.0);
+            for p in &d.pulses {
+                assert!((-2.0..2.0).contains(&p.onset_shift));
+                assert!((0.5..5.0).contains(&p.duration));
+            }
+            // The same stream: the parameters whose range did not change are the same.
+            assert_eq!(d.scale, wide.scale);
+            assert_eq!(d.mass_scale, wide.mass_scale);
+            assert_eq!(d.inertia_scale, wide.inertia_scale);
+            assert_eq!(d.noise_level, wide.noise_level);
+            assert_eq!(d.rotor_thrust_max, wide.rotor_thrust_max);
+            d.apply(&base).validate().unwrap();
+        }
+        assert_eq!(
+            Perturbation::sample_in(&base, 7, 3, 3.0, &DrawRanges::default()),
+            Perturbation::sample(&base, 7, 3, 3.0)
         );
     }
 
