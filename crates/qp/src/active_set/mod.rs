@@ -118,11 +118,8 @@ pub enum Selection {
     /// metric). Invariant to scaling a row; costs an update of the curvatures per
     /// addition and drop, `O(span)` for banded rows. With a full working set (`N` active
     /// constraints) every curvature is zero up to rounding, and the choice is then made as
-    /// under [`Selection::LargestViolation`]. So it is whenever a violated constraint's
-    /// kept curvature is at most `N ε nᵀH⁻¹n` (the rounding of the kept sums: the
-    /// constraint depends on the active ones, as a rate row does on two active bounds),
-    /// and for the rest of a solve in which a constraint violated only by rounding was
-    /// met.
+    /// under [`Selection::LargestViolation`]; likewise for the rest of a solve in which a
+    /// constraint violated only by rounding was met.
     #[default]
     LargestDualGain,
 }

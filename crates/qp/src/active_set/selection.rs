@@ -8,21 +8,20 @@ use crate::problem::Problem;
 use crate::types::{Activity, Bounds};
 
 /// The running choice of [`ActiveSetCore::best_dual_gain`]: the constraint with the
-/// largest `violation² / curvature` so far (`gain`). `flat` is set once an eligible
-/// constraint has a curvature no larger than the rounding of the kept curvatures: the
-/// gains are then not comparable and the choice is left to the violations.
+/// largest `violation² / curvature` so far (`gain`); once it has no positive curvature
+/// (`dependent`: it depends on the active constraints, or rounding made it so), nothing
+/// replaces it.
 struct GainChoice<T> {
     best: Option<(usize, bool)>,
     gain: T,
-    flat: bool,
+    dependent: bool,
 }
 
 impl<T: RealField + Copy> GainChoice<T> {
-    /// Offers a violated constraint (`v > 0`) with curvature `curvature` and rounding
-    /// level `noise`. The comparison with the best so far goes first: it rejects most
-    /// violated constraints with one multiplication (a curvature that is not positive
-    /// always passes it); `eligible` (the tolerance and activity tests) is evaluated only
-    /// for a constraint that would win.
+    /// Offers a violated constraint (`v > 0`). The comparison with the best so far goes
+    /// first: it rejects most violated constraints with one multiplication (a curvature
+    /// that is not positive always passes it); `eligible` (the tolerance and activity
+    /// tests) is evaluated only for a constraint that would win.
     #[inline(always)]
     fn offer(
         &mut self,
@@ -30,27 +29,17 @@ impl<T: RealField + Copy> GainChoice<T> {
         upper: bool,
         v: T,
         curvature: T,
-        noise: T,
         eligible: impl FnOnce() -> bool,
     ) {
-        if (self.best.is_none() || v * v > self.gain * curvature) && eligible() {
-            if curvature > noise {
+        if (self.best.is_none() || v * v > self.gain * curvature) && !self.dependent && eligible() {
+            let positive = curvature > T::zero();
+            self.dependent = !positive;
+            if positive {
                 self.gain = v * v / curvature;
-                self.best = Some((id, upper));
-            } else {
-                self.flat = true;
             }
+            self.best = Some((id, upper));
         }
     }
-}
-
-/// What [`ActiveSetCore::best_dual_gain`] found.
-pub(super) enum GainPick {
-    /// The violated constraint of largest gain (`None`: nothing is violated).
-    Chosen(Option<(usize, bool)>),
-    /// A violated constraint has a curvature at the rounding level of the kept curvatures
-    /// (it depends on the active ones, to rounding): choose by violation instead.
-    Flat,
 }
 
 impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M> {
@@ -103,14 +92,9 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         }
         // With a full working set every kept curvature is zero up to rounding, so the
         // dual-gain rule would choose by rounding noise: select by violation instead.
-        // The same when a violated constraint's curvature is at the rounding level, and
-        // once the infeasibility guard has met rounding (`by_violation`).
-        if settings.selection == Selection::LargestDualGain
-            && self.q < N
-            && !by_violation
-            && let GainPick::Chosen(choice) = self.best_dual_gain(problem, settings, bounds, floor)
-        {
-            return choice;
+        // The same once the infeasibility guard has met rounding (`by_violation`).
+        if settings.selection == Selection::LargestDualGain && self.q < N && !by_violation {
+            return self.best_dual_gain(problem, settings, bounds, floor);
         }
         let tol = settings.primal_tolerance;
         let mut best: Option<(usize, bool)> = None;
@@ -163,13 +147,9 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
 
     /// [`Selection::LargestDualGain`]: the violated constraint with the largest
     /// `violation² / curvature`, compared as `violation² > best · curvature` (no division
-    /// per constraint).
-    ///
-    /// The kept curvature of a constraint is updated by a sum of squares at every addition
-    /// and drop, so it carries a rounding error of order `N ε` times its value for the
-    /// empty working set, `nᵀ H⁻¹ n`. A violated constraint whose curvature is no larger
-    /// than that (it depends on the active ones, or nearly) would win by an arbitrary gain:
-    /// the answer is then [`GainPick::Flat`], and the caller chooses by violation.
+    /// per constraint). A curvature that is zero or below (a constraint dependent on the
+    /// active ones, or rounding) makes the first such constraint win; the dual-only step
+    /// then handles it.
     #[inline(never)]
     pub(super) fn best_dual_gain(
         &self,
@@ -177,14 +157,13 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         settings: &ActiveSetSettings<T>,
         bounds: &Bounds<T, N, M>,
         floor: T,
-    ) -> GainPick {
+    ) -> Option<(usize, bool)> {
         let tol = settings.primal_tolerance;
         let zero = T::zero();
-        let rounding = T::default_epsilon() * nalgebra::convert::<f64, T>(N as f64);
         let mut choice = GainChoice {
             best: None,
             gain: zero,
-            flat: false,
+            dependent: false,
         };
         for i in 0..N {
             let (xi, l, u) = (self.x[i], bounds.lower[i], bounds.upper[i]);
@@ -192,8 +171,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             let upper = above > below;
             let (v, bound) = if upper { (above, u) } else { (below, l) };
             if v > zero {
-                let noise = rounding * self.gain_bounds0[i];
-                choice.offer(i, upper, v, self.gain_bounds[i], noise, || {
+                choice.offer(i, upper, v, self.gain_bounds[i], || {
                     v > tol * (floor + bound.abs())
                         && self.set.bounds[i] == Activity::Inactive
                         && !self.is_skipped(i, upper)
@@ -206,18 +184,13 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             let upper = above > below;
             let (violation, bound) = if upper { (above, u) } else { (below, l) };
             if violation > zero {
-                let noise = rounding * self.gain_rows0[j];
-                choice.offer(N + j, upper, violation, self.gain_rows[j], noise, || {
+                choice.offer(N + j, upper, violation, self.gain_rows[j], || {
                     violation > tol * (floor * problem.row_norm[j] + bound.abs())
                         && self.set.rows[j] == Activity::Inactive
                         && !self.is_skipped(N + j, upper)
                 });
             }
         }
-        if choice.flat {
-            GainPick::Flat
-        } else {
-            GainPick::Chosen(choice.best)
-        }
+        choice.best
     }
 }
