@@ -378,9 +378,12 @@ impl<T: RealField + Copy> InnerLoop<T> {
         &self.attitude
     }
 
-    /// Forgets the adaptive estimates.
+    /// Forgets the adaptive estimates and the motor model's torque (back to none).
     pub fn reset(&mut self) {
         self.attitude.reset();
+        if let Some(p) = &mut self.predictor {
+            p.torque = Vector3::zeros();
+        }
     }
 
     /// The inner tick with the rotational plausibility check already made.
