@@ -77,6 +77,20 @@ impl<T: RealField + Copy> Default for InputBounds<T> {
     }
 }
 
+impl<T: Copy> InputBounds<T> {
+    /// Every bound `zero` (not valid bounds): the placeholder of a controller that is not
+    /// configured yet; its first [`FlightController::reinit`](crate::FlightController::reinit)
+    /// installs [`InputBounds::default`].
+    pub const fn zeroed_with(zero: T) -> Self {
+        Self {
+            position: zero,
+            velocity: zero,
+            angle: zero,
+            rate: zero,
+        }
+    }
+}
+
 impl<T: RealField + Copy> InputBounds<T> {
     /// Each bound must be finite and positive.
     ///
@@ -180,7 +194,7 @@ fn beyond<T: RealField + Copy>(v: &Vector3<T>, bound: T) -> bool {
 #[non_exhaustive]
 pub enum InputFault {
     /// Measured position: the outer loop applied the MPC's safe acceleration.
-    Position,
+    Position = 1,
     /// Measured velocity: the outer loop applied the MPC's safe acceleration.
     Velocity,
     /// Measured Euler attitude: zero torque, adaptation frozen.
@@ -222,6 +236,14 @@ pub struct Faults {
 }
 
 impl Faults {
+    /// No fault (the `const` of [`Faults::default`]).
+    pub const NONE: Self = Self {
+        input: None,
+        mpc: None,
+        flatness: None,
+        attitude: None,
+    };
+
     /// No fault on this tick.
     pub fn is_empty(&self) -> bool {
         self.input.is_none()

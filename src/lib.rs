@@ -146,92 +146,69 @@ pub struct FlightController<T: RealField + Copy, const HORIZON: usize> {
 impl<T: RealField + Copy, const HORIZON: usize> FlightController<T, HORIZON> {
     /// Builds the cascade: validates every setting, condenses and factorizes the MPC's QP.
     ///
-    /// This is [`Self::unconfigured`] followed by [`Self::reinit`] on a local value that is
-    /// then returned: besides what `reinit` needs, the stack holds the object itself (about
-    /// 62 KB in `f32` at the paper's size: `cascade_state_bytes` of `cargo xtask firmware`)
-    /// and whatever the caller's move of the result costs. Firmware that keeps the
-    /// controller in a `static` builds it there instead (see [`Self::unconfigured`]).
+    /// This is [`Self::reinit`] on a [`Self::zeroed_with`] placeholder, returned by value:
+    /// the stack holds the object itself (`cascade_state_bytes` of `cargo xtask firmware`)
+    /// and whatever the caller's move of the result costs. Firmware keeps the controller
+    /// in a `static` instead, initialized with [`FlightController::EMPTY`] and configured
+    /// there by [`Self::reinit`] (see [`Self::zeroed_with`]).
+    ///
+    /// # Errors
+    /// As [`Self::reinit`].
+    pub fn new(settings: &CascadeSettings<T>) -> Result<Self, CascadeError> {
+        let mut controller = Self::zeroed_with(T::zero());
+        controller.reinit(settings)?;
+        Ok(controller)
+    }
+
+    /// The cascade holding nothing, every number `zero`: the value of a `static` before
+    /// its first [`Self::reinit`], built in a `const` initializer ([`FlightController::EMPTY`]
+    /// for `f32` and `f64`). It is all zero bytes, so such a `static` costs no flash (it
+    /// lives in `.bss`), and configuring it with `reinit` needs only the stack of the
+    /// condensing and the factorizations, not the object's size (`construction_stack_bytes`
+    /// of `cargo xtask firmware`).
+    ///
+    /// Until a `reinit` succeeds every tick outputs zero torque and zero thrust (relative
+    /// to hover) with [`Faults::mpc`] = [`MpcError::NotConfigured`] and
+    /// [`Faults::attitude`] = [`kestrel_asmc::AsmcError::NotConfigured`]: firmware must not
+    /// arm on it.
+    ///
+    /// ```
+    /// # use kestrel::{CascadeError, CascadeSettings, ControllerKind, PaperFlightController};
+    /// // On the target: `static CONTROLLER: ConstStaticCell<PaperFlightController<f32>> =
+    /// // ConstStaticCell::new(PaperFlightController::<f32>::EMPTY);` (the `static_cell` crate), and
+    /// // `let controller = CONTROLLER.take();` in `main`. Here a heap box stands in for it.
+    /// let mut controller = Box::new(PaperFlightController::<f32>::EMPTY);
+    /// controller.reinit(&CascadeSettings::paper(ControllerKind::Asmc))?;
+    /// # Ok::<(), CascadeError>(())
+    /// ```
+    pub const fn zeroed_with(zero: T) -> Self {
+        Self {
+            outer: OuterLoop::zeroed_with(zero),
+            inner: InnerLoop::zeroed_with(zero),
+            inner_ticks_per_outer: 0,
+            phase: 0,
+            input_bounds: InputBounds::zeroed_with(zero),
+        }
+    }
+
+    /// Configures the cascade in place for new settings: validates every setting, condenses
+    /// eq. (10) and factorizes the three axis QPs, written into the existing object. The
+    /// plausibility bounds set with [`Self::set_input_bounds`] and the MPC's warm-start
+    /// policy are kept: they are not part of [`CascadeSettings`] (the first `reinit` of a
+    /// [`Self::zeroed_with`] placeholder installs [`InputBounds::default`]). Its stack does
+    /// not include the object, only one `N × N` block and its factor at a time.
     ///
     /// # Errors
     /// In this order: [`CascadeError::ZeroInnerTicks`]; an MPC setting out of range
     /// ([`CascadeError::Mpc`]); a QP solver setting out of range
     /// ([`CascadeError::Mpc`] with [`MpcError::Solver`]); [`CascadeError::Flatness`];
-    /// [`CascadeError::InconsistentLimits`]; [`CascadeError::Attitude`]; a condensed
-    /// Hessian that is not positive definite or a failed QP factorization
-    /// ([`CascadeError::Mpc`]).
-    pub fn new(settings: &CascadeSettings<T>) -> Result<Self, CascadeError> {
-        let mut controller = Self::unconfigured(settings)?;
-        controller
-            .outer
-            .mpc
-            .reinit(settings.mpc, settings.qp)
-            .map_err(CascadeError::Mpc)?;
-        Ok(controller)
-    }
-
-    /// The cascade with every setting validated and its small parts built, but without
-    /// the MPC's QP: no condensing and no factorization, every matrix zero. It is the
-    /// cheap initial value of storage that [`Self::reinit`] then fills in place. Until a
-    /// `reinit` succeeds every outer tick reports [`Faults::mpc`] and applies the MPC's
-    /// safe acceleration (hover, clamped into the box).
-    ///
-    /// Building a controller into a `static` with the least stack (as the firmware's
-    /// `budget` image does):
-    /// ```
-    /// # use kestrel::{CascadeError, CascadeSettings, ControllerKind, PaperFlightController};
-    /// use core::mem::MaybeUninit;
-    ///
-    /// type Slot = MaybeUninit<Result<PaperFlightController<f32>, CascadeError>>;
-    ///
-    /// fn build(slot: &mut Slot, settings: &CascadeSettings<f32>) -> Result<(), CascadeError> {
-    ///     match write_placeholder(slot, settings) {
-    ///         Ok(controller) => controller.reinit(settings), // factorizes in place
-    ///         Err(error) => Err(*error),
-    ///     }
-    /// }
-    ///
-    /// // Out of line: if the compiler builds the placeholder in a stack temporary before
-    /// // copying it into the slot, that frame is gone before `reinit` runs.
-    /// #[inline(never)]
-    /// fn write_placeholder<'a>(
-    ///     slot: &'a mut Slot,
-    ///     settings: &CascadeSettings<f32>,
-    /// ) -> &'a mut Result<PaperFlightController<f32>, CascadeError> {
-    ///     slot.write(PaperFlightController::unconfigured(settings))
-    /// }
-    ///
-    /// let settings = CascadeSettings::<f32>::paper(ControllerKind::Asmc);
-    /// // On the target the slot is a `static`; here a heap box stands in for it.
-    /// let mut slot: Box<Slot> = Box::new(MaybeUninit::uninit());
-    /// build(&mut slot, &settings)?;
-    /// # Ok::<(), CascadeError>(())
-    /// ```
-    /// The peak stack of this is measured by `cargo xtask firmware`
-    /// (`construction_stack_bytes`, see `docs/firmware.md`).
-    ///
-    /// # Errors
-    /// [`CascadeError::ZeroInnerTicks`], an MPC setting out of range
-    /// ([`CascadeError::Mpc`]), a QP solver setting out of range ([`CascadeError::Mpc`]
-    /// with [`MpcError::Solver`]), [`CascadeError::Flatness`],
-    /// [`CascadeError::InconsistentLimits`], [`CascadeError::Attitude`], in this order.
-    pub fn unconfigured(settings: &CascadeSettings<T>) -> Result<Self, CascadeError> {
-        match Self::validated_parts(settings) {
-            Ok(parts) => Ok(Self::placeholder(settings, parts)),
-            Err(error) => Err(error),
-        }
-    }
-
-    /// Rebuilds the cascade in place for new settings: the same validation, QP factors
-    /// and state as [`Self::new`], written into the existing object. The plausibility
-    /// bounds set with [`Self::set_input_bounds`] and the MPC's warm-start policy are kept:
-    /// they are not part of [`CascadeSettings`]. Its stack does not include the object,
-    /// only the per-axis condensed blocks and their temporaries.
-    ///
-    /// # Errors
-    /// As [`Self::new`]. Every error except a failed QP factorization is found before
-    /// anything is written: the controller is unchanged. After a failed factorization the
-    /// MPC holds no QP: every outer tick reports [`Faults::mpc`] and applies the MPC's
-    /// safe acceleration until a `reinit` succeeds; the rest of the controller is unchanged.
+    /// [`CascadeError::InconsistentLimits`]; [`CascadeError::Attitude`]; the estimator,
+    /// rotor and delay settings; then a failed factorization ([`CascadeError::Mpc`]).
+    /// Every error except a failed factorization is found before anything is written: the
+    /// controller is unchanged. After a failed factorization the MPC holds no QP: every
+    /// outer tick reports [`Faults::mpc`] and applies the MPC's safe acceleration until a
+    /// `reinit` succeeds; the rest of the controller is unchanged (a placeholder stays
+    /// unconfigured).
     pub fn reinit(&mut self, settings: &CascadeSettings<T>) -> Result<(), CascadeError> {
         let (flatness, attitude, estimator, rotors, predictor) = Self::validated_parts(settings)?;
         let outer = &mut self.outer;
@@ -240,12 +217,20 @@ impl<T: RealField + Copy, const HORIZON: usize> FlightController<T, HORIZON> {
             .reinit(settings.mpc, settings.qp)
             .map_err(CascadeError::Mpc)?;
         outer.flatness = flatness;
-        outer.estimator = estimator;
+        outer.estimating = estimator.is_some();
+        if let Some(estimator) = estimator {
+            outer.estimator = estimator;
+        }
         outer.latency = settings.delays.latency;
         outer.last_acceleration = Vector3::zeros();
         outer.applied = Vector3::zeros();
         outer.decision = OuterDiagnostics::hover(flatness.hover(T::zero()));
         outer.faults = Faults::default();
+        if !outer.configured {
+            self.input_bounds = InputBounds::default();
+            outer.input_bounds = self.input_bounds;
+            outer.configured = true;
+        }
         self.inner = InnerLoop {
             attitude,
             period: settings.inner_period(),
@@ -319,44 +304,17 @@ impl<T: RealField + Copy, const HORIZON: usize> FlightController<T, HORIZON> {
         Ok((flatness, attitude, estimator, rotors, predictor))
     }
 
-    /// The controller with validated small parts and an MPC without a QP
-    /// ([`kestrel_mpc::Mpc::unconfigured`]): what [`Self::unconfigured`] returns.
-    // Out of line: keeps its temporaries (or its by-value result) out of the
-    // caller's frame on the construction path (`construction_stack_bytes`).
-    #[inline(never)]
-    fn placeholder(
-        settings: &CascadeSettings<T>,
-        (flatness, attitude, estimator, rotors, predictor): ValidatedParts<T>,
-    ) -> Self {
-        let hover = flatness.hover(T::zero());
-        Self {
-            outer: OuterLoop {
-                mpc: kestrel_mpc::Mpc::unconfigured(settings.mpc),
-                flatness,
-                estimator,
-                last_acceleration: Vector3::zeros(),
-                applied: Vector3::zeros(),
-                latency: settings.delays.latency,
-                decision: OuterDiagnostics::hover(hover),
-                faults: Faults::default(),
-                input_bounds: InputBounds::default(),
-            },
-            inner: InnerLoop {
-                attitude,
-                period: settings.inner_period(),
-                input_bounds: InputBounds::default(),
-                rotors,
-                predictor,
-            },
-            inner_ticks_per_outer: settings.inner_ticks_per_outer,
-            phase: 0,
-            input_bounds: InputBounds::default(),
-        }
-    }
-
     /// Replaces the plausibility bounds on the input (default [`InputBounds::default`]).
+    ///
+    /// # Errors
+    /// [`CascadeError::InvalidInputBounds`]; [`CascadeError::NotConfigured`] before the
+    /// first successful [`Self::reinit`] of a [`Self::zeroed_with`] placeholder (which
+    /// installs the defaults). Nothing changes.
     pub fn set_input_bounds(&mut self, bounds: InputBounds<T>) -> Result<(), CascadeError> {
         bounds.validate()?;
+        if !self.outer.configured {
+            return Err(CascadeError::NotConfigured);
+        }
         self.input_bounds = bounds;
         self.outer.input_bounds = bounds;
         self.inner.input_bounds = bounds;
@@ -494,6 +452,17 @@ impl<T: RealField + Copy, const HORIZON: usize> FlightController<T, HORIZON> {
     }
 }
 
+impl<const HORIZON: usize> FlightController<f32, HORIZON> {
+    /// The `f32` placeholder of [`FlightController::zeroed_with`], for a `static`'s `const`
+    /// initializer on the microcontroller.
+    pub const EMPTY: Self = Self::zeroed_with(0.0);
+}
+
+impl<const HORIZON: usize> FlightController<f64, HORIZON> {
+    /// The `f64` placeholder of [`FlightController::zeroed_with`].
+    pub const EMPTY: Self = Self::zeroed_with(0.0);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -527,7 +496,7 @@ mod tests {
             assert!(expected.iter().all(|out| out.faults.is_empty()));
 
             // From the placeholder.
-            let mut controller = PaperFlightController::<f64>::unconfigured(&settings).unwrap();
+            let mut controller = PaperFlightController::<f64>::EMPTY;
             controller.reinit(&settings).unwrap();
             assert_eq!(outputs(&mut controller), expected);
 
@@ -588,15 +557,24 @@ mod tests {
     fn unconfigured_controller_faults_on_every_outer_tick_with_a_safe_command() {
         with_large_stack(|| {
             let settings = CascadeSettings::<f64>::paper(ControllerKind::Asmc);
-            let mut controller = PaperFlightController::<f64>::unconfigured(&settings).unwrap();
+            let mut controller = PaperFlightController::<f64>::EMPTY;
             let hover = Vector3::new(0.0, 0.0, 1.0);
             let state = State::hover_at(hover);
             let reference = Reference::hold(hover + Vector3::new(1.0, 0.0, 0.0), 0.0);
             for out in outputs(&mut controller) {
-                assert_eq!(out.faults.mpc, Some(MpcError::SolverFailure));
+                assert_eq!(out.faults.mpc, Some(MpcError::NotConfigured));
+                assert_eq!(
+                    out.faults.attitude,
+                    Some(kestrel_asmc::AsmcError::NotConfigured)
+                );
                 assert_eq!(out.outer.acceleration, Vector3::zeros());
-                assert!(out.command.thrust.abs() < 1e-12);
+                assert_eq!(out.command.thrust, 0.0);
+                assert_eq!(out.command.torque, Vector3::zeros());
             }
+            assert_eq!(
+                controller.set_input_bounds(InputBounds::default()),
+                Err(CascadeError::NotConfigured)
+            );
             controller.reinit(&settings).unwrap();
             let out = controller.step(&state, &reference);
             assert!(out.faults.is_empty());

@@ -12,8 +12,9 @@
 
 use kestrel_asmc::{AsmcDiagnostics, AttitudeController};
 use kestrel_mpc::{
-    DisturbanceEstimator, Flatness, Mpc, MpcDiagnostics, TranslationalState, WarmStart,
+    DisturbanceEstimator, Flatness, Mpc, MpcDiagnostics, MpcError, TranslationalState, WarmStart,
 };
+use kestrel_qp::{KktResiduals, SolverKind, Status};
 use nalgebra::{RealField, Vector3};
 
 use kestrel_core::{Allocation, Mixer};
@@ -41,6 +42,16 @@ pub struct OuterDiagnostics<T> {
 }
 
 impl<T: RealField + Copy> OuterDiagnostics<T> {
+    /// Every number `zero`: the held decision of a loop that is not configured yet.
+    pub(crate) const fn zeroed_with(zero: T) -> Self {
+        Self {
+            acceleration: kestrel_qp::const_zeros(zero),
+            reference: Setpoint::zeroed_with(zero),
+            mpc: None,
+            disturbance: kestrel_qp::const_zeros(zero),
+        }
+    }
+
     /// The decision before the first tick: hover, no MPC solve, no disturbance.
     pub(crate) fn hover(reference: Setpoint<T>) -> Self {
         Self {
@@ -87,8 +98,10 @@ pub struct InnerOutput<T: RealField + Copy> {
 pub struct OuterLoop<T: RealField + Copy, const HORIZON: usize> {
     pub(crate) mpc: Mpc<T, HORIZON>,
     pub(crate) flatness: Flatness<T>,
-    /// The offset-free estimator (off in the paper's design).
-    pub(crate) estimator: Option<DisturbanceEstimator<T>>,
+    /// The offset-free estimator, used when `estimating` (off in the paper's design). Not
+    /// an `Option`: `None` of one is not zero bytes, and the placeholder must be.
+    pub(crate) estimator: DisturbanceEstimator<T>,
+    pub(crate) estimating: bool,
     /// The acceleration last sent on, for the Δu₀ term of eq. (10).
     pub(crate) last_acceleration: Vector3<T>,
     /// The acceleration the last flatness output asks for (after its limits): the input of
@@ -99,9 +112,51 @@ pub struct OuterLoop<T: RealField + Copy, const HORIZON: usize> {
     pub(crate) decision: OuterDiagnostics<T>,
     pub(crate) faults: Faults,
     pub(crate) input_bounds: InputBounds<T>,
+    /// `false` until the first successful
+    /// [`FlightController::reinit`](crate::FlightController::reinit) of a
+    /// [`FlightController::zeroed_with`](crate::FlightController::zeroed_with) placeholder:
+    /// every tick then holds the zero decision with [`MpcError::NotConfigured`].
+    pub(crate) configured: bool,
 }
 
 impl<T: RealField + Copy, const HORIZON: usize> OuterLoop<T, HORIZON> {
+    /// The placeholder loop, every number `zero` (see
+    /// [`FlightController::zeroed_with`](crate::FlightController::zeroed_with)).
+    pub(crate) const fn zeroed_with(zero: T) -> Self {
+        Self {
+            mpc: Mpc::zeroed_with(zero),
+            flatness: kestrel_mpc::Flatness::zeroed_with(zero),
+            estimator: DisturbanceEstimator::zeroed_with(zero),
+            estimating: false,
+            last_acceleration: kestrel_qp::const_zeros(zero),
+            applied: kestrel_qp::const_zeros(zero),
+            latency: zero,
+            // Not the zero decision (whose `mpc` is `None`, a non-zero byte in the niche of
+            // a `bool`): diagnostics of zero iterations with status `NumericalError`, zero
+            // bytes. The first tick or `reinit` replaces it.
+            decision: OuterDiagnostics {
+                mpc: Some(MpcDiagnostics {
+                    status: Status::NumericalError,
+                    solver: SolverKind::ActiveSet,
+                    iterations: 0,
+                    active_set_outcome: (Status::NumericalError, 0),
+                    cost: zero,
+                    residuals: KktResiduals {
+                        stationarity: zero,
+                        primal: zero,
+                        complementarity: zero,
+                    },
+                    active_constraints: 0,
+                    warm_started: false,
+                }),
+                ..OuterDiagnostics::zeroed_with(zero)
+            },
+            faults: Faults::NONE,
+            input_bounds: InputBounds::zeroed_with(zero),
+            configured: false,
+        }
+    }
+
     /// One outer tick, every `T_s`: MPC on the measured position and velocity and the
     /// reference preview, then flatness. Reads only `measured.position` and
     /// `measured.velocity`. Defined output on bad input as for
@@ -188,7 +243,7 @@ impl<T: RealField + Copy, const HORIZON: usize> OuterLoop<T, HORIZON> {
 
     /// The offset-free estimator, when the settings turn it on.
     pub fn estimator(&self) -> Option<&DisturbanceEstimator<T>> {
-        self.estimator.as_ref()
+        self.estimating.then_some(&self.estimator)
     }
 
     /// Forgets the warm start, the rate filter, the estimate and the held decision (back
@@ -196,8 +251,8 @@ impl<T: RealField + Copy, const HORIZON: usize> OuterLoop<T, HORIZON> {
     pub fn reset(&mut self) {
         self.mpc.reset();
         self.flatness.reset();
-        if let Some(estimator) = &mut self.estimator {
-            estimator.reset();
+        if self.estimating {
+            self.estimator.reset();
         }
         self.last_acceleration = Vector3::zeros();
         self.applied = Vector3::zeros();
@@ -219,12 +274,20 @@ impl<T: RealField + Copy, const HORIZON: usize> OuterLoop<T, HORIZON> {
         reference: &Reference<T, HORIZON>,
         rejected: Option<InputFault>,
     ) {
+        if !self.configured {
+            self.decision = OuterDiagnostics::zeroed_with(T::zero());
+            self.faults = Faults {
+                mpc: Some(MpcError::NotConfigured),
+                ..Faults::NONE
+            };
+            return;
+        }
         let mut faults = Faults {
             input: rejected,
             ..Faults::default()
         };
         let raw = TranslationalState::new(measured.position, measured.velocity);
-        let (planning, disturbance) = match &mut self.estimator {
+        let (planning, disturbance) = match self.estimating.then_some(&mut self.estimator) {
             Some(estimator) => {
                 let used = rejected.is_none()
                     && estimator.update(&measured.position, &measured.velocity, &self.applied);
@@ -357,6 +420,19 @@ impl<T: RealField + Copy> Predictor<T> {
 }
 
 impl<T: RealField + Copy> InnerLoop<T> {
+    /// The placeholder loop, every number `zero`: its attitude controller answers
+    /// [`kestrel_asmc::AsmcError::NotConfigured`] with zero torque (see
+    /// [`FlightController::zeroed_with`](crate::FlightController::zeroed_with)).
+    pub(crate) const fn zeroed_with(zero: T) -> Self {
+        Self {
+            attitude: AttitudeController::zeroed_with(zero),
+            period: zero,
+            input_bounds: InputBounds::zeroed_with(zero),
+            rotors: None,
+            predictor: None,
+        }
+    }
+
     /// One inner tick, every [`InnerLoop::period`]: the torque that tracks `setpoint`
     /// (normally the latest [`OuterLoop::setpoint`]) from the measured attitude and body
     /// rate; the thrust is the setpoint's. Reads only `measured.attitude` and

@@ -269,6 +269,9 @@ pub enum CascadeError {
     /// [`Delays::latency`] is not in `[0, T_s]` or the motor time constant is negative or
     /// not finite.
     InvalidDelays,
+    /// The call needs a configured controller: run [`FlightController::reinit`](
+    /// crate::FlightController::reinit) on the placeholder first.
+    NotConfigured,
 }
 
 impl fmt::Display for CascadeError {
@@ -294,6 +297,9 @@ impl fmt::Display for CascadeError {
                 "rotors.thrust_min and rotors.thrust_max must be finite with \
                  0 <= thrust_min < thrust_max and m g within [4 thrust_min, 4 thrust_max]",
             ),
+            Self::NotConfigured => {
+                f.write_str("the controller is not configured yet: call reinit first")
+            }
         }
     }
 }

@@ -90,6 +90,14 @@ pub struct AttitudeController<T: RealField + Copy> {
     estimates: AdaptiveEstimates<T>,
     /// Axes whose adaptation the next step holds (see [`Self::hold_adaptation`]).
     held: [bool; 3],
+    /// `false` only for [`Self::zeroed_with`]: every step then answers
+    /// [`AsmcError::NotConfigured`] with zero torque.
+    configured: bool,
+}
+
+/// `[zero; 3]` as a vector, in a `const` context.
+const fn zeros3<T: Copy>(zero: T) -> Vector3<T> {
+    Vector3::from_array_storage(nalgebra::ArrayStorage([[zero; 3]; 1]))
 }
 
 fn finite<T: RealField + Copy>(v: &Vector3<T>) -> bool {
@@ -110,7 +118,51 @@ impl<T: RealField + Copy> AttitudeController<T> {
             inv_boundary_layer: settings.boundary_layer.map(|phi| T::one() / phi),
             estimates: settings.adaptation.initial,
             held: [false; 3],
+            configured: true,
         })
+    }
+
+    /// A controller that holds no settings, every number `zero`: the value of a `static`
+    /// before a configured controller is written over it, built in a `const` initializer
+    /// (all zero bytes). Every [`step`](Self::step) answers zero torque with
+    /// [`AsmcError::NotConfigured`].
+    pub const fn zeroed_with(zero: T) -> Self {
+        let z = zeros3(zero);
+        let estimates = AdaptiveEstimates {
+            a0: z,
+            a1: z,
+            a2: z,
+        };
+        Self {
+            settings: AsmcSettings {
+                lambda: z,
+                k1: z,
+                k2: z,
+                boundary_layer: z,
+                adaptation: crate::Adaptation {
+                    enabled: false,
+                    rho0: z,
+                    rho1: z,
+                    rho2: z,
+                    initial: estimates,
+                    upper_bound: None,
+                    safeguard: crate::Safeguard::Plain,
+                    freeze_when_limited: false,
+                },
+                torque_limit: None,
+                singularity_margin: zero,
+            },
+            inertia: z,
+            inv_boundary_layer: z,
+            estimates,
+            held: [false; 3],
+            configured: false,
+        }
+    }
+
+    /// Whether the controller holds settings (`false` only for [`Self::zeroed_with`]).
+    pub fn is_configured(&self) -> bool {
+        self.configured
     }
 
     /// The settings in use.
@@ -161,6 +213,9 @@ impl<T: RealField + Copy> AttitudeController<T> {
         reference: &AttitudeReference<T>,
         dt: T,
     ) -> AttitudeOutput<T> {
+        if !self.configured {
+            return self.fallback(Vector3::zeros(), AsmcError::NotConfigured);
+        }
         let rate_ok = finite(&body_rate);
         let attitude_ok = finite(&attitude);
         let reference_ok = finite(&reference.attitude) && finite(&reference.euler_rate);

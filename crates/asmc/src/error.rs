@@ -89,9 +89,10 @@ impl fmt::Display for Setting {
 /// [`AttitudeOutput::fault`](crate::AttitudeOutput::fault).
 #[non_exhaustive]
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[repr(u8)]
 pub enum AsmcError {
     /// A settings field is out of range (construction only).
-    InvalidSetting(Setting),
+    InvalidSetting(Setting) = 1,
     /// The diagonal inertia is not finite and strictly positive (construction only).
     InvalidInertia,
     /// The measured attitude η has a non-finite component. Output: τ = C(ω) when ω is
@@ -117,6 +118,10 @@ pub enum AsmcError {
     /// [`AttitudeController::reject`](crate::AttitudeController::reject)). Output: zero
     /// torque; adaptation frozen.
     RejectedInput,
+    /// The controller holds no settings yet ([`AttitudeController::zeroed_with`](
+    /// crate::AttitudeController::zeroed_with), before it is replaced by a configured
+    /// one). Output: zero torque; no adaptation.
+    NotConfigured,
 }
 
 impl fmt::Display for AsmcError {
@@ -140,6 +145,9 @@ impl fmt::Display for AsmcError {
             }
             AsmcError::RejectedInput => {
                 f.write_str("input rejected before the control law ran: zero torque")
+            }
+            AsmcError::NotConfigured => {
+                f.write_str("attitude controller not configured yet: zero torque")
             }
         }
     }

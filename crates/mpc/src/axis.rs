@@ -58,20 +58,25 @@ pub struct AxisQp<T, const N: usize> {
     factorized: bool,
 }
 
+impl<T: Copy, const N: usize> AxisQp<T, N> {
+    /// [`AxisQp::unfactorized`] with the scalar's zero given: usable in a `const`
+    /// initializer.
+    pub const fn unfactorized_with(zero: T, settings: FallbackSettings<T>) -> Self {
+        Self {
+            solver: FallbackSolver::unfactorized_with(zero, settings),
+            solution: Solution::zeroed_with(zero),
+            unconstrained: false,
+            factorized: false,
+        }
+    }
+}
+
 impl<T: RealField + Copy, const N: usize> AxisQp<T, N> {
     /// An axis that holds no problem: every solve fails with [`QpError::NotFactorized`]
     /// (the unconstrained check does not run either) until [`AxisQp::reinit`] succeeds.
     /// No factorization, all matrices zero.
-    // Inlined into `Mpc::unconfigured`, which is inlined into the caller that builds the
-    // controller in place: out of line, each axis is built in a stack temporary first.
-    #[inline(always)]
     pub fn unfactorized(settings: FallbackSettings<T>) -> Self {
-        Self {
-            solver: FallbackSolver::unfactorized(settings),
-            solution: Solution::zeroed(),
-            unconstrained: false,
-            factorized: false,
-        }
+        Self::unfactorized_with(T::zero(), settings)
     }
 
     /// Factorizes the problem of `axis` from `condensing` with `settings`.
@@ -102,9 +107,12 @@ impl<T: RealField + Copy, const N: usize> AxisQp<T, N> {
         settings: FallbackSettings<T>,
     ) -> Result<(), QpError> {
         self.factorized = false;
-        let rate = condensing.axis_rate_matrix();
-        self.solver
-            .reinit(condensing.axis_hessian(axis), &rate, settings)?;
+        let hessian = condensing.axis_hessian(axis);
+        self.solver.reinit_from_fn(
+            |r, c| hessian[(r, c)],
+            crate::condense::increment_entry,
+            settings,
+        )?;
         self.factorized = true;
         self.solution = Solution::zeroed();
         self.unconstrained = false;
@@ -137,7 +145,7 @@ impl<T: RealField + Copy, const N: usize> AxisQp<T, N> {
         let nothing_active = warm_start.is_none_or(|w| w.is_empty());
         self.unconstrained = nothing_active
             && unconstrained_answer(
-                condensing.axis_hessian(axis),
+                self.solver.hessian(),
                 condensing.axis_hessian_inverse(axis),
                 f,
                 bounds,
@@ -307,12 +315,12 @@ mod tests {
             for axis in Axis::ALL {
                 let (f, bounds) = axis_problem(&mpc, axis, &state, &Vector3::new(0.01, 0.0, -0.01));
                 let mut solver =
-                    ActiveSetSolver::new(c.axis_hessian(axis), &rate, ActiveSetSettings::default())
+                    ActiveSetSolver::new(&c.axis_hessian(axis), &rate, ActiveSetSettings::default())
                         .unwrap();
                 let reference = *solver.solve(&f, &bounds, None).unwrap();
                 let mut out = Solution::<f64, N, N>::zeroed();
                 let answered = unconstrained_answer(
-                    c.axis_hessian(axis),
+                    &c.axis_hessian(axis),
                     c.axis_hessian_inverse(axis),
                     &f,
                     &bounds,

@@ -122,92 +122,111 @@ pub struct Prediction<T, const HORIZON: usize> {
     pub velocity: [Vector3<T>; HORIZON],
 }
 
-/// The constant part of the condensed problem: the response matrices `Γ_p, Γ_v` and the
-/// per-axis Hessian blocks (and their inverses, for the unconstrained solution).
+/// The constant part of the condensed problem: the response matrices `Γ_p, Γ_v`, the
+/// weights, and the inverses of the per-axis Hessian blocks (for the unconstrained
+/// solution). The Hessian blocks themselves are not stored: each axis QP holds its own
+/// (the one copy the tick uses), and [`Condensing::axis_hessian`] forms one on demand.
 #[derive(Debug, Clone)]
 pub struct Condensing<T, const HORIZON: usize> {
     sample_time: T,
     position_response: SMatrix<T, HORIZON, HORIZON>,
     velocity_response: SMatrix<T, HORIZON, HORIZON>,
     weights: [AxisWeights<T>; 3],
-    hessian: [SMatrix<T, HORIZON, HORIZON>; 3],
     hessian_inverse: [SMatrix<T, HORIZON, HORIZON>; 3],
+}
+
+impl<T: Copy, const HORIZON: usize> Condensing<T, HORIZON> {
+    /// All-zero blocks (no problem), with the scalar's zero given: the placeholder of
+    /// [`crate::Mpc::zeroed_with`], usable in a `const` initializer.
+    pub(crate) const fn zeroed_with(zero: T) -> Self {
+        Self {
+            sample_time: zero,
+            position_response: kestrel_qp::const_zeros(zero),
+            velocity_response: kestrel_qp::const_zeros(zero),
+            weights: [AxisWeights {
+                position: zero,
+                velocity: zero,
+                acceleration: zero,
+                increment: zero,
+            }; 3],
+            hessian_inverse: [kestrel_qp::const_zeros(zero); 3],
+        }
+    }
 }
 
 impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
     /// Condenses the problem for the weights and sample time of `settings` (validated).
-    // Out of line: keeps its temporaries (or its by-value result) out of the
-    // caller's frame on the construction path (`construction_stack_bytes`).
-    #[inline(never)]
+    ///
+    /// # Errors
+    /// As [`Condensing::reinit`].
     pub fn new(settings: &MpcSettings<T>) -> Result<Self, MpcError> {
+        let mut condensing = Self::zeroed_with(T::zero());
+        condensing.reinit(settings)?;
+        Ok(condensing)
+    }
+
+    /// Condenses the problem for `settings` in place. The largest temporaries are one
+    /// Hessian block and its Cholesky factor and inverse (`N × N` each), whatever the
+    /// size of `self`.
+    ///
+    /// # Errors
+    /// A setting out of range ([`MpcSettings::validate`]) or an axis whose weights are all
+    /// zero ([`MpcError::HessianNotPositiveDefinite`]): found before anything is written,
+    /// `self` is unchanged. A block whose factorization fails in spite of a positive
+    /// weight (weights so small that the factor underflows) is reported the same way
+    /// after the blocks were written: `self` then holds a partly condensed problem that
+    /// its caller must not use (the MPC marks itself unfactorized).
+    // Out of line: keeps the block temporaries out of the caller's frame.
+    #[inline(never)]
+    pub fn reinit(&mut self, settings: &MpcSettings<T>) -> Result<(), MpcError> {
         const { assert!(HORIZON > 0, "the MPC horizon must be at least one sample") };
-        settings.validate()?;
+        let weights = Self::checked_weights(settings)?;
         let ts = settings.sample_time;
         let half: T = nalgebra::convert(0.5);
-        let position_response = SMatrix::<T, HORIZON, HORIZON>::from_fn(|i, j| {
-            if j <= i {
-                ts * ts * (nalgebra::convert::<f64, T>((i - j) as f64) + half)
-            } else {
-                T::zero()
+        for j in 0..HORIZON {
+            for i in 0..HORIZON {
+                let (p, v) = if j <= i {
+                    (
+                        ts * ts * (nalgebra::convert::<f64, T>((i - j) as f64) + half),
+                        ts,
+                    )
+                } else {
+                    (T::zero(), T::zero())
+                };
+                self.position_response[(i, j)] = p;
+                self.velocity_response[(i, j)] = v;
             }
-        });
-        let velocity_response =
-            SMatrix::<T, HORIZON, HORIZON>::from_fn(|i, j| if j <= i { ts } else { T::zero() });
-        let increment = increment_matrix::<T, HORIZON>();
-        let increment_gram = increment.tr_mul(&increment);
-        let position_gram = position_response.tr_mul(&position_response);
-        let velocity_gram = velocity_response.tr_mul(&velocity_response);
+        }
+        self.sample_time = ts;
+        self.weights = weights;
+        for axis in Axis::ALL {
+            self.invert_block(axis)?;
+        }
+        Ok(())
+    }
 
-        let weights = core::array::from_fn(|axis| AxisWeights {
+    /// The checks of [`Condensing::reinit`] that come before anything is written: the
+    /// settings, and a positive weight on every axis (without one the block is zero).
+    ///
+    /// # Errors
+    /// As [`MpcSettings::validate`]; [`MpcError::HessianNotPositiveDefinite`].
+    pub fn checked_weights(settings: &MpcSettings<T>) -> Result<[AxisWeights<T>; 3], MpcError> {
+        settings.validate()?;
+        let weights: [AxisWeights<T>; 3] = core::array::from_fn(|axis| AxisWeights {
             position: settings.position_weight[axis],
             velocity: settings.velocity_weight[axis],
             acceleration: settings.acceleration_weight[axis],
             increment: settings.acceleration_increment_weight[axis],
         });
-        let two: T = nalgebra::convert(2.0);
-        let mut hessian = [SMatrix::<T, HORIZON, HORIZON>::zeros(); 3];
-        let mut hessian_inverse = hessian;
-        for ((h, h_inv), w) in hessian.iter_mut().zip(&mut hessian_inverse).zip(&weights) {
-            // 2 (Γ_pᵀΓ_p q_p + Γ_vᵀΓ_v q_v + I r + DᵀD r_Δ), entry by entry (no temporaries).
-            for c in 0..HORIZON {
-                for r in 0..HORIZON {
-                    let identity = if r == c { T::one() } else { T::zero() };
-                    h[(r, c)] = (position_gram[(r, c)] * w.position
-                        + velocity_gram[(r, c)] * w.velocity
-                        + identity * w.acceleration
-                        + increment_gram[(r, c)] * w.increment)
-                        * two;
-                }
-            }
-            invert_into(h, h_inv)?;
-        }
-        Ok(Self {
-            sample_time: ts,
-            position_response,
-            velocity_response,
-            weights,
-            hessian,
-            hessian_inverse,
-        })
-    }
-
-    /// All-zero blocks (no problem): the placeholder of [`crate::Mpc::unconfigured`].
-    // Out of line: keeps its temporaries (or its by-value result) out of the
-    // caller's frame on the construction path (`construction_stack_bytes`).
-    #[inline(never)]
-    pub(crate) fn zeroed() -> Self {
-        Self {
-            sample_time: T::zero(),
-            position_response: SMatrix::zeros(),
-            velocity_response: SMatrix::zeros(),
-            weights: [AxisWeights {
-                position: T::zero(),
-                velocity: T::zero(),
-                acceleration: T::zero(),
-                increment: T::zero(),
-            }; 3],
-            hessian: [SMatrix::zeros(); 3],
-            hessian_inverse: [SMatrix::zeros(); 3],
+        let positive = |w: &AxisWeights<T>| {
+            [w.position, w.velocity, w.acceleration, w.increment]
+                .iter()
+                .any(|v| *v > T::zero())
+        };
+        if weights.iter().all(positive) {
+            Ok(weights)
+        } else {
+            Err(MpcError::HessianNotPositiveDefinite)
         }
     }
 
@@ -231,9 +250,53 @@ impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
         &self.velocity_response
     }
 
-    /// Hessian block `H_axis` (`N × N`) of `axis`.
-    pub fn axis_hessian(&self, axis: Axis) -> &SMatrix<T, HORIZON, HORIZON> {
-        &self.hessian[axis as usize]
+    /// Hessian block `H_axis` (`N × N`) of `axis`,
+    /// `2 (Γ_pᵀΓ_p q_p + Γ_vᵀΓ_v q_v + I r + DᵀD r_Δ)`, formed from the response matrices
+    /// (not stored; the axis QP keeps the copy a tick uses).
+    pub fn axis_hessian(&self, axis: Axis) -> SMatrix<T, HORIZON, HORIZON> {
+        SMatrix::<T, HORIZON, HORIZON>::from_fn(|r, c| self.axis_hessian_entry(axis, r, c))
+    }
+
+    /// The inverse of the Hessian block of `axis`, formed and inverted in its own slot
+    /// ([`kestrel_qp::invert_spd_in_place`]): no `N × N` temporary.
+    fn invert_block(&mut self, axis: Axis) -> Result<(), MpcError> {
+        for c in 0..HORIZON {
+            for r in 0..HORIZON {
+                let entry = self.axis_hessian_entry(axis, r, c);
+                self.hessian_inverse[axis as usize][(r, c)] = entry;
+            }
+        }
+        if kestrel_qp::invert_spd_in_place(&mut self.hessian_inverse[axis as usize]) {
+            Ok(())
+        } else {
+            Err(MpcError::HessianNotPositiveDefinite)
+        }
+    }
+
+    /// Entry `(r, c)` of [`Condensing::axis_hessian`], entry by entry: the Gram products
+    /// are the column dot products a matrix product `Γᵀ Γ` would form, so the block is
+    /// the same to the last bit whichever way it is built.
+    pub(crate) fn axis_hessian_entry(&self, axis: Axis, r: usize, c: usize) -> T {
+        let w = &self.weights[axis as usize];
+        let (pr, vr) = (&self.position_response, &self.velocity_response);
+        let position_gram = pr.column(r).dot(&pr.column(c));
+        let velocity_gram = vr.column(r).dot(&vr.column(c));
+        // `DᵀD` of the first-difference matrix: 2 on the diagonal (1 in the last entry),
+        // −1 beside it; exact in any floating-point type.
+        let increment_gram = if r == c {
+            if r + 1 < HORIZON { T::one() + T::one() } else { T::one() }
+        } else if r + 1 == c || c + 1 == r {
+            -T::one()
+        } else {
+            T::zero()
+        };
+        let identity = if r == c { T::one() } else { T::zero() };
+        let two: T = nalgebra::convert(2.0);
+        (position_gram * w.position
+            + velocity_gram * w.velocity
+            + identity * w.acceleration
+            + increment_gram * w.increment)
+            * two
     }
 
     /// Inverse of the Hessian block of `axis` (precomputed at construction).
@@ -255,7 +318,13 @@ impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
     /// range).
     pub fn hessian_entry<const NV: usize>(&self, i: usize, j: usize) -> T {
         const { assert!(NV == 3 * HORIZON, "NV must equal 3 * HORIZON") };
-        block_entry::<T, HORIZON>(&self.hessian, i, j)
+        let (block_row, block_col) = (i / HORIZON, j / HORIZON);
+        match Axis::ALL.get(block_row) {
+            Some(&axis) if block_row == block_col => {
+                self.axis_hessian_entry(axis, i % HORIZON, j % HORIZON)
+            }
+            _ => T::zero(),
+        }
     }
 
     /// The full block-diagonal rate-row matrix `A` (`3N × 3N`).
@@ -365,7 +434,7 @@ impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
         for axis in Axis::ALL {
             let offset = axis as usize * HORIZON;
             let u_axis = inputs.fixed_rows::<HORIZON>(offset);
-            value += half * u_axis.dot(&(self.hessian[axis as usize] * u_axis));
+            value += half * u_axis.dot(&(self.axis_hessian(axis) * u_axis));
         }
         value
     }
@@ -477,44 +546,20 @@ impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
     }
 }
 
-/// `h_inv = h⁻¹` through the Cholesky factor of `h`; kept out of line so that the
-/// factor's temporaries are not multiplied by the callers' unrolled loops.
-#[inline(never)]
-fn invert_into<T: RealField + Copy, const HORIZON: usize>(
-    h: &SMatrix<T, HORIZON, HORIZON>,
-    h_inv: &mut SMatrix<T, HORIZON, HORIZON>,
-) -> Result<(), MpcError> {
-    let cholesky = h.cholesky().ok_or(MpcError::HessianNotPositiveDefinite)?;
-    *h_inv = cholesky.inverse();
-    if h_inv.iter().all(|x| x.is_finite()) {
-        Ok(())
-    } else {
-        Err(MpcError::HessianNotPositiveDefinite)
-    }
-}
-
 /// `D`: identity minus the first subdiagonal.
 fn increment_matrix<T: RealField + Copy, const HORIZON: usize>() -> SMatrix<T, HORIZON, HORIZON> {
-    SMatrix::<T, HORIZON, HORIZON>::from_fn(|i, j| {
-        if i == j {
-            T::one()
-        } else if i == j + 1 {
-            -T::one()
-        } else {
-            T::zero()
-        }
-    })
+    SMatrix::<T, HORIZON, HORIZON>::from_fn(increment_entry)
 }
 
-fn block_entry<T: RealField + Copy, const HORIZON: usize>(
-    blocks: &[SMatrix<T, HORIZON, HORIZON>; 3],
-    i: usize,
-    j: usize,
-) -> T {
-    let (block_row, block_col) = (i / HORIZON, j / HORIZON);
-    match blocks.get(block_row) {
-        Some(block) if block_row == block_col => block[(i % HORIZON, j % HORIZON)],
-        _ => T::zero(),
+/// Entry `(i, j)` of `D` (the rate rows of one axis): `1` on the diagonal, `−1` on the
+/// first subdiagonal.
+pub(crate) fn increment_entry<T: RealField + Copy>(i: usize, j: usize) -> T {
+    if i == j {
+        T::one()
+    } else if i == j + 1 {
+        -T::one()
+    } else {
+        T::zero()
     }
 }
 

@@ -58,14 +58,16 @@ pub fn default_qp_settings<T: RealField + Copy>() -> FallbackSettings<T> {
 /// comparison is printed by
 /// `cargo test -p kestrel-mpc --test mpc warm_start_policies -- --nocapture`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[repr(u8)]
 pub enum WarmStart {
     /// No warm start.
-    Cold,
-    /// The previous tick's optimal working set, unchanged (factor reuse).
+    Cold = 1,
+    /// The previous tick's optimal working set, unchanged (factor reuse). Discriminant 0:
+    /// the policy of [`Mpc::zeroed_with`], so that a `const` placeholder is all zero bytes.
     #[default]
-    PreviousWorkingSet,
+    PreviousWorkingSet = 0,
     /// The previous working set shifted one sample forward in time.
-    ShiftedWorkingSet,
+    ShiftedWorkingSet = 2,
 }
 
 /// What one tick reports besides the command.
@@ -126,6 +128,46 @@ pub struct Mpc<T, const N: usize> {
     planned: [SVector<T, N>; 3],
 }
 
+impl<T: Copy, const N: usize> Mpc<T, N> {
+    /// An MPC that holds nothing, every number `zero` (settings included): the value of a
+    /// `static` before its [`Mpc::reinit`], built in a `const` initializer (all zero
+    /// bytes, so such a `static` lives in `.bss`). Its acceleration box is `[0, 0]`, so
+    /// the safe acceleration of every faulted [`Mpc::step`] is zero until a `reinit`.
+    pub const fn zeroed_with(zero: T) -> Self {
+        let z3 = [zero; 3];
+        let qp_settings = FallbackSettings::zeroed_with(zero);
+        Self {
+            settings: MpcSettings {
+                sample_time: zero,
+                position_weight: z3,
+                velocity_weight: z3,
+                acceleration_weight: z3,
+                acceleration_increment_weight: z3,
+                acceleration_min: z3,
+                acceleration_max: z3,
+                jerk_max: z3,
+            },
+            condensing: Condensing::zeroed_with(zero),
+            axes: [
+                AxisQp::unfactorized_with(zero, qp_settings),
+                AxisQp::unfactorized_with(zero, qp_settings),
+                AxisQp::unfactorized_with(zero, qp_settings),
+            ],
+            qp_settings,
+            factorized: false,
+            acceleration_min: kestrel_qp::const_zeros(zero),
+            acceleration_max: kestrel_qp::const_zeros(zero),
+            increment_limit: kestrel_qp::const_zeros(zero),
+            warm_start_policy: WarmStart::PreviousWorkingSet,
+            // Not `None`: an `Option` of working sets keeps `None` in a niche of
+            // `Activity` (a non-zero byte), and the placeholder must be zero bytes. Empty
+            // sets are zero bytes; the first `reinit` sets `None`.
+            previous_working_sets: Some([WorkingSet::empty(); 3]),
+            planned: [kestrel_qp::const_zeros(zero); 3],
+        }
+    }
+}
+
 impl<T: RealField + Copy, const N: usize> Mpc<T, N> {
     /// Builds the MPC with the MPC's default QP solver settings, [`default_qp_settings`].
     ///
@@ -159,30 +201,16 @@ impl<T: RealField + Copy, const N: usize> Mpc<T, N> {
     /// condensing, no factorization, all matrices zero) and `settings` are stored
     /// unchecked; it exists as the initial value of storage that [`Mpc::reinit`] then
     /// fills in place.
-    // Inlined into its caller, which builds the controller in place: as a call of its own
-    // its frame held a second copy of the solvers.
-    #[inline(always)]
     pub fn unconfigured(settings: MpcSettings<T>) -> Self {
+        let mut mpc = Self::zeroed_with(T::zero());
         let [min_x, min_y, min_z] = settings.acceleration_min;
         let [max_x, max_y, max_z] = settings.acceleration_max;
-        let qp_settings = default_qp_settings();
-        Self {
-            settings,
-            increment_limit: settings.increment_limit(),
-            acceleration_min: Vector3::new(min_x, min_y, min_z),
-            acceleration_max: Vector3::new(max_x, max_y, max_z),
-            condensing: Condensing::zeroed(),
-            axes: [
-                AxisQp::unfactorized(qp_settings),
-                AxisQp::unfactorized(qp_settings),
-                AxisQp::unfactorized(qp_settings),
-            ],
-            qp_settings,
-            factorized: false,
-            warm_start_policy: WarmStart::default(),
-            previous_working_sets: None,
-            planned: [SVector::zeros(); 3],
-        }
+        mpc.settings = settings;
+        mpc.increment_limit = settings.increment_limit();
+        mpc.acceleration_min = Vector3::new(min_x, min_y, min_z);
+        mpc.acceleration_max = Vector3::new(max_x, max_y, max_z);
+        mpc.qp_settings = default_qp_settings();
+        mpc
     }
 
     /// Rebuilds the MPC in place for new settings: the same validation, condensing, QP
@@ -192,10 +220,13 @@ impl<T: RealField + Copy, const N: usize> Mpc<T, N> {
     ///
     /// # Errors
     /// A setting out of range ([`MpcSettings::validate`]), a QP solver setting out of range
-    /// ([`MpcError::Solver`]), a condensed Hessian that is not positive definite: all
-    /// rejected before anything is written, the MPC keeps its previous problem. A failed QP
-    /// factorization ([`MpcError::Solver`]) leaves it without one: every [`Mpc::step`]
-    /// then returns a fault with [`Mpc::safe_acceleration`] until a `reinit` succeeds.
+    /// ([`MpcError::Solver`]), an axis whose weights are all zero
+    /// ([`MpcError::HessianNotPositiveDefinite`]): all rejected before anything is
+    /// written, the MPC keeps its previous problem. A failed factorization (a Hessian
+    /// block that is not numerically positive definite, [`MpcError::HessianNotPositiveDefinite`],
+    /// or a failed QP factorization, [`MpcError::Solver`]) leaves it without one: every
+    /// [`Mpc::step`] then returns a fault with [`Mpc::safe_acceleration`] until a `reinit`
+    /// succeeds.
     // Out of line: keeps its temporaries (or its by-value result) out of the
     // caller's frame on the construction path (`construction_stack_bytes`).
     #[inline(never)]
@@ -204,14 +235,15 @@ impl<T: RealField + Copy, const N: usize> Mpc<T, N> {
         settings: MpcSettings<T>,
         solver_settings: FallbackSettings<T>,
     ) -> Result<(), MpcError> {
-        let condensing = Condensing::<T, N>::new(&settings)?;
+        Condensing::<T, N>::checked_weights(&settings)?;
         solver_settings.validate().map_err(MpcError::Solver)?;
         // Unfactorized until every axis is rebuilt: a failure on a later axis must not
         // leave an MPC that answers with a mix of old and new blocks.
         self.factorized = false;
         self.previous_working_sets = None;
+        self.condensing.reinit(&settings)?;
         for (axis, qp) in Axis::ALL.into_iter().zip(self.axes.iter_mut()) {
-            qp.reinit(&condensing, axis, solver_settings)
+            qp.reinit(&self.condensing, axis, solver_settings)
                 .map_err(MpcError::Solver)?;
         }
         let [min_x, min_y, min_z] = settings.acceleration_min;
@@ -220,7 +252,6 @@ impl<T: RealField + Copy, const N: usize> Mpc<T, N> {
         self.increment_limit = settings.increment_limit();
         self.acceleration_min = Vector3::new(min_x, min_y, min_z);
         self.acceleration_max = Vector3::new(max_x, max_y, max_z);
-        self.condensing = condensing;
         self.qp_settings = solver_settings;
         self.factorized = true;
         self.planned = [SVector::zeros(); 3];

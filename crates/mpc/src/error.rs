@@ -38,9 +38,10 @@ impl Weight {
 /// the offending input.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[non_exhaustive]
+#[repr(u8)]
 pub enum MpcError {
     /// `sample_time` is not finite and positive.
-    InvalidSampleTime,
+    InvalidSampleTime = 1,
     /// A weight of eq. (10) is negative or not finite.
     InvalidWeight(Weight),
     /// An acceleration box has `min > max` or a non-finite bound.
@@ -62,6 +63,9 @@ pub enum MpcError {
     InputOverflow,
     /// The QP solver failed and its fallback gave no usable (finite) answer.
     SolverFailure,
+    /// The controller holds no settings yet (a `const` placeholder before its first
+    /// successful `reinit`): nothing was computed, the command is zero.
+    NotConfigured,
 }
 
 impl MpcError {
@@ -100,6 +104,7 @@ impl fmt::Display for MpcError {
             Self::NonFiniteLastAcceleration => "last applied acceleration is not finite",
             Self::InputOverflow => "MPC inputs are so large that the QP data overflowed",
             Self::SolverFailure => "QP solver and its fallback gave no usable answer",
+            Self::NotConfigured => "controller not configured yet: zero command",
         };
         f.write_str(text)
     }
@@ -134,7 +139,7 @@ impl<T: fmt::Debug> core::error::Error for MpcFault<T> {}
 #[non_exhaustive]
 pub enum FlatnessError {
     /// `mass` is not finite and positive.
-    InvalidMass,
+    InvalidMass = 1,
     /// `gravity` is not finite and positive.
     InvalidGravity,
     /// `max_tilt` is not in (0, π/2).

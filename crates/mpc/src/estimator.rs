@@ -184,6 +184,29 @@ pub struct DisturbanceEstimator<T: RealField + Copy> {
 }
 
 impl<T: RealField + Copy> DisturbanceEstimator<T> {
+    /// An estimator that holds no settings, every number `zero` (`enabled` false): a
+    /// `const` placeholder for storage that [`DisturbanceEstimator::new`]'s result then
+    /// replaces. Not for use: its gain is zero.
+    pub const fn zeroed_with(zero: T) -> Self {
+        let z3 = kestrel_qp::const_zeros(zero);
+        Self {
+            settings: EstimatorSettings {
+                enabled: false,
+                position_std: zero,
+                velocity_std: zero,
+                acceleration_std: zero,
+                disturbance_rate_std: zero,
+                disturbance_limit: zero,
+            },
+            sample_time: zero,
+            gain: kestrel_qp::const_zeros(zero),
+            position: z3,
+            velocity: z3,
+            disturbance: z3,
+            initialized: false,
+        }
+    }
+
     /// The estimator for the outer period `sample_time` (s).
     ///
     /// # Errors

@@ -285,6 +285,55 @@ pub struct Flatness<T> {
     last_yaw: T,
 }
 
+impl<T: Copy> Flatness<T> {
+    /// A mapping that holds no settings, every number `zero`: a `const` placeholder for
+    /// storage that a validated mapping then replaces. Not for use: its limits are all
+    /// zero (the cascade does not run it before it is configured).
+    pub const fn zeroed_with(zero: T) -> Self {
+        Self {
+            settings: FlatnessSettings {
+                mass: zero,
+                gravity: zero,
+                max_tilt: zero,
+                min_thrust: zero,
+                max_thrust: zero,
+                min_vertical_acceleration: zero,
+                sample_time: zero,
+                rate_filter_time_constant: zero,
+            },
+            previous: None,
+            roll_rate: zero,
+            pitch_rate: zero,
+            last_yaw: zero,
+        }
+    }
+}
+
+impl<T: Copy> AttitudeReference<T> {
+    /// Every number `zero`, no saturation: the held setpoint of a cascade that is not
+    /// configured yet (zero thrust relative to hover, level, no rates), usable in a
+    /// `const` initializer.
+    pub const fn zeroed_with(zero: T) -> Self {
+        Self {
+            hover_relative_thrust: zero,
+            total_thrust: zero,
+            roll: zero,
+            pitch: zero,
+            yaw: zero,
+            roll_rate: zero,
+            pitch_rate: zero,
+            yaw_rate: zero,
+            achieved_acceleration: kestrel_qp::const_zeros(zero),
+            saturation: Saturation {
+                vertical_floor: false,
+                tilt: false,
+                max_thrust: false,
+                min_thrust: false,
+            },
+        }
+    }
+}
+
 impl<T: RealField + Copy> Flatness<T> {
     /// Builds the mapping after validating `settings`.
     pub fn new(settings: FlatnessSettings<T>) -> Result<Self, FlatnessError> {

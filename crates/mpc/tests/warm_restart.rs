@@ -88,7 +88,7 @@ impl Problems {
         })
         .unwrap();
         let (h, a) = (mpc.hessian::<NV>(), mpc.rate_matrix::<NV>());
-        let hx = *mpc.condensing().axis_hessian(Axis::X);
+        let hx = mpc.condensing().axis_hessian(Axis::X);
         let ax = mpc.condensing().axis_rate_matrix();
         Self { mpc, h, a, hx, ax }
     }

@@ -128,26 +128,34 @@ impl<T: RealField + Copy, const N: usize, const M: usize> AdmmCore<T, N, M> {
     }
 
     /// Zero factor and iterates: the storage [`AdmmCore::reinit`] fills.
-    // Out of line: keeps its temporaries (or its by-value result) out of the
-    // caller's frame on the construction path (`construction_stack_bytes`).
-    #[inline(never)]
     pub(crate) fn zeroed() -> Self {
+        Self::zeroed_with(T::zero())
+    }
+}
+
+impl<T: Copy, const N: usize, const M: usize> AdmmCore<T, N, M> {
+    /// [`AdmmCore::zeroed`] with the scalar's zero given, for `const` initializers (ρ and
+    /// σ zero too: [`AdmmCore::reinit`] sets them).
+    pub(crate) const fn zeroed_with(zero: T) -> Self {
         Self {
-            kfac: SMatrix::zeros(),
-            rho: T::one(),
-            sigma: T::one(),
-            x: SVector::zeros(),
-            zx: SVector::zeros(),
-            yx: SVector::zeros(),
-            dyx: SVector::zeros(),
-            za: SVector::zeros(),
-            ya: SVector::zeros(),
-            dya: SVector::zeros(),
-            xt: SVector::zeros(),
-            axt: SVector::zeros(),
+            kfac: crate::const_zeros(zero),
+            rho: zero,
+            sigma: zero,
+            x: crate::const_zeros(zero),
+            zx: crate::const_zeros(zero),
+            yx: crate::const_zeros(zero),
+            dyx: crate::const_zeros(zero),
+            za: crate::const_zeros(zero),
+            ya: crate::const_zeros(zero),
+            dya: crate::const_zeros(zero),
+            xt: crate::const_zeros(zero),
+            axt: crate::const_zeros(zero),
             has_iterate: false,
         }
     }
+}
+
+impl<T: RealField + Copy, const N: usize, const M: usize> AdmmCore<T, N, M> {
 
     /// Forms and factorizes `K = H + (σ + ρ) I + ρ AᵀA` in place and clears the iterates,
     /// leaving `self` as [`AdmmCore::new`] builds it. On an error the factor is partly

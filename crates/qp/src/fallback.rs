@@ -6,7 +6,7 @@ use crate::active_set::{ActiveSetCore, solve_active_set, validate_inputs};
 use crate::admm::{AdmmCore, solve_admm};
 use crate::problem::Problem;
 use crate::types::{Bounds, QpSolver, Solution, Status, WorkingSet};
-use crate::{ActiveSetSettings, AdmmSettings, QpError};
+use crate::{ActiveSetSettings, AdmmSettings, QpError, Selection};
 
 /// Settings of the [`FallbackSolver`]: one set per method.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -34,6 +34,33 @@ impl<T: RealField + Copy> Default for FallbackSettings<T> {
         Self {
             active_set: ActiveSetSettings::default(),
             admm: AdmmSettings::default(),
+        }
+    }
+}
+
+impl<T: Copy> FallbackSettings<T> {
+    /// Every tolerance `zero`, every cap 0: not valid settings, but a `const` placeholder
+    /// for the settings of a solver that holds no problem yet
+    /// ([`FallbackSolver::unfactorized_with`]).
+    pub const fn zeroed_with(zero: T) -> Self {
+        Self {
+            active_set: ActiveSetSettings {
+                max_iterations: 0,
+                primal_tolerance: zero,
+                dual_tolerance: zero,
+                dependence_tolerance: zero,
+                selection: Selection::LargestViolation,
+            },
+            admm: AdmmSettings {
+                rho: None,
+                sigma: zero,
+                alpha: zero,
+                max_iterations: 0,
+                check_interval: 0,
+                eps_abs: zero,
+                eps_rel: zero,
+                eps_primal_infeasible: zero,
+            },
         }
     }
 }
@@ -71,6 +98,24 @@ pub struct FallbackSolver<T, const N: usize, const M: usize> {
     factorized: bool,
 }
 
+impl<T: Copy, const N: usize, const M: usize> FallbackSolver<T, N, M> {
+    /// [`FallbackSolver::unfactorized`] with the scalar's zero given: usable in a `const`
+    /// initializer (every matrix and vector `zero`).
+    pub const fn unfactorized_with(zero: T, settings: FallbackSettings<T>) -> Self {
+        Self {
+            problem: Problem::zeroed_with(zero),
+            active: ActiveSetCore::zeroed_with(zero),
+            admm: AdmmCore::zeroed_with(zero),
+            settings,
+            solution: Solution::zeroed_with(zero),
+            primary: (Status::NumericalError, 0),
+            scratch_n: crate::const_zeros(zero),
+            scratch_m: crate::const_zeros(zero),
+            factorized: false,
+        }
+    }
+}
+
 impl<T: RealField + Copy, const N: usize, const M: usize> FallbackSolver<T, N, M> {
     /// Validates the data and settings and factorizes for both methods.
     ///
@@ -96,21 +141,15 @@ impl<T: RealField + Copy, const N: usize, const M: usize> FallbackSolver<T, N, M
     /// [`solve`](QpSolver::solve) returns [`QpError::NotFactorized`] until a
     /// [`FallbackSolver::reinit`] succeeds. Costs no factorization and no `N × N`
     /// temporary; `settings` are stored unchecked (`reinit` validates its own).
-    // Out of line: keeps its temporaries (or its by-value result) out of the
-    // caller's frame on the construction path (`construction_stack_bytes`).
-    #[inline(never)]
     pub fn unfactorized(settings: FallbackSettings<T>) -> Self {
-        Self {
-            problem: Problem::zeroed(),
-            active: ActiveSetCore::zeroed(),
-            admm: AdmmCore::zeroed(),
-            settings,
-            solution: Solution::zeroed(),
-            primary: (Status::NumericalError, 0),
-            scratch_n: SVector::zeros(),
-            scratch_m: SVector::zeros(),
-            factorized: false,
-        }
+        Self::unfactorized_with(T::zero(), settings)
+    }
+
+    /// The Hessian `H` the solver was factorized with (zero before a successful
+    /// [`FallbackSolver::reinit`]): stored once here, so that a caller need not keep its
+    /// own copy.
+    pub fn hessian(&self) -> &SMatrix<T, N, N> {
+        &self.problem.h
     }
 
     /// Rebuilds the solver for new data and settings in place: the same validation,

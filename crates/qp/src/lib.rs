@@ -216,7 +216,16 @@ pub use active_set::{ActiveSetSettings, ActiveSetSolver, Selection};
 pub use admm::{AdmmSettings, AdmmSolver};
 pub use error::{QpError, QpSetting};
 pub use fallback::{FallbackSettings, FallbackSolver};
-pub use linalg::dot;
+pub use linalg::{dot, invert_spd_in_place};
+
+/// A matrix of `zero`s built in a `const` context (`SMatrix::zeros` is not `const`): the
+/// building block of the `zeroed_with` placeholders that let a controller live in a
+/// `static` with a `const` initializer.
+pub const fn const_zeros<T: Copy, const R: usize, const C: usize>(
+    zero: T,
+) -> nalgebra::SMatrix<T, R, C> {
+    nalgebra::SMatrix::from_array_storage(nalgebra::ArrayStorage([[zero; R]; C]))
+}
 pub use types::{
     Activity, BOUND_INFINITY, Bounds, Certificate, KktResiduals, QpSolver, Solution, SolverKind,
     Status, WorkingSet,

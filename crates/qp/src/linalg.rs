@@ -135,6 +135,48 @@ pub(crate) fn rotate<T: RealField + Copy>(x: &mut [T], y: &mut [T], c: T, s: T) 
     }
 }
 
+/// In-place inverse of a symmetric positive definite matrix (its lower triangle is read):
+/// Cholesky `M = L Lᵀ` ([`cholesky_in_place`]), then `L⁻¹` over `L`, then
+/// `M⁻¹ = L⁻ᵀ L⁻¹` over `L⁻¹`, all in the matrix itself (the LAPACK `potrf`/`potri`
+/// order; no `N × N` temporary, so the stack it needs does not grow with `N`).
+///
+/// Returns `false` (matrix overwritten) when the factorization fails or the inverse is not
+/// finite.
+pub fn invert_spd_in_place<T: RealField + Copy, const N: usize>(m: &mut SMatrix<T, N, N>) -> bool {
+    if !cholesky_in_place(m) {
+        return false;
+    }
+    // L⁻¹, column by column: entry (i, j) needs row i of L (columns j..=i, not yet
+    // overwritten) and column j of L⁻¹ above row i (already computed).
+    for j in 0..N {
+        m[(j, j)] = T::one() / m[(j, j)];
+        for i in (j + 1)..N {
+            let mut s = T::zero();
+            for k in j..i {
+                s += m[(i, k)] * m[(k, j)];
+            }
+            m[(i, j)] = -s / m[(i, i)];
+        }
+    }
+    // M⁻¹ = L⁻ᵀ L⁻¹, lower triangle column by column: entry (r, c) needs rows k ≥ r of
+    // columns r and c of L⁻¹, which are overwritten only after it is formed.
+    for c in 0..N {
+        for r in c..N {
+            let mut s = T::zero();
+            for k in r..N {
+                s += m[(k, r)] * m[(k, c)];
+            }
+            m[(r, c)] = s;
+        }
+    }
+    for c in 1..N {
+        for r in 0..c {
+            m[(r, c)] = m[(c, r)];
+        }
+    }
+    m.iter().all(|v| v.is_finite())
+}
+
 /// In-place Cholesky `K = L Lᵀ` of a symmetric matrix of which the lower triangle is read;
 /// on success the lower triangle holds `L` and the strict upper triangle is zeroed.
 ///

@@ -44,16 +44,22 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
     }
 
     /// All-zero data (no rows, zero Hessian): the storage [`Problem::reinit`] fills.
-    // Out of line: keeps its temporaries (or its by-value result) out of the
-    // caller's frame on the construction path (`construction_stack_bytes`).
-    #[inline(never)]
     pub(crate) fn zeroed() -> Self {
+        Self::zeroed_with(T::zero())
+    }
+}
+
+impl<T: Copy, const N: usize, const M: usize> Problem<T, N, M> {
+    /// [`Problem::zeroed`] with the scalar's zero given, for `const` initializers. Every
+    /// field is zero (row norms and the acceptance tolerance included: [`Problem::reinit`]
+    /// sets them).
+    pub(crate) const fn zeroed_with(zero: T) -> Self {
         Self {
-            h: SMatrix::zeros(),
-            at: SMatrix::zeros(),
-            row_inv_norm: SVector::zeros(),
-            row_norm: SVector::repeat(T::one()),
-            acceptance: acceptance_tolerance(),
+            h: crate::const_zeros(zero),
+            at: crate::const_zeros(zero),
+            row_inv_norm: crate::const_zeros(zero),
+            row_norm: crate::const_zeros(zero),
+            acceptance: zero,
             span: [(0, 0); M],
             rows_banded: false,
             row_from: [0; N],
@@ -61,7 +67,9 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
             h_span: [(0, 0); N],
         }
     }
+}
 
+impl<T: RealField + Copy, const N: usize, const M: usize> Problem<T, N, M> {
     /// Validates `h` and `a` (given entry by entry, `h(row, column)`, `a(row, column)`)
     /// and, only when they pass, writes them into `self` in place (no `N × N` temporary).
     /// On an error `self` is unchanged.

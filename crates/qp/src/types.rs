@@ -136,6 +136,7 @@ impl<const N: usize, const M: usize> WorkingSet<N, M> {
 /// Outcome of a solve.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[non_exhaustive]
+#[repr(u8)]
 pub enum Status {
     /// The returned point satisfies the KKT conditions within the solver's tolerances, and
     /// its [`Certificate`] backs that up: with `s_p = max(1, ‖x‖∞, ‖A x‖∞)` and
@@ -145,16 +146,19 @@ pub enum Status {
     /// normally at rounding level, far inside this); for ADMM
     /// `τ = 100 (eps_abs + eps_rel)`. An answer that fails the check is reported as
     /// [`Status::NumericalError`].
-    Optimal,
+    Optimal = 1,
     /// The iteration cap was reached; the returned point is the last iterate.
-    MaxIterations,
+    MaxIterations = 2,
     /// The constraints have no common point (`l > u`, `l_A > u_A`, or inconsistent rows).
-    PrimalInfeasible,
+    PrimalInfeasible = 3,
     /// The iteration broke down numerically (non-finite iterate or a lost factorization),
     /// or it stopped at a point whose certificate does not meet the tolerances of
     /// [`Status::Optimal`] (typically data so large against its own rounding that `T`
     /// cannot resolve the answer). The composed solver then answers with ADMM.
-    NumericalError,
+    ///
+    /// Discriminant 0: the status of [`Solution::zeroed`], so that a placeholder built in a
+    /// `const` initializer is all zero bytes (a `static` of it goes to `.bss`, not flash).
+    NumericalError = 0,
 }
 
 /// Which algorithm produced a [`Solution`].
@@ -228,11 +232,17 @@ impl<T: RealField + Copy, const N: usize, const M: usize> Solution<T, N, M> {
     /// A placeholder before any solve: every vector zero, status
     /// [`Status::NumericalError`], an empty working set.
     pub fn zeroed() -> Self {
-        let zero = T::zero();
+        Self::zeroed_with(T::zero())
+    }
+}
+
+impl<T: Copy, const N: usize, const M: usize> Solution<T, N, M> {
+    /// [`Solution::zeroed`] with the scalar's zero given: usable in a `const` initializer.
+    pub const fn zeroed_with(zero: T) -> Self {
         Self {
-            x: SVector::zeros(),
-            bound_duals: SVector::zeros(),
-            row_duals: SVector::zeros(),
+            x: crate::const_zeros(zero),
+            bound_duals: crate::const_zeros(zero),
+            row_duals: crate::const_zeros(zero),
             certificate: Certificate {
                 status: Status::NumericalError,
                 solver: SolverKind::ActiveSet,

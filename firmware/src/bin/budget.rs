@@ -19,23 +19,22 @@
 //!   Also `outer_tick_qp_iterations_worst`, `outer_tick_fallback_solves` (ADMM answers),
 //!   the worst outer tick without and with active-set iterations, and
 //!   `cascade_state_bytes`, the size of the `PaperFlightController<f32>` object.
-//! - `construction_instructions`, `construction_stack_bytes`: building the object in a
-//!   static, as firmware should: `PaperFlightController::unconfigured` (validation, no
-//!   factorization) written into the slot, then `reinit` (condensing, QP factorizations)
-//!   in place.
+//! - `construction_instructions`, `construction_stack_bytes`: configuring the object in a
+//!   static, as firmware should: a `static` initialized with `PaperFlightController::EMPTY`
+//!   (all zero bytes, in `.bss`), then `reinit` (validation, condensing, QP
+//!   factorizations) in place.
 //! - `step_...`: the same figures for a 2 m reference step in x at 0.2 s from hover (no
 //!   disturbances, 4 s): the preview jumps, the acceleration saturates over much of the
 //!   horizon, and the active set needs many iterations: the stress case of the outer tick.
 #![no_std]
 #![no_main]
 
-use core::mem::MaybeUninit;
-use core::ptr::addr_of_mut;
 use cortex_m_rt::entry;
+use static_cell::ConstStaticCell;
 use kestrel::kestrel_qp::SolverKind;
 
 use kestrel::{
-    CascadeError, CascadeSettings, ControllerKind, PaperFlightController, Reference,
+    CascadeSettings, ControllerKind, PaperFlightController, Reference,
     ReferencePreview,
 };
 use kestrel_asmc::{AsmcSettings, AttitudeController, AttitudeReference};
@@ -279,45 +278,19 @@ fn cascade(clock: &mut InstructionClock, run: &CascadeRun) {
     );
 }
 
-/// Where [`construction`] builds the cascade: a static, as firmware would keep it.
-static mut SLOT: MaybeUninit<Result<PaperFlightController<f32>, CascadeError>> =
-    MaybeUninit::uninit();
+/// Where [`construction`] builds the cascade: a static with a `const` initializer, as
+/// firmware keeps it. [`PaperFlightController::EMPTY`] is all zero bytes, so the static is
+/// in `.bss` (`budget_data_bytes` stays 0).
+static CONTROLLER: ConstStaticCell<PaperFlightController<f32>> =
+    ConstStaticCell::new(PaperFlightController::<f32>::EMPTY);
 
-/// How firmware builds the cascade in a static: the cheap placeholder
-/// (`PaperFlightController::unconfigured`, validation only) written into the slot
-/// ([`write_placeholder`]), then `reinit` condensing and factorizing in place. The `Result`
-/// stays in the slot (taking the controller out of it would be a move).
-#[inline(never)]
-fn build_in_place(
-    slot: &mut MaybeUninit<Result<PaperFlightController<f32>, CascadeError>>,
-    settings: &CascadeSettings<f32>,
-) -> Result<(), CascadeError> {
-    match write_placeholder(slot, settings) {
-        Ok(controller) => controller.reinit(settings),
-        Err(error) => Err(*error),
-    }
-}
-
-/// The placeholder into the slot, in a function of its own: the compiler may build the
-/// value in a stack temporary before copying it, and that temporary's frame is then gone
-/// before `reinit` runs (the two do not add up).
-#[inline(never)]
-fn write_placeholder<'a>(
-    slot: &'a mut MaybeUninit<Result<PaperFlightController<f32>, CascadeError>>,
-    settings: &CascadeSettings<f32>,
-) -> &'a mut Result<PaperFlightController<f32>, CascadeError> {
-    slot.write(PaperFlightController::<f32>::unconfigured(settings))
-}
-
-/// The construction of the cascade into a static slot ([`build_in_place`]): instructions
-/// and peak stack (a larger window than the ticks': a construction that moved the object
-/// through the stack would need more than its 100 KiB).
+/// The construction of the cascade in its static: `reinit` (validation, condensing, the
+/// QP factorizations) on the placeholder, measured for instructions and peak stack.
 fn construction(clock: &mut InstructionClock) {
     let settings = CascadeSettings::<f32>::paper(ControllerKind::Asmc);
-    // SAFETY: the only reference to SLOT, taken once, single-threaded.
-    let slot = unsafe { &mut *addr_of_mut!(SLOT) };
+    let controller = CONTROLLER.take();
     let painted = stack::Painted::below_sp(CONSTRUCTION_STACK_WINDOW);
-    let measured = clock.measure(|| build_in_place(slot, &settings));
+    let measured = clock.measure(|| controller.reinit(&settings));
     let Some(stack_bytes) = painted.high_water() else {
         fail(format_args!(
             "construction overflowed the {CONSTRUCTION_STACK_WINDOW}-byte stack window"
@@ -334,7 +307,7 @@ fn construction(clock: &mut InstructionClock) {
     report::figure("construction_instructions", u64::from(instructions));
     report::figure("construction_stack_bytes", stack_bytes as u64);
 }
-const CONSTRUCTION_STACK_WINDOW: usize = 512 * 1024;
+const CONSTRUCTION_STACK_WINDOW: usize = 64 * 1024;
 
 #[entry]
 fn main() -> ! {

@@ -227,41 +227,45 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
     }
 
     /// Zero factors and iterate: the storage [`ActiveSetCore::reinit`] fills.
-    ///
-    /// Out of line (as the other placeholders of the in-place construction path): a
-    /// non-inlined constructor writes straight into its caller's storage, while an inlined
-    /// one was built through stack temporaries (the firmware's construction peak grew from
-    /// 127 KB to 203 KB without this attribute).
-    #[inline(never)]
     pub(crate) fn zeroed() -> Self {
+        Self::zeroed_with(T::zero())
+    }
+}
+
+impl<T: Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M> {
+    /// [`ActiveSetCore::zeroed`] with the scalar's zero given, for `const` initializers:
+    /// every field zero (the spans included; [`ActiveSetCore::reinit`] sets them).
+    pub(crate) const fn zeroed_with(zero: T) -> Self {
         Self {
-            linv_t: SMatrix::zeros(),
-            j: SMatrix::zeros(),
-            jspan: [(0, N); N],
-            linv_span: [(0, N); N],
-            r: SMatrix::zeros(),
+            linv_t: crate::const_zeros(zero),
+            j: crate::const_zeros(zero),
+            jspan: [(0, 0); N],
+            linv_span: [(0, 0); N],
+            r: crate::const_zeros(zero),
             active: [0; N],
             upper: [false; N],
-            mult: SVector::zeros(),
+            mult: crate::const_zeros(zero),
             q: 0,
             set: WorkingSet::empty(),
-            valid: true,
-            x: SVector::zeros(),
-            d: SVector::zeros(),
-            z: SVector::zeros(),
-            step: SVector::zeros(),
-            ax: SVector::zeros(),
-            stale: (0, N),
-            z_span: (0, N),
-            gain_bounds: SVector::zeros(),
-            gain_rows: SVector::zeros(),
-            gain_bounds0: SVector::zeros(),
-            gain_rows0: SVector::zeros(),
+            valid: false,
+            x: crate::const_zeros(zero),
+            d: crate::const_zeros(zero),
+            z: crate::const_zeros(zero),
+            step: crate::const_zeros(zero),
+            ax: crate::const_zeros(zero),
+            stale: (0, 0),
+            z_span: (0, 0),
+            gain_bounds: crate::const_zeros(zero),
+            gain_rows: crate::const_zeros(zero),
+            gain_bounds0: crate::const_zeros(zero),
+            gain_rows0: crate::const_zeros(zero),
             track_gains: false,
             skipped: 0,
         }
     }
+}
 
+impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M> {
     /// Factorizes `problem.h` in place (`L`, then `L⁻ᵀ`) and empties the working set and
     /// the iterate, leaving `self` as [`ActiveSetCore::new`] builds it. On an error the
     /// factors are partly overwritten.
