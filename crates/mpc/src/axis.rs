@@ -314,9 +314,12 @@ mod tests {
             );
             for axis in Axis::ALL {
                 let (f, bounds) = axis_problem(&mpc, axis, &state, &Vector3::new(0.01, 0.0, -0.01));
-                let mut solver =
-                    ActiveSetSolver::new(&c.axis_hessian(axis), &rate, ActiveSetSettings::default())
-                        .unwrap();
+                let mut solver = ActiveSetSolver::new(
+                    &c.axis_hessian(axis),
+                    &rate,
+                    ActiveSetSettings::default(),
+                )
+                .unwrap();
                 let reference = *solver.solve(&f, &bounds, None).unwrap();
                 let mut out = Solution::<f64, N, N>::zeroed();
                 let answered = unconstrained_answer(

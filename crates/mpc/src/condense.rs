@@ -284,7 +284,11 @@ impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
         // `DᵀD` of the first-difference matrix: 2 on the diagonal (1 in the last entry),
         // −1 beside it; exact in any floating-point type.
         let increment_gram = if r == c {
-            if r + 1 < HORIZON { T::one() + T::one() } else { T::one() }
+            if r + 1 < HORIZON {
+                T::one() + T::one()
+            } else {
+                T::one()
+            }
         } else if r + 1 == c || c + 1 == r {
             -T::one()
         } else {

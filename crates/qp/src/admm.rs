@@ -156,7 +156,6 @@ impl<T: Copy, const N: usize, const M: usize> AdmmCore<T, N, M> {
 }
 
 impl<T: RealField + Copy, const N: usize, const M: usize> AdmmCore<T, N, M> {
-
     /// Forms and factorizes `K = H + (σ + ρ) I + ρ AᵀA` in place and clears the iterates,
     /// leaving `self` as [`AdmmCore::new`] builds it. On an error the factor is partly
     /// overwritten.

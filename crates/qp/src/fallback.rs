@@ -222,23 +222,40 @@ impl<T: RealField + Copy, const N: usize, const M: usize> FallbackSolver<T, N, M
     }
 }
 
-impl<T: RealField + Copy, const N: usize, const M: usize> QpSolver<T, N, M>
-    for FallbackSolver<T, N, M>
-{
-    fn solve(
+impl<T: RealField + Copy, const N: usize, const M: usize> FallbackSolver<T, N, M> {
+    /// [`QpSolver::solve`] with at most `cap` iterations in all: the active set gets
+    /// `min(cap, its own cap)`, ADMM (when the active set does not finish) what is left of
+    /// `cap`, `min`-ed with its own cap; with nothing left ADMM does not run and the
+    /// active set's unfinished answer ([`Status::MaxIterations`]) is returned. With
+    /// `cap = 0` nothing runs: the answer is the zero point with status
+    /// [`Status::MaxIterations`] and no iterations. A caller with a work budget per tick
+    /// passes what is left of it.
+    ///
+    /// # Errors
+    /// As [`QpSolver::solve`].
+    pub fn solve_capped(
         &mut self,
         f: &SVector<T, N>,
         bounds: &Bounds<T, N, M>,
         warm_start: Option<&WorkingSet<N, M>>,
+        cap: usize,
     ) -> Result<&Solution<T, N, M>, QpError> {
         if !self.factorized {
             return Err(QpError::NotFactorized);
         }
         validate_inputs(f, bounds)?;
+        if cap == 0 {
+            self.solution = Solution::zeroed();
+            self.solution.certificate.status = Status::MaxIterations;
+            self.primary = (Status::MaxIterations, 0);
+            return Ok(&self.solution);
+        }
+        let mut active_set = self.settings.active_set;
+        active_set.max_iterations = active_set.max_iterations.min(cap);
         solve_active_set(
             &self.problem,
             &mut self.active,
-            &self.settings.active_set,
+            &active_set,
             f,
             bounds,
             warm_start,
@@ -247,13 +264,17 @@ impl<T: RealField + Copy, const N: usize, const M: usize> QpSolver<T, N, M>
             &mut self.scratch_m,
         );
         let status = self.solution.certificate.status;
-        self.primary = (status, self.solution.certificate.iterations);
-        if matches!(status, Status::MaxIterations | Status::NumericalError) {
+        let used = self.solution.certificate.iterations;
+        self.primary = (status, used);
+        let left = cap.saturating_sub(used);
+        if matches!(status, Status::MaxIterations | Status::NumericalError) && left > 0 {
+            let mut admm = self.settings.admm;
+            admm.max_iterations = admm.max_iterations.min(left);
             self.admm.seed(&self.problem, bounds, &self.solution);
             solve_admm(
                 &self.problem,
                 &mut self.admm,
-                &self.settings.admm,
+                &admm,
                 f,
                 bounds,
                 true,
@@ -263,5 +284,18 @@ impl<T: RealField + Copy, const N: usize, const M: usize> QpSolver<T, N, M>
             );
         }
         Ok(&self.solution)
+    }
+}
+
+impl<T: RealField + Copy, const N: usize, const M: usize> QpSolver<T, N, M>
+    for FallbackSolver<T, N, M>
+{
+    fn solve(
+        &mut self,
+        f: &SVector<T, N>,
+        bounds: &Bounds<T, N, M>,
+        warm_start: Option<&WorkingSet<N, M>>,
+    ) -> Result<&Solution<T, N, M>, QpError> {
+        self.solve_capped(f, bounds, warm_start, usize::MAX)
     }
 }
