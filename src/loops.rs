@@ -148,6 +148,7 @@ impl<T: RealField + Copy, const HORIZON: usize> OuterLoop<T, HORIZON> {
                     },
                     active_constraints: 0,
                     warm_started: false,
+                    budget_exhausted: false,
                 }),
                 ..OuterDiagnostics::zeroed_with(zero)
             },
@@ -310,7 +311,12 @@ impl<T: RealField + Copy, const HORIZON: usize> OuterLoop<T, HORIZON> {
                     .mpc
                     .step(&planning, &self.last_acceleration, &reference.preview)
                 {
-                    Ok(out) => (out.acceleration, Some(out.diagnostics)),
+                    Ok(out) => {
+                        if out.diagnostics.budget_exhausted {
+                            faults.mpc = Some(MpcError::BudgetExhausted);
+                        }
+                        (out.acceleration, Some(out.diagnostics))
+                    }
                     Err(fault) => {
                         faults.mpc = Some(fault.error);
                         (fault.safe_acceleration, None)

@@ -84,7 +84,27 @@ const BUDGETS: &[Budget] = &[
     Budget {
         figure: "step_outer_tick_instructions_worst",
         limit: 150_000,
-        what: "worst outer tick, 2 m reference step (stress), instructions",
+        what: "worst outer tick, 2 m reference step with the work budget, instructions",
+    },
+    Budget {
+        figure: "large_step_outer_tick_instructions_worst",
+        limit: 150_000,
+        what: "worst outer tick, 10 m reference step with the work budget, instructions",
+    },
+    Budget {
+        figure: "construction_stack_bytes",
+        limit: 8 * 1024,
+        what: "peak stack of configuring the controller in its static, bytes",
+    },
+    Budget {
+        figure: "cascade_state_bytes",
+        limit: 48 * 1024,
+        what: "RAM of the f32 controller object, bytes",
+    },
+    Budget {
+        figure: "budget_data_bytes",
+        limit: 0,
+        what: ".data of the budget image (the controller's static must be in .bss), bytes",
     },
     Budget {
         figure: "paper_outer_tick_instructions_worst",
@@ -171,7 +191,7 @@ pub(crate) fn command(args: &[String]) -> Result<()> {
 pub(crate) fn test_step() -> Result<()> {
     check(&Options {
         update: false,
-        enforce_budgets: false,
+        enforce_budgets: true,
         profile: "release".into(),
     })
 }

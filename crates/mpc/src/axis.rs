@@ -33,8 +33,8 @@
 //! Real-time: no heap, no panics; the solver's iteration caps bound the time.
 
 use kestrel_qp::{
-    Bounds, Certificate, FallbackSettings, FallbackSolver, KktResiduals, QpError, QpSolver,
-    Solution, SolverKind, Status, WorkingSet,
+    Bounds, Certificate, FallbackSettings, FallbackSolver, KktResiduals, QpError, Solution,
+    SolverKind, Status, WorkingSet,
 };
 use nalgebra::{RealField, SMatrix, SVector};
 
@@ -139,6 +139,23 @@ impl<T: RealField + Copy, const N: usize> AxisQp<T, N> {
         bounds: &Bounds<T, N, N>,
         warm_start: Option<&WorkingSet<N, N>>,
     ) -> Result<&Solution<T, N, N>, QpError> {
+        self.solve_capped(condensing, axis, f, bounds, warm_start, usize::MAX)
+    }
+
+    /// [`AxisQp::solve`] with at most `cap` solver iterations
+    /// ([`FallbackSolver::solve_capped`]); the unconstrained check costs none.
+    ///
+    /// # Errors
+    /// As [`AxisQp::solve`].
+    pub fn solve_capped(
+        &mut self,
+        condensing: &Condensing<T, N>,
+        axis: Axis,
+        f: &SVector<T, N>,
+        bounds: &Bounds<T, N, N>,
+        warm_start: Option<&WorkingSet<N, N>>,
+        cap: usize,
+    ) -> Result<&Solution<T, N, N>, QpError> {
         if !self.factorized {
             return Err(QpError::NotFactorized);
         }
@@ -152,7 +169,7 @@ impl<T: RealField + Copy, const N: usize> AxisQp<T, N> {
                 &mut self.solution,
             );
         if !self.unconstrained {
-            self.solution = *self.solver.solve(f, bounds, warm_start)?;
+            self.solution = *self.solver.solve_capped(f, bounds, warm_start, cap)?;
         }
         Ok(&self.solution)
     }

@@ -93,6 +93,9 @@ pub struct MpcDiagnostics<T> {
     pub active_constraints: usize,
     /// Whether the solve was warm started from the previous tick.
     pub warm_started: bool,
+    /// The tick's work budget ([`MpcSettings::iteration_budget`]) ran out before every
+    /// axis was solved: the applied input is the unfinished plan's (see there).
+    pub budget_exhausted: bool,
 }
 
 /// The result of a successful tick.
@@ -146,6 +149,7 @@ impl<T: Copy, const N: usize> Mpc<T, N> {
                 acceleration_min: z3,
                 acceleration_max: z3,
                 jerk_max: z3,
+                iteration_budget: None,
             },
             condensing: Condensing::zeroed_with(zero),
             axes: [
@@ -437,15 +441,27 @@ impl<T: RealField + Copy, const N: usize> Mpc<T, N> {
         };
         let mut active_constraints = 0usize;
         let mut usable = true;
+        let mut left = self.settings.iteration_budget.unwrap_or(usize::MAX);
+        let mut budget_exhausted = false;
+        // Axes the budget did not reach at all: they fly their previous plan.
+        let mut starved = [false; 3];
         for (axis, (linear, bounds)) in Axis::ALL.into_iter().zip(problems.iter()) {
             let a = axis as usize;
             let warm = warm_start.as_ref().map(|sets| &sets[a]);
-            let result = self.axes[a].solve(&self.condensing, axis, linear, bounds, warm);
+            let result =
+                self.axes[a].solve_capped(&self.condensing, axis, linear, bounds, warm, left);
             let solution = match result {
                 Ok(solution) => solution,
                 Err(error) => return Err(self.fault(qp_runtime_error(error))),
             };
             let cert = &solution.certificate;
+            if self.settings.iteration_budget.is_some() {
+                if cert.status == Status::MaxIterations && cert.iterations >= left {
+                    budget_exhausted = true;
+                    starved[a] = left == 0;
+                }
+                left = left.saturating_sub(cert.iterations);
+            }
             usable &= solution.x.iter().all(|x| x.is_finite());
             status = worse(status, cert.status);
             all_active_set &= cert.solver != SolverKind::Admm;
@@ -474,9 +490,16 @@ impl<T: RealField + Copy, const N: usize> Mpc<T, N> {
                 bounds.lower[0].max(bounds.row_lower[0]),
                 bounds.upper[0].min(bounds.row_upper[0]),
             );
-            acceleration[a] = solution.x[0].clamp(lo, hi);
-            self.planned[a] = solution.x;
-            working_sets[a] = solution.certificate.working_set;
+            if starved[a] {
+                // The previous plan moved one sample on (its last input held).
+                let previous = self.planned[a];
+                self.planned[a] = SVector::from_fn(|i, _| previous[(i + 1).min(N - 1)]);
+                working_sets[a] = self.previous_working_sets.map(|w| w[a]).unwrap_or_default();
+            } else {
+                self.planned[a] = solution.x;
+                working_sets[a] = solution.certificate.working_set;
+            }
+            acceleration[a] = self.planned[a][0].clamp(lo, hi);
             if !qp.answered_unconstrained() {
                 let (s, i) = qp.primary_outcome();
                 active_set_outcome = (worse(active_set_outcome.0, s), active_set_outcome.1 + i);
@@ -498,6 +521,7 @@ impl<T: RealField + Copy, const N: usize> Mpc<T, N> {
                 residuals,
                 active_constraints,
                 warm_started,
+                budget_exhausted,
             },
         })
     }

@@ -63,6 +63,13 @@ pub enum MpcError {
     InputOverflow,
     /// The QP solver failed and its fallback gave no usable (finite) answer.
     SolverFailure,
+    /// `iteration_budget` is zero (construction only).
+    InvalidIterationBudget,
+    /// The tick's work budget ([`MpcSettings::iteration_budget`](
+    /// crate::MpcSettings::iteration_budget)) ran out before the QP was solved: the first
+    /// input of the unfinished plan was applied, within the box and the first rate row.
+    /// A warning: the command is the MPC's, not the safe acceleration.
+    BudgetExhausted,
     /// The controller holds no settings yet (a `const` placeholder before its first
     /// successful `reinit`): nothing was computed, the command is zero.
     NotConfigured,
@@ -78,6 +85,7 @@ impl MpcError {
             Self::InvalidWeight(w) => Some(w.field()),
             Self::InvalidAccelerationLimits => Some("acceleration_max"),
             Self::InvalidRateLimit => Some("jerk_max"),
+            Self::InvalidIterationBudget => Some("iteration_budget"),
             _ => None,
         }
     }
@@ -105,6 +113,10 @@ impl fmt::Display for MpcError {
             Self::InputOverflow => "MPC inputs are so large that the QP data overflowed",
             Self::SolverFailure => "QP solver and its fallback gave no usable answer",
             Self::NotConfigured => "controller not configured yet: zero command",
+            Self::InvalidIterationBudget => "MPC iteration_budget must be at least 1",
+            Self::BudgetExhausted => {
+                "MPC work budget ran out: the unfinished plan's first input was applied"
+            }
         };
         f.write_str(text)
     }

@@ -42,6 +42,17 @@ pub struct MpcSettings<T> {
     /// sample is bounded by `|u_k − u_{k−1}| ≤ Δ_max T_s` (m/s²). Default `[40, 40, 40]`
     /// (0.8 m/s² per sample).
     pub jerk_max: [T; 3],
+    /// Work budget of one tick: the most QP iterations (active set and ADMM, summed over
+    /// the three axes, solved x, y, z) a tick may spend; each costs `O(N²)`, about 10 000
+    /// instructions on a Cortex-M4F at `N = 20` (`docs/firmware.md`). When it runs out
+    /// the tick applies the first input of the unfinished plan, clamped into the box and
+    /// the first rate row (an axis with nothing left flies its previous plan shifted by
+    /// one sample), and reports it ([`MpcDiagnostics::budget_exhausted`](
+    /// crate::MpcDiagnostics::budget_exhausted)); the next tick warm starts from where it
+    /// stopped. `None` (the default, the paper's design): each axis runs up to its
+    /// solver's own caps. At least 1.
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub iteration_budget: Option<usize>,
 }
 
 impl<T: RealField + Copy> Default for MpcSettings<T> {
@@ -56,6 +67,7 @@ impl<T: RealField + Copy> Default for MpcSettings<T> {
             acceleration_min: [c(-4.0); 3],
             acceleration_max: [c(4.0); 3],
             jerk_max: [c(40.0); 3],
+            iteration_budget: None,
         }
     }
 }
@@ -82,7 +94,11 @@ impl<T: RealField + Copy> MpcSettings<T> {
             }
         }
         validate_acceleration_limits(&self.acceleration_min, &self.acceleration_max)?;
-        validate_jerk_limits(&self.jerk_max)
+        validate_jerk_limits(&self.jerk_max)?;
+        if self.iteration_budget == Some(0) {
+            return Err(MpcError::InvalidIterationBudget);
+        }
+        Ok(())
     }
 
     /// Per-step increment bound `Δ_max T_s` of each axis, m/s².

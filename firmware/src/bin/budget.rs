@@ -30,12 +30,12 @@
 #![no_main]
 
 use cortex_m_rt::entry;
-use static_cell::ConstStaticCell;
 use kestrel::kestrel_qp::SolverKind;
+use static_cell::ConstStaticCell;
 
+use kestrel::kestrel_mpc::MpcError;
 use kestrel::{
-    CascadeSettings, ControllerKind, PaperFlightController, Reference,
-    ReferencePreview,
+    CascadeSettings, ControllerKind, Faults, PaperFlightController, Reference, ReferencePreview,
 };
 use kestrel_asmc::{AsmcSettings, AttitudeController, AttitudeReference};
 use kestrel_firmware::clock::InstructionClock;
@@ -158,9 +158,15 @@ fn flight_reference(t: f32) -> (Vector3<f32>, Vector3<f32>) {
 /// A 2 m reference step in x at `STEP_TIME`: the preview jumps, the MPC saturates the
 /// acceleration over much of the horizon and the active set works hardest.
 fn step_reference(t: f32) -> (Vector3<f32>, Vector3<f32>) {
+    step_of(t, STEP_SIZE)
+}
+fn large_step_reference(t: f32) -> (Vector3<f32>, Vector3<f32>) {
+    step_of(t, LARGE_STEP_SIZE)
+}
+fn step_of(t: f32, size: f32) -> (Vector3<f32>, Vector3<f32>) {
     let start = Vector3::from(START);
     let goal = if t >= STEP_TIME {
-        start + Vector3::new(STEP_SIZE, 0.0, 0.0)
+        start + Vector3::new(size, 0.0, 0.0)
     } else {
         start
     };
@@ -168,8 +174,12 @@ fn step_reference(t: f32) -> (Vector3<f32>, Vector3<f32>) {
 }
 const STEP_TIME: f32 = 0.2;
 const STEP_SIZE: f32 = 2.0;
-/// Step-response run length: 4 s at 1 kHz.
+const LARGE_STEP_SIZE: f32 = 10.0;
+/// Step-response run length: 4 s at 1 kHz (8 s for the 10 m step).
 const STEP_TICKS: usize = 4000;
+/// The outer tick's work budget of the budgeted runs (`MpcSettings::iteration_budget`):
+/// QP iterations per tick, summed over the axes.
+const OUTER_BUDGET: usize = 4;
 
 /// Which closed-loop cascade run.
 struct CascadeRun {
@@ -180,14 +190,21 @@ struct CascadeRun {
     /// Table II pulses at 1, 3 and 5 s.
     disturbed: bool,
     goal: Vector3<f32>,
+    /// `MpcSettings::iteration_budget` of the run.
+    budget: Option<usize>,
 }
 
-fn cascade(clock: &mut InstructionClock, run: &CascadeRun) {
+fn cascade(
+    clock: &mut InstructionClock,
+    controller: &mut PaperFlightController<f32>,
+    run: &CascadeRun,
+) {
     let p = run.prefix;
-    let settings = CascadeSettings::<f32>::paper(ControllerKind::Asmc);
-    let Ok(mut controller) = PaperFlightController::<f32>::new(&settings) else {
+    let mut settings = CascadeSettings::<f32>::paper(ControllerKind::Asmc);
+    settings.mpc.iteration_budget = run.budget;
+    if controller.reinit(&settings).is_err() {
         fail(format_args!("cascade: invalid paper settings"))
-    };
+    }
     let plant = Quadrotor::<f32>::qdrone2();
     let mut disturbances = DisturbanceSchedule::<f32, 3>::default();
     let pulses = [
@@ -208,7 +225,9 @@ fn cascade(clock: &mut InstructionClock, run: &CascadeRun) {
     let mut meter = Meter::new("cascade");
     let mut inner = TickStats::<CASCADE_TICKS>::new();
     let mut outer = TickStats::<{ CASCADE_TICKS / 20 + 1 }>::new();
-    let (mut qp_iterations_worst, mut fallback_solves) = (0usize, 0u64);
+    let (mut qp_iterations_worst, mut fallback_solves, mut budget_exhausted) = (0usize, 0u64, 0u64);
+    // Tracking: RMS distance to the reference over the run (the price of the budget).
+    let mut squared_error = 0.0f32;
     // Worst outer tick whose QP needed no active-set iteration, and one that needed some.
     let (mut worst_no_iteration, mut worst_iterating) = (0u32, 0u32);
     for k in 0..run.ticks.min(CASCADE_TICKS) {
@@ -221,6 +240,8 @@ fn cascade(clock: &mut InstructionClock, run: &CascadeRun) {
             yaw_rate: 0.0,
         };
         let measured = state;
+        let error = (state.position - (run.reference)(t).0).norm();
+        squared_error += error * error;
         let (out, instructions) =
             meter.tick(clock, None, || controller.step(&measured, &reference));
         if out.outer_ran {
@@ -237,7 +258,14 @@ fn cascade(clock: &mut InstructionClock, run: &CascadeRun) {
         } else {
             inner.record(instructions);
         }
-        if !out.faults.is_empty() {
+        // A spent budget is reported (counted below); any other fault fails the run.
+        let spent = out.faults.mpc == Some(MpcError::BudgetExhausted);
+        budget_exhausted += u64::from(spent);
+        let faults = Faults {
+            mpc: out.faults.mpc.filter(|_| !spent),
+            ..out.faults
+        };
+        if !faults.is_empty() {
             fail(format_args!("cascade tick {k}: fault {:?}", out.faults))
         }
         // eq. (33): the disturbance enters at the plant input.
@@ -268,6 +296,9 @@ fn cascade(clock: &mut InstructionClock, run: &CascadeRun) {
         qp_iterations_worst as u64,
     );
     report::figure(&name("outer_tick_fallback_solves"), fallback_solves);
+    report::figure(&name("outer_tick_budget_exhausted"), budget_exhausted);
+    let rms = libm::sqrtf(squared_error / run.ticks as f32);
+    report::figure(&name("tracking_rms_um"), (rms * 1.0e6) as u64);
     report::figure(
         &name("outer_tick_instructions_worst_without_qp_iteration"),
         u64::from(worst_no_iteration),
@@ -286,9 +317,8 @@ static CONTROLLER: ConstStaticCell<PaperFlightController<f32>> =
 
 /// The construction of the cascade in its static: `reinit` (validation, condensing, the
 /// QP factorizations) on the placeholder, measured for instructions and peak stack.
-fn construction(clock: &mut InstructionClock) {
+fn construction(clock: &mut InstructionClock, controller: &mut PaperFlightController<f32>) {
     let settings = CascadeSettings::<f32>::paper(ControllerKind::Asmc);
-    let controller = CONTROLLER.take();
     let painted = stack::Painted::below_sp(CONSTRUCTION_STACK_WINDOW);
     let measured = clock.measure(|| controller.reinit(&settings));
     let Some(stack_bytes) = painted.high_water() else {
@@ -312,23 +342,45 @@ const CONSTRUCTION_STACK_WINDOW: usize = 64 * 1024;
 #[entry]
 fn main() -> ! {
     let mut clock = kestrel_firmware::start();
-    construction(&mut clock);
-    let flight = CascadeRun {
-        prefix: "",
-        ticks: CASCADE_TICKS,
-        reference: flight_reference,
-        disturbed: true,
-        goal: Vector3::from(GOAL),
-    };
-    cascade(&mut clock, &flight);
-    let step = CascadeRun {
-        prefix: "step_",
-        ticks: STEP_TICKS,
-        reference: step_reference,
-        disturbed: false,
-        goal: Vector3::from(START) + Vector3::new(STEP_SIZE, 0.0, 0.0),
-    };
-    cascade(&mut clock, &step);
+    let controller = CONTROLLER.take();
+    construction(&mut clock, controller);
+    let runs = [
+        CascadeRun {
+            prefix: "",
+            ticks: CASCADE_TICKS,
+            reference: flight_reference,
+            disturbed: true,
+            goal: Vector3::from(GOAL),
+            budget: Some(OUTER_BUDGET),
+        },
+        CascadeRun {
+            prefix: "step_",
+            ticks: STEP_TICKS,
+            reference: step_reference,
+            disturbed: false,
+            goal: Vector3::from(START) + Vector3::new(STEP_SIZE, 0.0, 0.0),
+            budget: Some(OUTER_BUDGET),
+        },
+        CascadeRun {
+            prefix: "large_step_",
+            ticks: CASCADE_TICKS,
+            reference: large_step_reference,
+            disturbed: false,
+            goal: Vector3::from(START) + Vector3::new(LARGE_STEP_SIZE, 0.0, 0.0),
+            budget: Some(OUTER_BUDGET),
+        },
+        CascadeRun {
+            prefix: "unbounded_step_",
+            ticks: STEP_TICKS,
+            reference: step_reference,
+            disturbed: false,
+            goal: Vector3::from(START) + Vector3::new(STEP_SIZE, 0.0, 0.0),
+            budget: None,
+        },
+    ];
+    for run in &runs {
+        cascade(&mut clock, controller, run);
+    }
     // RAM the controller object itself occupies (QP matrices, factors, warm start, estimates).
     let state_bytes = core::mem::size_of::<PaperFlightController<f32>>();
     report::figure("cascade_state_bytes", state_bytes as u64);
