@@ -204,6 +204,17 @@ pub enum InputFault {
     /// Reference preview, yaw or yaw rate: the outer loop applied the MPC's safe
     /// acceleration at the previous yaw reference.
     Reference,
+    /// The measurement is older than its limit (or its age is not a finite, non-negative
+    /// number), see [`InnerTiming`](crate::InnerTiming): in the inner loop zero torque with
+    /// adaptation frozen, in the outer loop the MPC's safe acceleration at the previous
+    /// yaw reference.
+    StaleMeasurement,
+    /// The setpoint handed from the outer loop is older than its limit: the inner loop
+    /// tracks a level attitude at the setpoint's yaw, no rates, hover thrust.
+    StaleSetpoint,
+    /// The measured time since the previous inner tick is outside its bounds: the nominal
+    /// period was used, adaptation frozen.
+    TimeStep,
 }
 
 impl fmt::Display for InputFault {
@@ -214,6 +225,9 @@ impl fmt::Display for InputFault {
             Self::Attitude => "measured attitude beyond its plausibility bound",
             Self::BodyRate => "measured body rate beyond its plausibility bound",
             Self::Reference => "reference beyond its plausibility bounds",
+            Self::StaleMeasurement => "measurement older than its limit",
+            Self::StaleSetpoint => "setpoint older than its limit: level hover attitude",
+            Self::TimeStep => "time since the previous inner tick outside its bounds",
         })
     }
 }
@@ -227,7 +241,11 @@ pub struct Faults {
     /// [`FlightController::step`](crate::FlightController::step) for what was applied instead.
     pub input: Option<InputFault>,
     /// The outer loop could not use the measurement or reference, or its QP failed: the
-    /// MPC's safe acceleration was used (and the warm start dropped).
+    /// MPC's safe acceleration was used (and the warm start dropped). Two values are not
+    /// failures: [`MpcError::BudgetExhausted`] (the tick's work budget ran out; the
+    /// unfinished plan's first input, inside the box and the first rate row, was applied)
+    /// and [`MpcError::NotConfigured`] (a placeholder before its first `reinit`: zero
+    /// command).
     pub mpc: Option<MpcError>,
     /// The flatness mapping got a non-finite input: the hover reference was used.
     pub flatness: Option<FlatnessError>,

@@ -34,10 +34,15 @@
 //!
 //! # Real-time safety
 //! - No heap, no `alloc`: every buffer is a fixed-size `nalgebra` matrix inside the
-//!   controller, sized by the const generic `HORIZON`.
-//! - Bounded time: the outer tick is a fixed amount of linear algebra plus one QP solve
-//!   whose active-set and ADMM iteration caps bound it ([`CascadeSettings::qp`]); the inner
-//!   tick is a fixed number of floating-point operations.
+//!   controller, sized by the const generic `HORIZON`. The controller can live in a
+//!   `static` with a `const` initializer ([`FlightController::EMPTY`], in `.bss`) and be
+//!   configured there by [`FlightController::reinit`] with a few KiB of stack.
+//! - Bounded time: the outer tick is a fixed amount of linear algebra plus the QP solves,
+//!   whose iterations are bounded per tick by the work budget
+//!   ([`kestrel_mpc::MpcSettings::iteration_budget`], reported as
+//!   [`kestrel_mpc::MpcError::BudgetExhausted`] when it runs out) and per axis by the
+//!   solvers' caps ([`CascadeSettings::qp`]); the inner tick is a fixed number of
+//!   floating-point operations.
 //! - Never panics: a non-finite measurement or reference, an attitude near the Euler
 //!   singularity, or a QP that fails gives a defined command (see [`FlightController::step`])
 //!   and a [`Faults`] report; good input afterwards recovers on its own.
@@ -98,7 +103,9 @@ mod loops;
 mod settings;
 pub use input::{Faults, InputBound, InputBounds, InputFault, Reference};
 use loops::Predictor;
-pub use loops::{InnerLoop, InnerOutput, OuterDiagnostics, OuterLoop, OuterOutput, Setpoint};
+pub use loops::{
+    InnerLoop, InnerOutput, InnerTiming, OuterDiagnostics, OuterLoop, OuterOutput, Setpoint,
+};
 pub use settings::{CascadeError, CascadeSettings, ControllerKind, Delays, RotorAllocation};
 
 /// The paper's horizon, `N = 20`.
@@ -234,6 +241,7 @@ impl<T: RealField + Copy, const HORIZON: usize> FlightController<T, HORIZON> {
         self.inner = InnerLoop {
             attitude,
             period: settings.inner_period(),
+            outer_period: settings.mpc.sample_time,
             input_bounds: self.input_bounds,
             rotors,
             predictor,

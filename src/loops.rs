@@ -175,6 +175,28 @@ impl<T: RealField + Copy, const HORIZON: usize> OuterLoop<T, HORIZON> {
         self.output()
     }
 
+    /// [`OuterLoop::tick`] with the measurement's age (s, now minus the time it was
+    /// sampled): a measurement older than one outer period `T_s` (or with a negative or
+    /// non-finite age) is not used: the MPC's safe acceleration at the previous yaw
+    /// reference, without running the QP, [`InputFault::StaleMeasurement`].
+    pub fn tick_timed(
+        &mut self,
+        measured: &State<T>,
+        reference: &Reference<T, HORIZON>,
+        measurement_age: T,
+    ) -> OuterOutput<T> {
+        let limit = self.mpc.settings().sample_time;
+        let fresh =
+            measurement_age.is_finite() && measurement_age >= T::zero() && measurement_age <= limit;
+        let rejected = if fresh {
+            self.input_bounds.check_outer(measured, reference)
+        } else {
+            Some(InputFault::StaleMeasurement)
+        };
+        self.run(measured, reference, rejected);
+        self.output()
+    }
+
     /// The held decision and faults of the last tick.
     pub fn output(&self) -> OuterOutput<T> {
         OuterOutput {
@@ -347,6 +369,18 @@ impl<T: RealField + Copy, const HORIZON: usize> OuterLoop<T, HORIZON> {
     }
 }
 
+/// When the inputs of an inner tick were taken, for [`InnerLoop::tick_timed`]; all in
+/// seconds, on the firmware's clock.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InnerTiming<T> {
+    /// Time since the previous inner tick, measured: the adaptation's `dt`.
+    pub dt: T,
+    /// Age of the measurement: now minus the time it was sampled.
+    pub measurement_age: T,
+    /// Age of the setpoint: now minus the time of the outer tick that produced it.
+    pub setpoint_age: T,
+}
+
 /// The inner loop: the attitude controller of eq. (14)–(21) (ASMC or the SMC baseline),
 /// every inner period, tracking the latest [`Setpoint`]. Built as part of a
 /// [`FlightController`](crate::FlightController) and handed out by
@@ -355,6 +389,8 @@ impl<T: RealField + Copy, const HORIZON: usize> OuterLoop<T, HORIZON> {
 pub struct InnerLoop<T: RealField + Copy> {
     pub(crate) attitude: AttitudeController<T>,
     pub(crate) period: T,
+    /// The outer period `T_s`, s: the scale of the setpoint's age limit.
+    pub(crate) outer_period: T,
     pub(crate) input_bounds: InputBounds<T>,
     /// The controller-side rotor allocation: the mixer and the rotor range, N.
     pub(crate) rotors: Option<(Mixer<T>, T, T)>,
@@ -433,6 +469,7 @@ impl<T: RealField + Copy> InnerLoop<T> {
         Self {
             attitude: AttitudeController::zeroed_with(zero),
             period: zero,
+            outer_period: zero,
             input_bounds: InputBounds::zeroed_with(zero),
             rotors: None,
             predictor: None,
@@ -448,6 +485,69 @@ impl<T: RealField + Copy> InnerLoop<T> {
     pub fn tick(&mut self, measured: &State<T>, setpoint: &Setpoint<T>) -> InnerOutput<T> {
         let rejected = self.input_bounds.check_rotational(measured);
         self.run(measured, setpoint, rejected)
+    }
+
+    /// [`InnerLoop::tick`] for firmware that timestamps its inputs: the measured time
+    /// since the previous tick is the adaptation's `dt`, and a stale measurement or
+    /// setpoint is detected. The bounds, in order of precedence:
+    /// - `measurement_age` above two inner periods (or negative, or not finite): zero
+    ///   torque, adaptation frozen, [`InputFault::StaleMeasurement`];
+    /// - `setpoint_age` above two outer periods (or not finite, or negative): a level
+    ///   attitude at the setpoint's yaw, no rates, hover thrust,
+    ///   [`InputFault::StaleSetpoint`];
+    /// - `dt` outside `[½, 2]` inner periods (or not finite): the normal torque with the
+    ///   adaptation frozen, [`InputFault::TimeStep`] (and the attitude law's
+    ///   [`kestrel_asmc::AsmcError::InvalidTimeStep`]).
+    ///
+    /// A measurement beyond [`InputBounds`] is reported before a stale setpoint or time
+    /// step ([`Faults::input`] holds one fault).
+    pub fn tick_timed(
+        &mut self,
+        measured: &State<T>,
+        setpoint: &Setpoint<T>,
+        timing: &InnerTiming<T>,
+    ) -> InnerOutput<T> {
+        let two: T = nalgebra::convert(2.0);
+        let half: T = nalgebra::convert(0.5);
+        let within = |v: T, lo: T, hi: T| v.is_finite() && v >= lo && v <= hi;
+        if !within(timing.measurement_age, T::zero(), two * self.period) {
+            return self.run(measured, setpoint, Some(InputFault::StaleMeasurement));
+        }
+        let rejected = self.input_bounds.check_rotational(measured);
+        if rejected.is_some() {
+            return self.run(measured, setpoint, rejected);
+        }
+        if !within(timing.setpoint_age, T::zero(), two * self.outer_period) {
+            let level = Setpoint {
+                hover_relative_thrust: T::zero(),
+                total_thrust: setpoint.total_thrust - setpoint.hover_relative_thrust,
+                roll: T::zero(),
+                pitch: T::zero(),
+                roll_rate: T::zero(),
+                pitch_rate: T::zero(),
+                yaw_rate: T::zero(),
+                achieved_acceleration: Vector3::zeros(),
+                ..*setpoint
+            };
+            let mut out = self.run(measured, &level, None);
+            out.faults.input = Some(InputFault::StaleSetpoint);
+            return out;
+        }
+        if !within(timing.dt, half * self.period, two * self.period) {
+            // A zero dt: the attitude law applies its normal torque with the adaptation
+            // frozen (and reports `InvalidTimeStep`).
+            let nominal = self.period;
+            self.period = T::zero();
+            let mut out = self.run(measured, setpoint, None);
+            self.period = nominal;
+            out.faults.input = Some(InputFault::TimeStep);
+            return out;
+        }
+        let nominal = self.period;
+        self.period = timing.dt;
+        let out = self.run(measured, setpoint, None);
+        self.period = nominal;
+        out
     }
 
     /// The inner period, s: the `dt` of the adaptation law.

@@ -81,8 +81,64 @@ pub fn euler_rate_map<T: RealField + Copy>(
     ))
 }
 
+/// Z-Y-X Euler attitude `η = [φ θ ψ]ᵀ` of the body-to-inertial rotation given as a unit
+/// quaternion `q = w + x i + y j + z k` (Hamilton, scalar first), in the frames of
+/// [`crate::State`] (inertial z up, body z along the thrust): the inverse of [`rotation`].
+/// The quaternion is normalized first; the pitch is clamped to ±90° against rounding, and
+/// at the singularity itself the roll and yaw are one of their equivalent splits.
+///
+/// For a source in another convention, convert the quaternion first: from NED/FRD (PX4),
+/// `(w, x, y, z)` of the FRD body in NED becomes `(w, x, −y, −z)` of the body in the
+/// z-up frame with x north, y west.
+///
+/// # Errors
+/// [`PlantError::NonFiniteState`] for a non-finite quaternion or one of (near) zero norm.
+pub fn euler_from_quaternion<T: RealField + Copy>(q: [T; 4]) -> Result<Vector3<T>, PlantError> {
+    let norm = q.iter().fold(T::zero(), |s, &c| s + c * c).sqrt();
+    if !(norm.is_finite() && norm > T::default_epsilon()) {
+        return Err(PlantError::NonFiniteState);
+    }
+    let [w, x, y, z] = q.map(|c| c / norm);
+    let (one, two) = (T::one(), lit::<T>(2.0));
+    let roll = (two * (w * x + y * z)).atan2(one - two * (x * x + y * y));
+    let pitch = (two * (w * y - z * x)).clamp(-one, one).asin();
+    let yaw = (two * (w * z + x * y)).atan2(one - two * (y * y + z * z));
+    Ok(Vector3::new(roll, pitch, yaw))
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_quaternion_of_a_rotation_gives_back_its_euler_angles() {
+        for &(roll, pitch, yaw) in &[
+            (0.0, 0.0, 0.0),
+            (0.3, -0.2, 1.0),
+            (-1.2, 0.7, -2.9),
+            (0.05, 1.5, 3.1),
+            (2.8, -1.4, -0.4),
+        ] {
+            let q = nalgebra::UnitQuaternion::from_euler_angles(roll, pitch, yaw);
+            let eta = euler_from_quaternion([q.w, q.i, q.j, q.k]).unwrap();
+            assert!(
+                (eta - Vector3::new(roll, pitch, yaw)).amax() < 1e-12,
+                "{eta}"
+            );
+            // And the same rotation as eq. (2).
+            let r = rotation(&eta);
+            assert!((r - q.to_rotation_matrix().into_inner()).amax() < 1e-12);
+            // Not normalized: the same attitude.
+            let scaled = euler_from_quaternion([3.0 * q.w, 3.0 * q.i, 3.0 * q.j, 3.0 * q.k]);
+            assert!((scaled.unwrap() - eta).amax() < 1e-12);
+        }
+        for bad in [
+            [0.0; 4],
+            [f64::NAN, 0.0, 0.0, 1.0],
+            [f64::INFINITY, 0.0, 0.0, 0.0],
+        ] {
+            assert_eq!(euler_from_quaternion(bad), Err(PlantError::NonFiniteState));
+        }
+    }
+
     use super::*;
     use nalgebra::Rotation3;
     use proptest::prelude::*;

@@ -60,7 +60,8 @@ mod vehicle;
 pub use error::{Parameter, PlantError};
 pub use input::GeneralizedInput;
 pub use kinematics::{
-    EULER_SINGULARITY_COS, check_attitude, euler_rate_map, rotation, thrust_direction,
+    EULER_SINGULARITY_COS, check_attitude, euler_from_quaternion, euler_rate_map, rotation,
+    thrust_direction,
 };
 pub use mixer::{Allocation, AllocationLimits, Mixer, ROTOR_COUNT, SaturationFlags};
 pub use state::State;

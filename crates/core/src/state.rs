@@ -29,6 +29,26 @@ impl<T: RealField + Copy> State<T> {
         }
     }
 
+    /// The state of a vehicle whose attitude an estimator gives as a unit quaternion
+    /// (scalar first, body to inertial, in these frames; see
+    /// [`euler_from_quaternion`](crate::euler_from_quaternion) for converting from NED/FRD).
+    ///
+    /// # Errors
+    /// As [`euler_from_quaternion`](crate::euler_from_quaternion).
+    pub fn from_quaternion(
+        position: Vector3<T>,
+        velocity: Vector3<T>,
+        quaternion: [T; 4],
+        body_rate: Vector3<T>,
+    ) -> Result<Self, crate::PlantError> {
+        Ok(Self {
+            position,
+            velocity,
+            attitude: crate::euler_from_quaternion(quaternion)?,
+            body_rate,
+        })
+    }
+
     /// `true` when no component is NaN or infinite.
     pub fn is_finite(&self) -> bool {
         [

@@ -279,7 +279,7 @@ mod tests {
     use crate::controller::{PAPER_HORIZON, PaperMpc};
     use crate::reference::{ReferencePreview, TranslationalState};
     use crate::settings::MpcSettings;
-    use kestrel_qp::{ActiveSetSettings, ActiveSetSolver, Activity};
+    use kestrel_qp::{ActiveSetSettings, ActiveSetSolver, Activity, QpSolver};
     use nalgebra::Vector3;
 
     const N: usize = PAPER_HORIZON;

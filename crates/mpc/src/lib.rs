@@ -39,8 +39,11 @@
 //! - No heap and no `alloc`: every buffer is a fixed-size `nalgebra` matrix; the horizon is
 //!   a const generic.
 //! - Bounded time: forming the QP is a fixed number of operations (`O(N²)` per axis); the QP
-//!   solvers have iteration caps (`FallbackSettings`); the flatness map is straight-line
-//!   code.
+//!   iterations of a tick are capped by the work budget ([`MpcSettings::iteration_budget`],
+//!   across the three axes) and by the solvers' own caps (`FallbackSettings`); the flatness
+//!   map is straight-line code.
+//! - Construction in place: [`Mpc::zeroed_with`] is a `const` placeholder (all zero bytes)
+//!   and [`Mpc::reinit`] condenses and factorizes into it with one `N × N` block at a time.
 //! - No panics on the control path: non-finite inputs return a typed [`MpcFault`] /
 //!   [`FlatnessFault`] carrying a defined safe output (hover), and the applied command is
 //!   always projected onto the feasible set of the first input.

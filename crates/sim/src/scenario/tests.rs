@@ -308,6 +308,7 @@ fn non_default_settings() -> (CascadeSettings<f64>, InputBounds<f64>, [f64; 3]) 
             acceleration_min: [-3.0, -3.5, -2.5],
             acceleration_max: [3.1, 3.6, 2.6],
             jerk_max: [30.0, 31.0, 32.0],
+            iteration_budget: Some(7),
         },
         flatness: FlatnessSettings {
             mass: vehicle.mass,
