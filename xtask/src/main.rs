@@ -41,6 +41,10 @@ Commands:
               time every QP path on every corpus instance, then write the table to
               docs/benchmarks.md (`--repeats N`, `--seed N`, `--out FILE`, `--small`);
               takes several minutes: run it on a quiet machine
+  qp-worst    search for the outer tick with the most QP iterations (random restarts
+              and hill climbing inside a flight envelope; `--seed N`, `--restarts N`,
+              `--steps N`, `--position-error M`, `--speed M_S`, `--out FILE`); writes
+              target/qp-worst.json
   help        this text
 ";
 
@@ -67,6 +71,7 @@ fn try_main() -> Result<()> {
         Some("sweep") => robustness::sweep(&rest),
         Some("qp-corpus") => kestrel_bench("corpus", &rest),
         Some("bench-report") => kestrel_bench("report", &rest),
+        Some("qp-worst") => kestrel_bench("worst", &rest),
         Some("help") | Some("--help") | Some("-h") | None => {
             print!("{USAGE}");
             Ok(())

@@ -38,6 +38,7 @@ pub mod harness;
 pub mod oracle;
 pub mod report;
 pub mod split;
+pub mod worst;
 
 pub use corpus::{Class, Corpus, CorpusConfig, HORIZON, Instance, NV, Weighting};
 pub use error::BenchError;

@@ -69,6 +69,28 @@ enum Command {
         #[arg(long, default_value = "docs/benchmarks.md")]
         out: PathBuf,
     },
+    /// Search for the outer tick with the most QP iterations (random restarts and hill
+    /// climbing inside a flight envelope); prints the result and writes it as JSON.
+    Worst {
+        /// Seed of every random draw.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Independent random starts.
+        #[arg(long, default_value_t = 40)]
+        restarts: usize,
+        /// Hill-climbing steps per start.
+        #[arg(long, default_value_t = 2000)]
+        steps: usize,
+        /// Largest distance of a reference sample from the position, per axis, m.
+        #[arg(long, default_value_t = 10.0)]
+        position_error: f64,
+        /// Largest measured and reference speed, per axis, m/s.
+        #[arg(long, default_value_t = 5.0)]
+        speed: f64,
+        /// The JSON result.
+        #[arg(long, default_value = "target/qp-worst.json")]
+        out: PathBuf,
+    },
 }
 
 fn main() -> ExitCode {
@@ -94,6 +116,63 @@ fn generate(args: &CorpusArgs) -> Result<Vec<Corpus>, BenchError> {
 
 fn try_main() -> Result<(), BenchError> {
     match Cli::parse().command {
+        Command::Worst {
+            seed,
+            restarts,
+            steps,
+            position_error,
+            speed,
+            out,
+        } => {
+            let positive = |v: f64| v.is_finite() && v > 0.0;
+            if !(positive(position_error) && positive(speed)) || restarts == 0 {
+                return Err(BenchError::ClosedLoop(
+                    "qp-worst: --position-error and --speed must be finite and positive, \
+                     --restarts at least 1"
+                        .into(),
+                ));
+            }
+            let config = kestrel_bench::worst::SearchConfig {
+                seed,
+                restarts,
+                steps,
+                envelope: kestrel_bench::worst::Envelope {
+                    position_error,
+                    speed,
+                },
+            };
+            let start = Instant::now();
+            let result = kestrel_bench::worst::search(&config)?;
+            let (work, _) = &result.worst_tick;
+            println!(
+                "qp-worst: seed {seed}, {restarts} starts x {steps} steps ({} cold ticks, {:.1} s), \
+                 envelope |p_ref - p| <= {position_error} m, |v|, |v_ref| <= {speed} m/s per axis, \
+                 last acceleration in the box",
+                result.evaluations,
+                start.elapsed().as_secs_f64()
+            );
+            println!(
+                "worst tick: {} QP iterations (x {}, y {}, z {}); in f32: {} (x {}, y {}, z {})",
+                work.total,
+                work.per_axis[0],
+                work.per_axis[1],
+                work.per_axis[2],
+                result.worst_tick_f32.total,
+                result.worst_tick_f32.per_axis[0],
+                result.worst_tick_f32.per_axis[1],
+                result.worst_tick_f32.per_axis[2],
+            );
+            println!("worst axis: {} QP iterations", result.worst_axis.0);
+            if let Some(dir) = out.parent() {
+                std::fs::create_dir_all(dir)?;
+            }
+            let mut file = BufWriter::new(std::fs::File::create(&out)?);
+            serde_json::to_writer_pretty(&mut file, &result)
+                .map_err(|e| BenchError::ClosedLoop(format!("qp-worst: {e}")))?;
+            file.flush()?;
+            println!("-> {}", out.display());
+            Ok(())
+        }
         Command::Corpus { corpus, out } => {
             let corpora = generate(&corpus)?;
             std::fs::create_dir_all(&out)?;
