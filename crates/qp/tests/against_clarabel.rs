@@ -3,7 +3,8 @@
 
 mod common;
 
-use common::{Class, RandomQp, RefStatus, Reference, clarabel_reference, objective, random_qp};
+use common::{Class, RandomQp, objective, random_qp};
+use kestrel_oracle::{Answer, Verdict, dual_gap, kkt, seeded};
 use kestrel_qp::{
     ActiveSetSettings, ActiveSetSolver, AdmmSettings, AdmmSolver, Bounds, FallbackSettings,
     FallbackSolver, QpSolver, Selection, SolverKind, Status,
@@ -14,6 +15,15 @@ use nalgebra::{SMatrix, SVector};
 /// relative; the objective at the projected point is then typically within 1e-4.
 const ADMM_OBJECTIVE_TOL: f64 = 1e-3;
 const ADMM_FEASIBILITY_TOL: f64 = 1e-4;
+/// The active set's KKT residuals recomputed from `x` and its duals, relative to the
+/// problem's scale (`kestrel_oracle::Kkt::within`); measured at most 2.3e-14 (60 variables,
+/// rate-limited class) over the default seed's cases.
+const KKT_TOL: f64 = 1e-12;
+/// clarabel's own point and duals through the same check (measured at most 8.9e-14).
+const CLARABEL_KKT_TOL: f64 = 1e-10;
+/// The active set's duals against clarabel's, relative to the largest dual (measured at
+/// most 2.0e-11 elementwise on the classes with unique duals, 8.6e-12 as forces on all).
+const DUAL_TOL: f64 = 1e-8;
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 
@@ -46,23 +56,28 @@ fn violation<const N: usize, const M: usize>(qp: &RandomQp<N, M>, x: &SVector<f6
     v
 }
 
+/// clarabel's answer (strict tolerances).
+fn clarabel<const N: usize, const M: usize>(qp: &RandomQp<N, M>) -> Answer<N, M> {
+    kestrel_oracle::solve(&qp.h, &qp.a, &qp.f, &qp.bounds).expect("clarabel accepts the data")
+}
+
 fn to_f32<const R: usize, const C: usize>(m: &SMatrix<f64, R, C>) -> SMatrix<f32, R, C> {
     m.map(|v| v as f32)
 }
 
 fn check<const N: usize, const M: usize>(seed: u64, class: Class) -> Result<(), TestCaseError> {
     let qp = random_qp::<N, M>(seed, class);
-    let reference = clarabel_reference(&qp.h, &qp.a, &qp.f, &qp.bounds);
+    let reference = clarabel(&qp);
     prop_assume!(
-        reference.status != RefStatus::Other,
+        reference.verdict != Verdict::Other,
         "clarabel: {:?}",
-        reference.raw
+        reference.status
     );
     if class == Class::Infeasible {
-        prop_assert_eq!(reference.status, RefStatus::Infeasible);
+        prop_assert_eq!(reference.verdict, Verdict::Infeasible);
     }
     // One solver per function: the 60 × 60 solvers are large, keep them in separate frames.
-    let x = check_active_set(&qp, &reference)?;
+    let x = check_active_set(&qp, &reference, class)?;
     check_admm(&qp, &reference)?;
     check_active_set_f32(&qp, &reference)?;
     check_composed(&qp, &reference, &x)?;
@@ -72,7 +87,8 @@ fn check<const N: usize, const M: usize>(seed: u64, class: Class) -> Result<(), 
 #[inline(never)]
 fn check_active_set<const N: usize, const M: usize>(
     qp: &RandomQp<N, M>,
-    reference: &Reference,
+    reference: &Answer<N, M>,
+    class: Class,
 ) -> Result<SVector<f64, N>, TestCaseError> {
     // Every selection rule reaches the same verdict and optimum; the default's answer is
     // returned.
@@ -87,7 +103,7 @@ fn check_active_set<const N: usize, const M: usize>(
         };
         let mut active = ActiveSetSolver::new(&qp.h, &qp.a, settings).expect("valid QP");
         let sol = active.solve(&qp.f, &qp.bounds, None).expect("finite data");
-        check_against_reference(qp, reference, sol)?;
+        check_against_reference(qp, reference, sol, class)?;
     }
     let mut active =
         ActiveSetSolver::new(&qp.h, &qp.a, ActiveSetSettings::default()).expect("valid QP");
@@ -96,15 +112,19 @@ fn check_active_set<const N: usize, const M: usize>(
 }
 
 /// The active set's answer against clarabel's: same verdict; when solved, the objective,
-/// the KKT residuals and the violation within the f64 tolerances.
+/// the violation and the KKT residuals, both the certificate's and those recomputed here
+/// from `x` and the duals, within the f64 tolerances, and the duals against clarabel's:
+/// elementwise where they are unique (every class but the degenerate one, whose repeated
+/// rows and equalities admit many), and as the force `z + Aᵀ y` on every class.
 fn check_against_reference<const N: usize, const M: usize>(
     qp: &RandomQp<N, M>,
-    reference: &Reference,
+    reference: &Answer<N, M>,
     sol: &kestrel_qp::Solution<f64, N, M>,
+    class: Class,
 ) -> Result<(), TestCaseError> {
     let cert = sol.certificate;
-    match reference.status {
-        RefStatus::Solved => {
+    match reference.verdict {
+        Verdict::Solved => {
             prop_assert_eq!(cert.status, Status::Optimal, "{:?}", cert);
             let err = rel_err(cert.objective, reference.objective);
             prop_assert!(
@@ -123,11 +143,40 @@ fn check_against_reference<const N: usize, const M: usize>(
             );
             let own = objective(&qp.h, &qp.f, sol.x.as_slice());
             prop_assert!(rel_err(own, cert.objective) <= 1e-12);
+            let ours = kkt(
+                &qp.h,
+                &qp.a,
+                &qp.f,
+                &qp.bounds,
+                &sol.x,
+                &sol.bound_duals,
+                &sol.row_duals,
+            );
+            prop_assert!(ours.within(KKT_TOL), "recomputed {ours:?}");
+            let theirs = kkt(
+                &qp.h,
+                &qp.a,
+                &qp.f,
+                &qp.bounds,
+                &reference.x,
+                &reference.bound_duals,
+                &reference.row_duals,
+            );
+            prop_assert!(theirs.within(CLARABEL_KKT_TOL), "clarabel {theirs:?}");
+            let gap = dual_gap(
+                &qp.a,
+                (&sol.bound_duals, &sol.row_duals),
+                (&reference.bound_duals, &reference.row_duals),
+            );
+            prop_assert!(gap.force <= DUAL_TOL, "{class:?}: {gap:?}");
+            if class != Class::Degenerate {
+                prop_assert!(gap.elementwise <= DUAL_TOL, "{class:?}: {gap:?}");
+            }
         }
-        RefStatus::Infeasible => {
+        Verdict::Infeasible => {
             prop_assert_eq!(cert.status, Status::PrimalInfeasible, "{:?}", cert);
         }
-        RefStatus::Other => unreachable!(),
+        Verdict::Other => unreachable!(),
     }
     Ok(())
 }
@@ -135,7 +184,7 @@ fn check_against_reference<const N: usize, const M: usize>(
 #[inline(never)]
 fn check_admm<const N: usize, const M: usize>(
     qp: &RandomQp<N, M>,
-    reference: &Reference,
+    reference: &Answer<N, M>,
 ) -> Result<(), TestCaseError> {
     // ADMM, within its own tolerance; its x always satisfies the simple bounds exactly.
     let mut admm = AdmmSolver::new(&qp.h, &qp.a, AdmmSettings::default()).expect("valid QP");
@@ -145,24 +194,60 @@ fn check_admm<const N: usize, const M: usize>(
         prop_assert!(asol.x[i] >= qp.bounds.lower[i].min(qp.bounds.upper[i]));
         prop_assert!(asol.x[i] <= qp.bounds.upper[i].max(qp.bounds.lower[i]));
     }
-    match reference.status {
-        RefStatus::Solved => {
+    match reference.verdict {
+        Verdict::Solved => {
             // A fixed ρ can stall on degenerate problems (repeated rows, weakly active
             // constraints); a capped answer is allowed here, its rate is checked in
             // `admm_converges_on_nearly_all_random_problems`.
+            let ours = kkt(
+                &qp.h,
+                &qp.a,
+                &qp.f,
+                &qp.bounds,
+                &asol.x,
+                &asol.bound_duals,
+                &asol.row_duals,
+            );
+            // Optimal or not, the certificate reports the residuals of the point returned.
+            let honest = |reported: f64, recomputed: f64, scale: f64| {
+                (reported - recomputed).abs() <= 1e-9 * scale
+            };
+            prop_assert!(
+                honest(cert.residuals.primal, ours.primal, ours.primal_scale)
+                    && honest(
+                        cert.residuals.stationarity,
+                        ours.stationarity,
+                        ours.dual_scale
+                    )
+                    && honest(
+                        cert.residuals.complementarity,
+                        ours.complementarity,
+                        ours.dual_scale * ours.primal_scale
+                    ),
+                "certificate {:?} vs recomputed {ours:?}",
+                cert.residuals
+            );
             if cert.status == Status::Optimal {
                 let err = rel_err(cert.objective, reference.objective);
                 prop_assert!(err <= ADMM_OBJECTIVE_TOL, "ADMM objective error {err:e}");
                 prop_assert!(violation(qp, &asol.x) <= ADMM_FEASIBILITY_TOL, "{:?}", cert);
+                // The acceptance test of `Status::Optimal` for ADMM, recomputed.
+                let settings = AdmmSettings::<f64>::default();
+                let tau = 100.0 * (settings.eps_abs + settings.eps_rel);
+                prop_assert!(ours.within(tau), "recomputed {ours:?}");
             } else {
+                // At the cap: the last iterate, reported as such, with a finite objective
+                // that is the objective of the returned point.
                 prop_assert_eq!(cert.status, Status::MaxIterations, "{:?}", cert);
-                prop_assert!(cert.residuals.primal.is_finite());
+                let own = objective(&qp.h, &qp.f, asol.x.as_slice());
+                prop_assert!(own.is_finite() && rel_err(own, cert.objective) <= 1e-12);
+                prop_assert!(ours.primal.is_finite() && ours.stationarity.is_finite());
             }
         }
-        RefStatus::Infeasible => {
+        Verdict::Infeasible => {
             prop_assert_eq!(cert.status, Status::PrimalInfeasible, "{:?}", cert);
         }
-        RefStatus::Other => unreachable!(),
+        Verdict::Other => unreachable!(),
     }
     Ok(())
 }
@@ -170,7 +255,7 @@ fn check_admm<const N: usize, const M: usize>(
 #[inline(never)]
 fn check_active_set_f32<const N: usize, const M: usize>(
     qp: &RandomQp<N, M>,
-    reference: &Reference,
+    reference: &Answer<N, M>,
 ) -> Result<(), TestCaseError> {
     let bounds32 = Bounds::<f32, N, M>::new(
         to_f32(&qp.bounds.lower),
@@ -184,8 +269,8 @@ fn check_active_set_f32<const N: usize, const M: usize>(
     let sol32 = active32
         .solve(&to_f32(&qp.f), &bounds32, None)
         .expect("finite data");
-    match reference.status {
-        RefStatus::Solved => {
+    match reference.verdict {
+        Verdict::Solved => {
             prop_assert_eq!(
                 sol32.certificate.status,
                 Status::Optimal,
@@ -196,10 +281,10 @@ fn check_active_set_f32<const N: usize, const M: usize>(
             let err = rel_err(objective(&qp.h, &qp.f, &x64), reference.objective);
             prop_assert!(err <= 1e-4, "f32 objective error {err:e}");
         }
-        RefStatus::Infeasible => {
+        Verdict::Infeasible => {
             prop_assert_eq!(sol32.certificate.status, Status::PrimalInfeasible);
         }
-        RefStatus::Other => unreachable!(),
+        Verdict::Other => unreachable!(),
     }
     Ok(())
 }
@@ -207,7 +292,7 @@ fn check_active_set_f32<const N: usize, const M: usize>(
 #[inline(never)]
 fn check_composed<const N: usize, const M: usize>(
     qp: &RandomQp<N, M>,
-    reference: &Reference,
+    reference: &Answer<N, M>,
     active_x: &SVector<f64, N>,
 ) -> Result<(), TestCaseError> {
     // The composed solver answers with the active set on all of these, bit for bit.
@@ -217,8 +302,8 @@ fn check_composed<const N: usize, const M: usize>(
         .solve(&qp.f, &qp.bounds, None)
         .expect("finite data");
     prop_assert_eq!(csol.certificate.solver, SolverKind::ActiveSet);
-    let expected = match reference.status {
-        RefStatus::Solved => Status::Optimal,
+    let expected = match reference.verdict {
+        Verdict::Solved => Status::Optimal,
         _ => Status::PrimalInfeasible,
     };
     prop_assert_eq!(csol.certificate.status, expected);
@@ -231,7 +316,7 @@ fn class_strategy() -> impl Strategy<Value = Class> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { failure_persistence: None, ..ProptestConfig::with_cases(64) })]
+    #![proptest_config(seeded::config(64))]
 
     #[test]
     fn n5_box_only(seed in any::<u64>(), class in prop::sample::select(vec![Class::Dense, Class::Degenerate, Class::Infeasible])) {
@@ -255,7 +340,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { failure_persistence: None, ..ProptestConfig::with_cases(32) })]
+    #![proptest_config(seeded::config(32))]
 
     #[test]
     fn n60_rows(seed in any::<u64>(), class in class_strategy()) {
@@ -364,13 +449,17 @@ fn check_extreme<const N: usize, const M: usize>(
     }
     if cost == 0 {
         // Moderate cost: clarabel's verdict and objective are the reference.
-        let reference = clarabel_reference(&qp.h, &qp.a, &qp.f, &qp.bounds);
-        prop_assume!(reference.status != RefStatus::Other);
+        let reference = clarabel(&qp);
+        prop_assume!(
+            reference.verdict != Verdict::Other,
+            "clarabel: {:?}",
+            reference.status
+        );
         let mut active =
             ActiveSetSolver::new(&qp.h, &qp.a, ActiveSetSettings::default()).expect("valid QP");
         let sol = active.solve(&qp.f, &qp.bounds, None).expect("finite data");
-        match reference.status {
-            RefStatus::Solved => {
+        match reference.verdict {
+            Verdict::Solved => {
                 prop_assert_ne!(sol.certificate.status, Status::PrimalInfeasible);
                 if sol.certificate.status == Status::Optimal {
                     let own = objective(&qp.h, &qp.f, sol.x.as_slice());
@@ -388,7 +477,7 @@ fn check_extreme<const N: usize, const M: usize>(
                     );
                 }
             }
-            RefStatus::Infeasible => {
+            Verdict::Infeasible => {
                 // clarabel decides infeasibility with absolute tolerances, which at scales
                 // far from 1 can call a feasible problem infeasible. An `Optimal` answer is
                 // then a claim of feasibility: its point must meet every bound, computed
@@ -401,7 +490,7 @@ fn check_extreme<const N: usize, const M: usize>(
                     );
                 }
             }
-            RefStatus::Other => {}
+            Verdict::Other => {}
         }
     }
     Ok(())
@@ -446,7 +535,7 @@ fn check_parallel(seed: u64, exponent: f64) -> Result<(), TestCaseError> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { failure_persistence: None, ..ProptestConfig::with_cases(48) })]
+    #![proptest_config(seeded::config(48))]
 
     #[test]
     fn n20_extreme_costs(seed in any::<u64>(), class in class_strategy(), cost in 0i32..=18) {
@@ -459,6 +548,9 @@ proptest! {
         check_extreme::<20, 40>(seed, Class::Dense, cost, 0)?;
     }
 
+    /// clarabel gives up (insufficient progress, or a dual infeasibility it should not find)
+    /// on 3 of the 48 cases of the default seed, which are discarded; more than
+    /// `seeded::max_discards(48)` = 6 fail the test.
     #[test]
     fn n20_tiny_and_huge_scales(seed in any::<u64>(), class in class_strategy(), size in -8i32..=8) {
         check_extreme::<20, 20>(seed, class, 0, size)?;

@@ -366,7 +366,7 @@ fn documented_sizes_for_60_variables_and_60_rows() {
 // ---------------------------------------------------------------- robustness
 
 proptest! {
-    #![proptest_config(ProptestConfig { failure_persistence: None, ..ProptestConfig::with_cases(64) })]
+    #![proptest_config(kestrel_oracle::seeded::config(64))]
 
     /// Arbitrary finite data of wild magnitudes and arbitrary warm starts: no panic, the
     /// caps hold, and the outcome is one of the four statuses.
@@ -389,8 +389,22 @@ proptest! {
         let mut s = FallbackSolver::new(&qp.h, &qp.a, FallbackSettings::default()).unwrap();
         let c = s.solve(&f, &bounds, Some(&ws)).unwrap().certificate;
         prop_assert!(c.iterations <= 4000);
-        let mut s = ActiveSetSolver::new(&(qp.h * scale), &qp.a, ActiveSetSettings::default());
-        if let Ok(s) = s.as_mut() {
+        // The active set on `H` scaled too. Its Cholesky factor of `1e±150 H` under- or
+        // overflows, which construction must reject as not positive definite; every other
+        // scale builds.
+        let built = ActiveSetSolver::new(&(qp.h * scale), &qp.a, ActiveSetSettings::default());
+        let mut s = match built {
+            Ok(s) => s,
+            Err(e) => {
+                prop_assert!(
+                    scale == 1e-150 || scale == 1e150,
+                    "scale {scale:e}: construction failed, {e:?}"
+                );
+                prop_assert_eq!(e, QpError::HessianNotPositiveDefinite, "scale {:e}", scale);
+                return Ok(());
+            }
+        };
+        {
             let c = s.solve(&f, &bounds, Some(&ws)).unwrap().certificate;
             prop_assert!(c.iterations <= 300);
             // A second solve from an edited copy of the returned set (the edit path).
