@@ -7,13 +7,12 @@ mod common;
 #[path = "mpc/lifecycle.rs"]
 mod lifecycle;
 
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus};
 use common::{eq10_cost, input_at, simulate, unconstrained_optimum, with_large_stack};
 use kestrel_mpc::{
     CondensedQp, FallbackSettings, Mpc, MpcError, MpcSettings, PaperMpc, ReferencePreview,
     SolverKind, Status, TranslationalState, WarmStart, Weight, default_qp_settings,
 };
+use kestrel_oracle::{reference_settings, seeded};
 use nalgebra::{SMatrix, SVector, Vector3};
 use proptest::prelude::*;
 
@@ -30,13 +29,9 @@ const N: usize = 20;
 const NV: usize = 60;
 
 /// 24 cases per property (each builds a 60-variable MPC and, for the clarabel check, runs
-/// an interior-point solve); no failure file for integration tests.
+/// an interior-point solve), seeded; failures persisted in `mpc.proptest-regressions`.
 fn config() -> ProptestConfig {
-    ProptestConfig {
-        cases: 24,
-        failure_persistence: None,
-        ..ProptestConfig::default()
-    }
+    seeded::config(24)
 }
 
 fn vec3(v: [f64; 3]) -> Vector3<f64> {
@@ -48,82 +43,18 @@ fn ramp(start: Vector3<f64>, velocity: Vector3<f64>, ts: f64) -> ReferencePrevie
     ReferencePreview::from_fn(|i| (start + velocity * (ts * (i + 1) as f64), velocity))
 }
 
-/// Solves the same condensed QP with clarabel: `[I; −I; A; −A] u + s = [u; −l; u_A; −l_A]`,
-/// `s ≥ 0`.
+/// Solves the same condensed QP with clarabel (`kestrel_oracle`, tight tolerances).
 fn clarabel_solve(
     h: &SMatrix<f64, NV, NV>,
     a: &SMatrix<f64, NV, NV>,
     qp: &CondensedQp<f64, NV>,
 ) -> (SVector<f64, NV>, f64) {
-    let mut pi = Vec::new();
-    let mut pj = Vec::new();
-    let mut pv = Vec::new();
-    for j in 0..NV {
-        for i in 0..=j {
-            if h[(i, j)] != 0.0 {
-                pi.push(i);
-                pj.push(j);
-                pv.push(h[(i, j)]);
-            }
-        }
-    }
-    let p = CscMatrix::new_from_triplets(NV, NV, pi, pj, pv);
-    let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
-    let mut b = Vec::new();
-    for i in 0..NV {
-        ai.push(i);
-        aj.push(i);
-        av.push(1.0);
-        b.push(qp.bounds.upper[i]);
-    }
-    for i in 0..NV {
-        ai.push(NV + i);
-        aj.push(i);
-        av.push(-1.0);
-        b.push(-qp.bounds.lower[i]);
-    }
-    for (block, sign) in [(2, 1.0), (3, -1.0)] {
-        for i in 0..NV {
-            for j in 0..NV {
-                if a[(i, j)] != 0.0 {
-                    ai.push(block * NV + i);
-                    aj.push(j);
-                    av.push(sign * a[(i, j)]);
-                }
-            }
-            b.push(if sign > 0.0 {
-                qp.bounds.row_upper[i]
-            } else {
-                -qp.bounds.row_lower[i]
-            });
-        }
-    }
-    let a_csc = CscMatrix::new_from_triplets(4 * NV, NV, ai, aj, av);
-    let settings = DefaultSettings {
-        verbose: false,
-        tol_gap_abs: 1e-12,
-        tol_gap_rel: 1e-12,
-        tol_feas: 1e-12,
-        tol_ktratio: 1e-10,
-        max_iter: 200,
-        ..DefaultSettings::default()
-    };
-    let q: Vec<f64> = qp.linear.iter().copied().collect();
-    let cones = [NonnegativeConeT(4 * NV)];
-    let mut solver = DefaultSolver::new(&p, &q, &a_csc, &b, &cones, settings).unwrap();
-    solver.solve();
-    assert!(
-        matches!(
-            solver.solution.status,
-            SolverStatus::Solved | SolverStatus::AlmostSolved
-        ),
-        "clarabel: {:?}",
-        solver.solution.status
-    );
-    (
-        SVector::from_column_slice(&solver.solution.x),
-        solver.solution.obj_val,
-    )
+    let b = &qp.bounds;
+    let bounds = kestrel_qp::Bounds::new(b.lower, b.upper, b.row_lower, b.row_upper);
+    let answer = kestrel_oracle::solve_with(h, a, &qp.linear, &bounds, reference_settings())
+        .expect("clarabel accepts the data");
+    assert!(answer.is_solved(), "clarabel: {:?}", answer.status);
+    (answer.x, answer.objective)
 }
 
 /// Every input of `u` respects the box and every increment (including the first one,
@@ -253,7 +184,7 @@ fn active_constraints_match_clarabel_and_respect_bounds() {
 #[test]
 fn f32_active_constraints_respect_bounds_and_are_near_optimal() {
     with_large_stack(|| {
-        proptest!(ProptestConfig { cases: 12, ..config() }, |(p in prop::array::uniform3(-4.0..4.0_f64),
+        proptest!(seeded::config(12), |(p in prop::array::uniform3(-4.0..4.0_f64),
             v in prop::array::uniform3(-3.0..3.0_f64),
             last in prop::array::uniform3(-6.0..6.0_f64))| {
             let s64 = MpcSettings::<f64>::default();
