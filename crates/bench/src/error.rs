@@ -27,6 +27,12 @@ pub enum BenchError {
     Io(String),
 }
 
+impl From<kestrel_oracle::OracleError> for BenchError {
+    fn from(e: kestrel_oracle::OracleError) -> Self {
+        Self::Clarabel(e.0)
+    }
+}
+
 impl fmt::Display for BenchError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {

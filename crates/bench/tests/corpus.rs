@@ -256,7 +256,34 @@ fn harness_and_report_cover_every_path() {
                 if let Some(run) = run {
                     assert_eq!(run.samples.len(), corpus.class(class).len());
                     let s = report::stats(&corpus, &results, run);
-                    assert!(s.median_ns > 0.0 && s.worst_ns >= s.median_ns);
+                    // The report's statistics, recomputed here from the samples.
+                    let mut times: Vec<f64> = run.samples.iter().map(|x| x.time_ns).collect();
+                    times.sort_by(f64::total_cmp);
+                    let n = times.len();
+                    let median = if n % 2 == 1 {
+                        times[n / 2]
+                    } else {
+                        0.5 * (times[n / 2 - 1] + times[n / 2])
+                    };
+                    let mut iterations: Vec<usize> =
+                        run.samples.iter().map(|x| x.iterations).collect();
+                    iterations.sort_unstable();
+                    let what = format!("{path:?} {class:?}: {s:?}");
+                    assert!(times[0] > 0.0, "{what}");
+                    assert_eq!(s.count, n, "{what}");
+                    assert_eq!(s.median_ns, median, "{what}");
+                    assert_eq!(s.worst_ns, times[n - 1], "{what}");
+                    assert_eq!(s.median_iterations, iterations[n / 2], "{what}");
+                    assert_eq!(s.max_iterations, iterations[n - 1], "{what}");
+                    let count = |f: fn(&kestrel_bench::harness::Sample) -> bool| {
+                        run.samples.iter().filter(|x| f(x)).count()
+                    };
+                    assert_eq!(s.capped, count(|x| x.active_set_capped), "{what}");
+                    assert_eq!(s.fallback_answers, count(|x| x.fallback_answered), "{what}");
+                    if path.is_solver() {
+                        let worst = run.samples.iter().map(|x| x.violation).fold(0.0, f64::max);
+                        assert_eq!(s.max_violation, worst, "{what}");
+                    }
                     if path.is_exact() {
                         assert!(s.max_objective_error < 1e-9, "{path:?} {class:?}");
                         assert!(s.max_violation < 1e-9);
