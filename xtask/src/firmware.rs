@@ -16,6 +16,7 @@ use std::process::Command;
 
 use super::{Result, project_root};
 
+mod deadline;
 mod elf;
 mod trace;
 
@@ -402,9 +403,7 @@ fn run_image(image: &str, profile: &str) -> Result<Figures> {
     let mut c = firmware_cargo();
     c.args(["run", "--profile", profile, "--quiet", "--bin", image]);
     eprintln!("$ (firmware) cargo run --profile {profile} --quiet --bin {image}");
-    let out = c
-        .output()
-        .map_err(|e| format!("cannot start cargo run for {image}: {e}"))?;
+    let out = deadline::output_within(&mut c, deadline::limit()?, &format!("`{image}` in QEMU"))?;
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
     for line in stdout.lines() {

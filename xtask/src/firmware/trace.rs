@@ -95,9 +95,8 @@ pub(super) fn trace_calls(image: &str, profile: &str) -> Result<Figures> {
         "$ {QEMU} ... {} -d exec,nochain (host argument `trace`)",
         elf_file.display()
     );
-    let out = c
-        .output()
-        .map_err(|e| format!("cannot start {QEMU}: {e}"))?;
+    let what = format!("traced `{image}` in {QEMU}");
+    let out = super::deadline::output_within(&mut c, super::deadline::limit()?, &what)?;
     if !out.status.success() {
         return Err(format!("traced run of `{image}` failed: {}", out.status));
     }
