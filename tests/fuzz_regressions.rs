@@ -102,25 +102,36 @@ fn qp_active_set_huge_cost_entry_on_degenerate_problem() {
         -0.0,
     ]);
     // x = 0 satisfies every constraint, so the problem is feasible; x = 0 is in fact the
-    // unique point of the equalities x₁ = … = x₅ = 0, A x = 0 with x₀ ≥ 0 pushed to 0.
+    // unique point of the equalities x₁ = … = x₅ = 0, A x = 0 with x₀ ≥ 0 pushed to 0, so
+    // the answer must be x = 0, certified optimal.
     for w in [None, Some(&warm)] {
         let mut solver = ActiveSetSolver::new(&h, &a, ActiveSetSettings::default()).unwrap();
         let sol = solver.solve(&f, &bounds, w).unwrap();
         let cert = &sol.certificate;
-        assert_ne!(
-            cert.status,
-            Status::PrimalInfeasible,
-            "warm {}: feasible problem",
-            w.is_some()
+        let warm = w.is_some();
+        assert_eq!(cert.status, Status::Optimal, "warm {warm}: {cert:?}");
+        assert_eq!(sol.x.amax(), 0.0, "warm {warm}: x = {}", sol.x);
+        // Stationarity recomputed from x and the duals: at rounding level for duals that
+        // balance |f| = 1e30 (measured 2.6e14, 2.6e-16 of |f|), and the certificate says
+        // the same.
+        let kkt = kestrel_oracle::kkt(
+            &h,
+            &a,
+            &f,
+            &bounds,
+            &sol.x,
+            &sol.bound_duals,
+            &sol.row_duals,
         );
-        if cert.status == Status::Optimal {
-            assert!(
-                cert.residuals.stationarity <= 1e-6 * f.amax(),
-                "warm {}: Optimal with stationarity {:e} (|f| = 1e30)",
-                w.is_some(),
-                cert.residuals.stationarity
-            );
-        }
+        assert!(
+            kkt.stationarity <= 1e-15 * f.amax() && kkt.primal == 0.0,
+            "warm {warm}: {kkt:?}"
+        );
+        assert!(
+            (cert.residuals.stationarity - kkt.stationarity).abs() <= 1e-15 * f.amax(),
+            "warm {warm}: certificate {:?} vs recomputed {kkt:?}",
+            cert.residuals
+        );
     }
 }
 
@@ -261,8 +272,8 @@ fn qp_active_set_fully_fixed_degenerate_problem_certifies_its_optimum() {
 fn cascade_huge_and_nan_position_together_is_an_input_fault() {
     // Found by `cascade_step`: a position of [1e30, NaN, 0] on the first (outer) tick. The
     // plausibility bound rejects the 1e30 before the MPC sees the NaN, so the fault is
-    // reported as an input fault rather than an MPC fault; either way a finite hover
-    // command follows.
+    // reported as an input fault (the position's) rather than an MPC fault, and a finite
+    // hover command follows.
     std::thread::Builder::new()
         .stack_size(64 << 20)
         .spawn(|| {
@@ -275,11 +286,14 @@ fn cascade_huge_and_nan_position_together_is_an_input_fault() {
             let mut state = State::hover_at(Vector3::new(0.0, 0.0, 1.0));
             state.position = Vector3::new(1e30, f64::NAN, 0.0);
             let out = c.step(&state, &Reference::hold(Vector3::new(0.0, 0.0, 1.0), 0.0));
-            assert!(
-                out.faults.input.is_some() || out.faults.mpc.is_some(),
+            assert_eq!(
+                out.faults.input,
+                Some(kestrel::InputFault::Position),
                 "{:?}",
                 out.faults
             );
+            assert_eq!(out.faults.mpc, None, "{:?}", out.faults);
+            assert_eq!(out.outer.mpc, None, "the QP must not run on this position");
             assert!(
                 out.command.thrust.is_finite() && out.command.torque.iter().all(|x| x.is_finite())
             );
@@ -330,9 +344,8 @@ fn qp_active_set_row_bound_near_f64_max_is_not_ignored() {
     let mut solver = ActiveSetSolver::new(&h, &a, ActiveSetSettings::default()).unwrap();
     let sol = solver.solve(&f, &bounds, None).unwrap();
     let cert = &sol.certificate;
-    assert!(
-        cert.status != Status::Optimal || cert.residuals.primal < 1e-6,
-        "Optimal with primal residual {:e}",
-        cert.residuals.primal
-    );
+    // A lower side at f64::MAX (≥ 1e30) asks for a value beyond the solver's range: that is
+    // an infeasibility, decided before any iteration.
+    assert_eq!(cert.status, Status::PrimalInfeasible, "{cert:?}");
+    assert_eq!(cert.iterations, 0, "{cert:?}");
 }
