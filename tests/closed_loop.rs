@@ -133,8 +133,10 @@ fn paper_preset_asmc_beats_smc_on_all_four_metrics() {
     }
 }
 
+/// The README's claim: at least 6× better than the paper's MPC–ASMC on every metric
+/// (measured 6.4× on the maximum error to 48× on the MAE).
 #[test]
-fn tuned_preset_beats_the_papers_asmc_by_five_times() {
+fn tuned_preset_beats_the_papers_asmc_by_six_times() {
     let pair = tuned();
     assert_eq!(pair.scenario.name, "tuned");
     assert_eq!(
@@ -156,8 +158,12 @@ fn tuned_preset_beats_the_papers_asmc_by_five_times() {
         PAPER_ASMC.roll_pitch_rmse_deg,
     ];
     for ((name, ours), theirs) in table3(&a.metrics).into_iter().zip(paper) {
+        println!(
+            "{name}: ours {ours}, paper {theirs} ({:.2}x)",
+            theirs / ours
+        );
         assert!(
-            5.0 * ours <= theirs,
+            6.0 * ours <= theirs,
             "{name}: ours {ours}, paper {theirs} ({:.2}x)",
             theirs / ours
         );
@@ -196,14 +202,19 @@ fn tuned_preset_adaptation_matters() {
 
 #[test]
 fn f32_cascade_matches_f64_metrics() {
-    // Measured: relative differences of 2e-8 to 6e-7 on the paper preset.
-    const TOLERANCE: f64 = 1e-4;
+    // Measured: relative differences of 1.8e-8 to 6.8e-7 on the paper preset
+    // (`cargo test --test closed_loop f32_cascade -- --nocapture`).
+    const TOLERANCE: f64 = 1e-6;
     let (d, s) = (paper(), paper_f32());
     assert_eq!(s.asmc.scalar, Scalar::F32);
     for (r64, r32) in [(&d.smc, &s.smc), (&d.asmc, &s.asmc)] {
         assert!(r32.summary.completed && r32.summary.in_control);
         for ((name, x64), (_, x32)) in table3(&r64.metrics).into_iter().zip(table3(&r32.metrics)) {
             let rel = (x32 - x64).abs() / x64;
+            println!(
+                "{} {name}: relative f32-f64 difference {rel:.2e}",
+                r64.controller
+            );
             assert!(
                 rel < TOLERANCE,
                 "{} {name}: f64 {x64}, f32 {x32}",
