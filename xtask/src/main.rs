@@ -129,10 +129,21 @@ fn no_std_builds() -> Result<()> {
     Ok(())
 }
 
+/// The proptest seed of `cargo xtask test` when `PROPTEST_RNG_SEED` is not set: the
+/// default of `kestrel_oracle::seeded` (its tests check the two agree), so that the property
+/// tests with their own configuration inside the crates are seeded too.
+const PROPTEST_SEED: &str = "7738718478678715392";
+
 fn test(extra: &[String]) -> Result<()> {
+    let seed = env::var("PROPTEST_RNG_SEED").unwrap_or_else(|_| PROPTEST_SEED.into());
+    eprintln!("property tests: PROPTEST_RNG_SEED={seed}");
     let mut c = cargo();
-    c.args(["test", "--workspace"]).args(extra);
-    run(c)?;
+    c.args(["test", "--workspace"])
+        .args(extra)
+        .env("PROPTEST_RNG_SEED", &seed);
+    run(c).map_err(|e| {
+        format!("{e}\n(property tests ran with PROPTEST_RNG_SEED={seed}: set it to reproduce)")
+    })?;
     let mut c = cargo();
     c.args(["bench", "--workspace", "--no-run"]);
     run(c)?;

@@ -134,4 +134,8 @@ fn the_proptest_configuration_is_seeded_persistent_and_bounded() {
         proptest::test_runner::RngSeed::Fixed(expected)
     );
     assert_eq!(seeded::max_discards(4), 1);
+    // `cargo xtask test` passes the same seed to the whole workspace (xtask/src/main.rs).
+    let xtask = include_str!("../../../xtask/src/main.rs");
+    let line = format!("const PROPTEST_SEED: &str = \"{}\";", seeded::DEFAULT_SEED);
+    assert!(xtask.contains(&line), "xtask's PROPTEST_SEED is not {line}");
 }
