@@ -7,7 +7,7 @@
 //! - [`ClarabelQp`]: the same solver kept for a sequence of QPs that share `H` and `A`
 //!   (only `f` and the bounds change, through clarabel's data updates); the benchmark
 //!   times it.
-//! - [`kkt`]: the KKT residuals of any primal-dual point recomputed in f64 from the data,
+//! - [`mod@kkt`]: the KKT residuals of any primal-dual point recomputed in f64 from the data,
 //!   `x` and the duals, independently of a solver's own certificate, and the distance
 //!   between two sets of duals.
 //! - [`seeded`]: the proptest configuration of the controller crates' property tests:
