@@ -279,7 +279,19 @@ fn check_active_set_f32<const N: usize, const M: usize>(
             );
             let x64: Vec<f64> = sol32.x.iter().map(|v| f64::from(*v)).collect();
             let err = rel_err(objective(&qp.h, &qp.f, &x64), reference.objective);
-            prop_assert!(err <= 1e-4, "f32 objective error {err:e}");
+            // Measured at most 2.3e-6 (objective) and 1.3e-5 (residuals recomputed in f64
+            // from the f32 point and duals) over the default seed's cases.
+            prop_assert!(err <= 1e-5, "f32 objective error {err:e}");
+            let ours = kkt(
+                &qp.h,
+                &qp.a,
+                &qp.f,
+                &qp.bounds,
+                &sol32.x.map(f64::from),
+                &sol32.bound_duals.map(f64::from),
+                &sol32.row_duals.map(f64::from),
+            );
+            prop_assert!(ours.within(1e-4), "f32, recomputed {ours:?}");
         }
         Verdict::Infeasible => {
             prop_assert_eq!(sol32.certificate.status, Status::PrimalInfeasible);
