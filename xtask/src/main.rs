@@ -7,6 +7,7 @@ use std::env;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
+mod coverage;
 mod firmware;
 mod robustness;
 
@@ -19,6 +20,9 @@ Commands:
   test        the full test suite: workspace tests (including the thumbv7em no_std
               builds), benchmark compilation, and the firmware run in QEMU when
               qemu-system-arm is installed
+  coverage    line coverage of kestrel-qp, kestrel-mpc, kestrel-asmc and the cascade by
+              the tests of those crates (needs cargo-llvm-cov and llvm-tools-preview;
+              not part of `test`); arguments go to `cargo llvm-cov`
   no-std      only build every controller crate for thumbv7em-none-eabihf
   firmware    build the Cortex-M4F images, run them in QEMU, check instruction/stack/
               flash figures against firmware/snapshot.toml (`--update` rewrites it)
@@ -60,6 +64,7 @@ fn try_main() -> Result<()> {
     let rest: Vec<String> = args.collect();
     match cmd.as_deref() {
         Some("test") => test(&rest),
+        Some("coverage") => coverage::coverage(&rest),
         Some("no-std") => no_std_builds(),
         Some("firmware") => firmware::command(&rest),
         Some("sim") => sim(&rest),
