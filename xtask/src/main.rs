@@ -7,6 +7,7 @@ use std::env;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
+mod coverage;
 mod firmware;
 mod robustness;
 
@@ -19,6 +20,9 @@ Commands:
   test        the full test suite: workspace tests (including the thumbv7em no_std
               builds), benchmark compilation, and the firmware run in QEMU when
               qemu-system-arm is installed
+  coverage    line coverage of kestrel-qp, kestrel-mpc, kestrel-asmc and the cascade by
+              the tests of those crates (needs cargo-llvm-cov and llvm-tools-preview;
+              not part of `test`); arguments go to `cargo llvm-cov`
   no-std      only build every controller crate for thumbv7em-none-eabihf
   firmware    build the Cortex-M4F images, run them in QEMU, check instruction/stack/
               flash figures against firmware/snapshot.toml (`--update` rewrites it)
@@ -64,6 +68,7 @@ fn try_main() -> Result<()> {
     let rest: Vec<String> = args.collect();
     match cmd.as_deref() {
         Some("test") => test(&rest),
+        Some("coverage") => coverage::coverage(&rest),
         Some("no-std") => no_std_builds(),
         Some("firmware") => firmware::command(&rest),
         Some("sim") => sim(&rest),
@@ -134,10 +139,21 @@ fn no_std_builds() -> Result<()> {
     Ok(())
 }
 
+/// The proptest seed of `cargo xtask test` when `PROPTEST_RNG_SEED` is not set: the
+/// default of `kestrel_oracle::seeded` (its tests check the two agree), so that the property
+/// tests with their own configuration inside the crates are seeded too.
+const PROPTEST_SEED: &str = "7738718478678715392";
+
 fn test(extra: &[String]) -> Result<()> {
+    let seed = env::var("PROPTEST_RNG_SEED").unwrap_or_else(|_| PROPTEST_SEED.into());
+    eprintln!("property tests: PROPTEST_RNG_SEED={seed}");
     let mut c = cargo();
-    c.args(["test", "--workspace"]).args(extra);
-    run(c)?;
+    c.args(["test", "--workspace"])
+        .args(extra)
+        .env("PROPTEST_RNG_SEED", &seed);
+    run(c).map_err(|e| {
+        format!("{e}\n(property tests ran with PROPTEST_RNG_SEED={seed}: set it to reproduce)")
+    })?;
     let mut c = cargo();
     c.args(["bench", "--workspace", "--no-run"]);
     run(c)?;
