@@ -216,6 +216,21 @@ impl<T: RealField + Copy, const HORIZON: usize> OuterLoop<T, HORIZON> {
         self.last_acceleration
     }
 
+    /// Sets the acceleration the next outer tick takes as the last applied one (the
+    /// `u_{m,k−1}` of the Δu₀ term and the first rate row), m/s²: for a bumpless takeover
+    /// from another controller, which hands over the acceleration it was commanding.
+    ///
+    /// # Errors
+    /// [`CascadeError::Mpc`] with [`MpcError::NonFiniteLastAcceleration`] for a non-finite
+    /// value; nothing changes.
+    pub fn set_last_acceleration(&mut self, acceleration: Vector3<T>) -> Result<(), CascadeError> {
+        if !acceleration.iter().all(|a| a.is_finite()) {
+            return Err(CascadeError::Mpc(MpcError::NonFiniteLastAcceleration));
+        }
+        self.last_acceleration = acceleration;
+        Ok(())
+    }
+
     /// The MPC (for its settings and diagnostics).
     pub fn mpc(&self) -> &Mpc<T, HORIZON> {
         &self.mpc

@@ -93,6 +93,11 @@ const BUDGETS: &[Budget] = &[
         what: "worst outer tick, 10 m reference step with the work budget, instructions",
     },
     Budget {
+        figure: "stress_outer_tick_instructions_worst",
+        limit: 150_000,
+        what: "worst outer tick on the qp-worst stress inputs, with the work budget, instructions",
+    },
+    Budget {
         figure: "construction_stack_bytes",
         limit: 8 * 1024,
         what: "peak stack of configuring the controller in its static, bytes",

@@ -48,7 +48,8 @@ Commands:
   qp-worst    search for the outer tick with the most QP iterations (random restarts
               and hill climbing inside a flight envelope; `--seed N`, `--restarts N`,
               `--steps N`, `--position-error M`, `--speed M_S`, `--out FILE`); writes
-              target/qp-worst.json
+              target/qp-worst.json, and with `--firmware firmware/src/stress.rs` the
+              stress inputs the firmware's budget image replays
   help        this text
 ";
 

@@ -90,6 +90,9 @@ enum Command {
         /// The JSON result.
         #[arg(long, default_value = "target/qp-worst.json")]
         out: PathBuf,
+        /// Also write the worst inputs as the firmware's stress inputs (Rust source).
+        #[arg(long)]
+        firmware: Option<PathBuf>,
     },
 }
 
@@ -123,6 +126,7 @@ fn try_main() -> Result<(), BenchError> {
             position_error,
             speed,
             out,
+            firmware,
         } => {
             let positive = |v: f64| v.is_finite() && v > 0.0;
             if !(positive(position_error) && positive(speed)) || restarts == 0 {
@@ -171,6 +175,10 @@ fn try_main() -> Result<(), BenchError> {
                 .map_err(|e| BenchError::ClosedLoop(format!("qp-worst: {e}")))?;
             file.flush()?;
             println!("-> {}", out.display());
+            if let Some(path) = firmware {
+                std::fs::write(&path, kestrel_bench::worst::firmware_source(&result))?;
+                println!("-> {}", path.display());
+            }
             Ok(())
         }
         Command::Corpus { corpus, out } => {

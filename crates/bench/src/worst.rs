@@ -279,6 +279,62 @@ pub fn search(config: &SearchConfig) -> Result<SearchResult, BenchError> {
     })
 }
 
+/// The worst tick and the worst axis's tick as Rust source for the firmware's `budget`
+/// image (`firmware/src/stress.rs`): `f32` inputs the image replays through the budgeted
+/// outer loop.
+pub fn firmware_source(result: &SearchResult) -> String {
+    let f = |v: f64| format!("{:?}", v as f32);
+    let v3 = |a: [f64; 3]| format!("[{}, {}, {}]", f(a[0]), f(a[1]), f(a[2]));
+    let input = |name: &str, what: &str, i: &TickInput| {
+        let rows = |m: &[[f64; 3]; N]| {
+            m.iter()
+                .map(|r| format!("        {},\n", v3(*r)))
+                .collect::<String>()
+        };
+        format!(
+            "/// {what}\npub const {name}: StressInput = StressInput {{\n    position: {},\n    \
+             velocity: {},\n    last_acceleration: {},\n    reference_position: [\n{}    ],\n    \
+             reference_velocity: [\n{}    ],\n}};\n",
+            v3(i.position),
+            v3(i.velocity),
+            v3(i.last_acceleration),
+            rows(&i.reference_position),
+            rows(&i.reference_velocity),
+        )
+    };
+    let c = &result.config;
+    format!(
+        "//! Stress inputs of the outer tick, found by `cargo xtask qp-worst --seed {} \
+         --restarts {} --steps {} --position-error {} --speed {} --firmware \
+         firmware/src/stress.rs`\n//! (generated: do not edit). Cold, unbounded, in f64 the \
+         worst tick took {} QP iterations and the worst axis {}.\n\n\
+         /// One outer tick's inputs (the MPC's frames and units).\npub struct StressInput {{\n    \
+         /// Measured position, m.\n    pub position: [f32; 3],\n    \
+         /// Measured velocity, m/s.\n    pub velocity: [f32; 3],\n    \
+         /// Last applied acceleration, m/s².\n    pub last_acceleration: [f32; 3],\n    \
+         /// Reference positions at k+1 … k+N, m.\n    pub reference_position: [[f32; 3]; {N}],\n    \
+         /// Reference velocities at k+1 … k+N, m/s.\n    pub reference_velocity: [[f32; 3]; {N}],\n\
+         }}\n\n{}\n{}",
+        c.seed,
+        c.restarts,
+        c.steps,
+        c.envelope.position_error,
+        c.envelope.speed,
+        result.worst_tick.0.total,
+        result.worst_axis.0,
+        input(
+            "WORST_TICK",
+            "The tick with the most QP iterations.",
+            &result.worst_tick.1
+        ),
+        input(
+            "WORST_AXIS",
+            "The tick of the axis with the most QP iterations.",
+            &result.worst_axis.1
+        ),
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -40,6 +40,7 @@ use kestrel::{
 use kestrel_asmc::{AsmcSettings, AttitudeController, AttitudeReference};
 use kestrel_firmware::clock::InstructionClock;
 use kestrel_firmware::stats::TickStats;
+use kestrel_firmware::stress;
 use kestrel_firmware::workload::Meter;
 use kestrel_firmware::workload::Workload;
 use kestrel_firmware::{EXIT_OK, fail, report, stack};
@@ -337,6 +338,77 @@ fn construction(clock: &mut InstructionClock, controller: &mut PaperFlightContro
     report::figure("construction_instructions", u64::from(instructions));
     report::figure("construction_stack_bytes", stack_bytes as u64);
 }
+/// The outer tick on inputs chosen to be hard, with the work budget: the `qp-worst`
+/// search's inputs (`firmware/src/stress.rs`, most QP iterations of a cold tick inside the
+/// flight envelope), the same with the last acceleration at the other end of the box, a
+/// non-finite state and a reference kilometres away. Each from a reset controller.
+fn stress(clock: &mut InstructionClock, controller: &mut PaperFlightController<f32>) {
+    let mut settings = CascadeSettings::<f32>::paper(ControllerKind::Asmc);
+    settings.mpc.iteration_budget = Some(OUTER_BUDGET);
+    if controller.reinit(&settings).is_err() {
+        fail(format_args!("stress: invalid paper settings"))
+    }
+    let v3 = |a: [f32; 3]| Vector3::new(a[0], a[1], a[2]);
+    let mut cases: heapless::Vec<(State<f32>, Reference<f32, 20>, Vector3<f32>), 8> =
+        heapless::Vec::new();
+    for input in [&stress::WORST_TICK, &stress::WORST_AXIS] {
+        let state = State {
+            velocity: v3(input.velocity),
+            ..State::hover_at(v3(input.position))
+        };
+        let reference = Reference {
+            preview: ReferencePreview::from_fn(|i| {
+                (
+                    v3(input.reference_position[i]),
+                    v3(input.reference_velocity[i]),
+                )
+            }),
+            yaw: 0.0,
+            yaw_rate: 0.0,
+        };
+        let last = v3(input.last_acceleration);
+        let _ = cases.push((state, reference, last));
+        let _ = cases.push((state, reference, -last));
+    }
+    let hover = State::hover_at(Vector3::from(START));
+    let far = Reference::hold(Vector3::new(5000.0, -5000.0, 1000.0), 0.0);
+    let _ = cases.push((hover, far, Vector3::zeros()));
+    let nan = State {
+        position: Vector3::new(f32::NAN, 0.0, 1.0),
+        ..hover
+    };
+    let _ = cases.push((
+        nan,
+        Reference::hold(Vector3::from(START), 0.0),
+        Vector3::zeros(),
+    ));
+    let mut meter = Meter::new("stress");
+    let mut outer = TickStats::<8>::new();
+    let mut iterations_worst = 0usize;
+    for (state, reference, last) in &cases {
+        controller.reset();
+        let (outer_loop, _) = controller.split_mut();
+        if outer_loop.set_last_acceleration(*last).is_err() {
+            fail(format_args!("stress: a non-finite last acceleration"))
+        }
+        let (out, instructions) = meter.tick(clock, None, || outer_loop.tick(state, reference));
+        outer.record(instructions);
+        if let Some(mpc) = out.decision.mpc {
+            iterations_worst = iterations_worst.max(mpc.iterations);
+        }
+        let a = out.decision.acceleration;
+        if !a.iter().all(|x| x.is_finite() && x.abs() <= 4.0) {
+            fail(format_args!("stress: acceleration {a:?} outside the box"))
+        }
+    }
+    outer.report("stress_outer_tick");
+    report::figure(
+        "stress_outer_tick_qp_iterations_worst",
+        iterations_worst as u64,
+    );
+    report::figure("stress_cascade_stack_bytes", meter.stack_peak() as u64);
+}
+
 const CONSTRUCTION_STACK_WINDOW: usize = 64 * 1024;
 
 #[entry]
@@ -381,6 +453,7 @@ fn main() -> ! {
     for run in &runs {
         cascade(&mut clock, controller, run);
     }
+    stress(&mut clock, controller);
     // RAM the controller object itself occupies (QP matrices, factors, warm start, estimates).
     let state_bytes = core::mem::size_of::<PaperFlightController<f32>>();
     report::figure("cascade_state_bytes", state_bytes as u64);
