@@ -17,7 +17,10 @@
 //!   one deterministic closed-loop run of the flight controller, no I/O (reusable by
 //!   sweeps).
 //! - [`metrics`]: eq. (34)–(36) and the paper's Table III values.
-//! - [`output`]: CSV log, `results.json`, `report.md`; [`plots`]: Fig. 1–4 as PNG.
+//! - [`output`]: CSV log, `results.json`, `report.md`; [`plots`]: Fig. 1–4 as PNG;
+//!   [`outdir`]: output folders replaced as a whole, so they hold one complete run;
+//!   [`json_float`]: NaN and ±∞ in JSON; [`console`]: output lines that survive a closed
+//!   pipe, and progress without a terminal.
 //! - [`sweep`]: Monte Carlo robustness sweeps (disturbance scale and sign, pulse timing,
 //!   mass/inertia mismatch, sensor noise and latency, rotor model, inner rate), in parallel;
 //!   [`long_flight`]: an hour of flight with sensor noise, plain vs safeguarded adaptation;
@@ -59,9 +62,12 @@
 
 pub mod bezier;
 mod chart;
+pub mod console;
 pub mod engine;
+pub mod json_float;
 pub mod long_flight;
 pub mod metrics;
+pub mod outdir;
 pub mod output;
 pub mod plots;
 pub mod record;

@@ -1,14 +1,17 @@
 //! `kestrel-sim`: runs a scenario with MPC–SMC and/or MPC–ASMC and writes the CSV logs,
 //! `results.json`, `report.md` and the figures. `cargo xtask sim ARGS` forwards here.
 
+use std::io::BufWriter;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
 use clap::{Parser, ValueEnum};
-use kestrel_sim::output::write_outputs;
+use kestrel_sim::console;
+use kestrel_sim::outdir::OutputDir;
+use kestrel_sim::output::{CsvLog, csv_name, is_output_name, write_reports};
 use kestrel_sim::plots::write_figures;
-use kestrel_sim::run::{ControllerKind, RunResult, run};
+use kestrel_sim::run::{ControllerKind, RunResult, run_streaming};
 use kestrel_sim::scenario::{Scalar, Scenario};
 
 /// Closed-loop simulation of the Kestrel cascade (MPC outer loop, flatness mapping,
@@ -31,7 +34,9 @@ struct Cli {
     controller: ControllerArg,
 
     /// Output folder, created if needed. Default: out/<scenario name>, with a `-f32`
-    /// suffix when the cascade runs in f32.
+    /// suffix when the cascade runs in f32. Checked before the run; it must hold only
+    /// files kestrel-sim writes, and is replaced as a whole once the new run is complete
+    /// (until then it holds the previous run).
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
 
@@ -69,14 +74,22 @@ enum ScalarArg {
 }
 
 fn main() -> ExitCode {
-    match try_main() {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e}");
+    // A panic is a bug, but it still ends with the error exit code and a message.
+    std::panic::set_hook(Box::new(|info| {
+        console::note(&format!("error: internal: {info}"));
+    }));
+    match std::panic::catch_unwind(try_main) {
+        Ok(Ok(())) => ExitCode::SUCCESS,
+        Ok(Err(e)) => {
+            console::note(&format!("error: {e}"));
             ExitCode::FAILURE
         }
+        Err(_) => ExitCode::FAILURE,
     }
 }
+
+/// Logged samples each run keeps in memory for the figures (the CSV gets all of them).
+const FIGURE_SAMPLES: usize = 1 << 15;
 
 fn try_main() -> Result<(), String> {
     let cli = Cli::parse();
@@ -94,12 +107,13 @@ fn try_main() -> Result<(), String> {
     if let Some(seed) = cli.seed {
         scenario.seed = seed;
     }
+    scenario.validate().map_err(|e| e.to_string())?;
     let kinds: &[ControllerKind] = match cli.controller {
         ControllerArg::Asmc => &[ControllerKind::Asmc],
         ControllerArg::Smc => &[ControllerKind::Smc],
         ControllerArg::Both => &ControllerKind::BOTH,
     };
-    let out = cli.out.clone().unwrap_or_else(|| {
+    let out_path = cli.out.clone().unwrap_or_else(|| {
         let mut suffix = if scenario.scalar == Scalar::F32 {
             "-f32".to_owned()
         } else {
@@ -110,17 +124,32 @@ fn try_main() -> Result<(), String> {
         }
         PathBuf::from("out").join(format!("{}{suffix}", scenario.name))
     });
+    // Checked before anything is simulated; the run is written beside it and replaces its
+    // content only once complete.
+    let out = OutputDir::prepare(&out_path, is_output_name).map_err(|e| e.to_string())?;
+    for leftover in out.removed_leftovers() {
+        console::note(&format!(
+            "removed {}, left by an earlier run that did not finish",
+            leftover.display()
+        ));
+    }
 
     let mut runs: Vec<RunResult> = Vec::new();
     let mut wall_times = Vec::new();
     for &kind in kinds {
+        let csv = csv_name(kind);
+        let file = std::fs::File::create(out.path(&csv))
+            .map_err(|e| format!("cannot write {csv}: {e}"))?;
+        let mut log = CsvLog::new(BufWriter::new(file)).map_err(|e| format!("{csv}: {e}"))?;
         let started = Instant::now();
-        let result = run(&scenario, kind).map_err(|e| format!("{kind}: {e}"))?;
+        let result = run_streaming(&scenario, kind, &mut |s| log.row(s), FIGURE_SAMPLES)
+            .map_err(|e| format!("{kind}: {e}"))?;
         let wall = started.elapsed().as_secs_f64();
+        log.finish().map_err(|e| format!("{csv}: {e}"))?;
         let m = &result.metrics;
-        println!(
+        console::line(&format!(
             "{:<9} ({}) {:>7.3} s wall | RMSE {:.4} m  MAE {:.4} m  max {:.4} m  \
-             roll-pitch RMSE {:.3} deg{}",
+             roll-pitch RMSE {:.3} deg | {}",
             kind.label(),
             scenario.scalar,
             wall,
@@ -128,34 +157,37 @@ fn try_main() -> Result<(), String> {
             m.position_mae,
             m.position_max,
             m.roll_pitch_rmse_deg,
-            if result.summary.in_control {
-                String::new()
-            } else {
-                format!(
-                    "  [lost control or stopped at {:.3} s]",
-                    result.summary.end_time
-                )
-            },
-        );
+            result.summary.verdict,
+        ));
         wall_times.push(wall);
         runs.push(result);
     }
     if wall_times.len() > 1 {
-        println!(
+        console::line(&format!(
             "simulation total: {:.3} s wall",
             wall_times.iter().sum::<f64>()
-        );
+        ));
     }
 
     let figures = if cli.no_plots {
         Vec::new()
     } else {
-        write_figures(&out, &runs).map_err(|e| format!("figures: {e}"))?
+        write_figures(out.staging(), &runs).map_err(|e| format!("figures: {e}"))?
     };
     let command = reproduce_command();
-    write_outputs(&out, &scenario, &runs, &wall_times, &command, &figures)
-        .map_err(|e| format!("writing {}: {e}", out.display()))?;
-    println!("outputs in {}", out.display());
+    write_reports(&out, &scenario, &runs, &wall_times, &command, &figures)
+        .map_err(|e| format!("writing {}: {e}", out_path.display()))?;
+    let committed = out
+        .commit()
+        .map_err(|e| format!("cannot put the run into {}: {e}", out_path.display()))?;
+    if !committed.cleared.is_empty() {
+        console::line(&format!(
+            "removed from the earlier run in {}: {}",
+            out_path.display(),
+            committed.cleared.join(", ")
+        ));
+    }
+    console::line(&format!("outputs in {}", out_path.display()));
     Ok(())
 }
 

@@ -29,26 +29,141 @@ pub struct MetricSample {
 }
 
 /// The four metrics of Table III plus their per-axis parts.
+///
+/// Non-finite values are written to JSON as the strings `"NaN"`, `"inf"` and `"-inf"`
+/// ([`crate::json_float`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Metrics {
     /// Window start, s.
+    #[serde(with = "crate::json_float")]
     pub window_start: f64,
     /// Window end, s.
+    #[serde(with = "crate::json_float")]
     pub window_end: f64,
     /// N_s, samples inside the window.
     pub samples: usize,
     /// RMSE_p, eq. (35), m.
+    #[serde(with = "crate::json_float")]
     pub position_rmse: f64,
     /// MAE_p, eq. (35), m.
+    #[serde(with = "crate::json_float")]
     pub position_mae: f64,
-    /// Largest e_p(k), m.
+    /// Largest e_p(k) over the N_s logged samples, m (Table III).
+    #[serde(with = "crate::json_float")]
     pub position_max: f64,
+    /// Largest e_p over every plant step inside the window, m: what happens between logged
+    /// samples included (NaN when not measured, e.g. by [`Metrics::compute`] alone).
+    #[serde(with = "crate::json_float", default = "nan")]
+    pub position_max_all_steps: f64,
     /// RMSE_φθ, eq. (36), deg.
+    #[serde(with = "crate::json_float")]
     pub roll_pitch_rmse_deg: f64,
     /// RMSE_φ, deg.
+    #[serde(with = "crate::json_float")]
     pub roll_rmse_deg: f64,
     /// RMSE_θ, deg.
+    #[serde(with = "crate::json_float")]
     pub pitch_rmse_deg: f64,
+}
+
+fn nan() -> f64 {
+    f64::NAN
+}
+
+/// [`Metrics`] taken one sample at a time, in constant memory: [`MetricsAccumulator::push`]
+/// each logged sample, [`MetricsAccumulator::push_step_error`] the position error of every
+/// plant step, then [`MetricsAccumulator::finish`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MetricsAccumulator {
+    start: f64,
+    end: f64,
+    n: usize,
+    sum_sq: f64,
+    sum_abs: f64,
+    max: f64,
+    max_all_steps: Option<f64>,
+    roll_sq: f64,
+    pitch_sq: f64,
+}
+
+/// NaN-propagating maximum: a non-finite error makes the maximum NaN too.
+pub(crate) fn nan_max(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
+    }
+}
+
+impl MetricsAccumulator {
+    /// Over the window [start, end], s.
+    pub fn new(start: f64, end: f64) -> Self {
+        Self {
+            start,
+            end,
+            n: 0,
+            sum_sq: 0.0,
+            sum_abs: 0.0,
+            max: 0.0,
+            max_all_steps: None,
+            roll_sq: 0.0,
+            pitch_sq: 0.0,
+        }
+    }
+
+    fn inside(&self, time: f64) -> bool {
+        time >= self.start && time <= self.end
+    }
+
+    /// Adds a logged sample (ignored outside the window).
+    pub fn push(&mut self, s: &MetricSample) {
+        if !self.inside(s.time) {
+            return;
+        }
+        let e2: f64 = (0..3)
+            .map(|i| (s.position[i] - s.position_ref[i]).powi(2))
+            .sum();
+        let e = e2.sqrt();
+        self.n += 1;
+        self.sum_sq += e2;
+        self.sum_abs += e;
+        self.max = nan_max(self.max, e);
+        self.roll_sq += wrap_angle(s.roll_pitch[0] - s.roll_pitch_ref[0]).powi(2);
+        self.pitch_sq += wrap_angle(s.roll_pitch[1] - s.roll_pitch_ref[1]).powi(2);
+    }
+
+    /// Adds the position error `error` (m) of a plant step at `time` (ignored outside the
+    /// window) to [`Metrics::position_max_all_steps`].
+    pub fn push_step_error(&mut self, time: f64, error: f64) {
+        if self.inside(time) {
+            self.max_all_steps = Some(nan_max(self.max_all_steps.unwrap_or(0.0), error));
+        }
+    }
+
+    /// The metrics of what was pushed.
+    pub fn finish(&self) -> Metrics {
+        let n = self.n;
+        let count = n as f64;
+        let (rmse, mae, max) = if n == 0 {
+            (f64::NAN, f64::NAN, f64::NAN)
+        } else {
+            ((self.sum_sq / count).sqrt(), self.sum_abs / count, self.max)
+        };
+        let roll = (self.roll_sq / count).sqrt().to_degrees();
+        let pitch = (self.pitch_sq / count).sqrt().to_degrees();
+        Metrics {
+            window_start: self.start,
+            window_end: self.end,
+            samples: n,
+            position_rmse: rmse,
+            position_mae: mae,
+            position_max: max,
+            position_max_all_steps: self.max_all_steps.unwrap_or(f64::NAN),
+            roll_pitch_rmse_deg: (roll * roll + pitch * pitch).sqrt(),
+            roll_rmse_deg: roll,
+            pitch_rmse_deg: pitch,
+        }
+    }
 }
 
 /// Wraps an angle to (−π, π].
@@ -69,47 +184,11 @@ impl Metrics {
     where
         I: IntoIterator<Item = MetricSample>,
     {
-        let (mut n, mut sum_sq, mut sum_abs, mut max) = (0usize, 0.0, 0.0, 0.0_f64);
-        let (mut roll_sq, mut pitch_sq) = (0.0, 0.0);
+        let mut acc = MetricsAccumulator::new(start, end);
         for s in samples {
-            if !(s.time >= start && s.time <= end) {
-                continue;
-            }
-            let e2: f64 = (0..3)
-                .map(|i| (s.position[i] - s.position_ref[i]).powi(2))
-                .sum();
-            let e = e2.sqrt();
-            n += 1;
-            sum_sq += e2;
-            sum_abs += e;
-            // NaN-propagating max: a non-finite sample makes the maximum NaN too.
-            max = if e.is_nan() || max.is_nan() {
-                f64::NAN
-            } else {
-                max.max(e)
-            };
-            roll_sq += wrap_angle(s.roll_pitch[0] - s.roll_pitch_ref[0]).powi(2);
-            pitch_sq += wrap_angle(s.roll_pitch[1] - s.roll_pitch_ref[1]).powi(2);
+            acc.push(&s);
         }
-        let count = n as f64;
-        let (rmse, mae, max) = if n == 0 {
-            (f64::NAN, f64::NAN, f64::NAN)
-        } else {
-            ((sum_sq / count).sqrt(), sum_abs / count, max)
-        };
-        let roll = (roll_sq / count).sqrt().to_degrees();
-        let pitch = (pitch_sq / count).sqrt().to_degrees();
-        Self {
-            window_start: start,
-            window_end: end,
-            samples: n,
-            position_rmse: rmse,
-            position_mae: mae,
-            position_max: max,
-            roll_pitch_rmse_deg: (roll * roll + pitch * pitch).sqrt(),
-            roll_rmse_deg: roll,
-            pitch_rmse_deg: pitch,
-        }
+        acc.finish()
     }
 }
 

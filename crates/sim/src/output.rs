@@ -1,7 +1,7 @@
 //! Files a simulation leaves behind: the CSV log, `results.json` and `report.md`.
 //!
 //! The formatting functions are pure (they return strings or write to any `io::Write`);
-//! [`write_outputs`] puts everything into a folder.
+//! [`write_outputs`] puts everything into a folder, replacing what it held as a whole.
 
 use std::fmt::Write as _;
 use std::io::{self, Write};
@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::metrics::{Metrics, PAPER_ASMC, PAPER_SMC, PaperMetrics};
+use crate::outdir::OutputDir;
 use crate::run::{ControllerKind, RunResult, RunSummary, Sample};
 use crate::scenario::{Channel, Scalar, Scenario};
 
@@ -78,10 +79,41 @@ pub const CSV_COLUMNS: [&str; 56] = [
 
 /// Writes the CSV log: a header of [`CSV_COLUMNS`] and one row per sample. Floats are
 /// written in Rust's shortest round-trip form, so values read back are bit-identical.
-pub fn write_csv<W: Write>(mut w: W, samples: &[Sample]) -> io::Result<()> {
-    writeln!(w, "{}", CSV_COLUMNS.join(","))?;
-    let mut line = String::with_capacity(1024);
+pub fn write_csv<W: Write>(w: W, samples: &[Sample]) -> io::Result<()> {
+    let mut log = CsvLog::new(w)?;
     for s in samples {
+        log.row(s)?;
+    }
+    log.finish().map(drop)
+}
+
+/// The CSV log written one row at a time ([`write_csv`] in pieces), for runs streamed to
+/// disk ([`crate::run::run_streaming`]).
+#[derive(Debug)]
+pub struct CsvLog<W: Write> {
+    w: W,
+    line: String,
+}
+
+impl<W: Write> CsvLog<W> {
+    /// Writes the header.
+    ///
+    /// # Errors
+    /// The writer's.
+    pub fn new(mut w: W) -> io::Result<Self> {
+        writeln!(w, "{}", CSV_COLUMNS.join(","))?;
+        Ok(Self {
+            w,
+            line: String::with_capacity(1024),
+        })
+    }
+
+    /// Writes the row of `s`.
+    ///
+    /// # Errors
+    /// The writer's.
+    pub fn row(&mut self, s: &Sample) -> io::Result<()> {
+        let line = &mut self.line;
         line.clear();
         let c = &s.control;
         let m = s.metric_sample();
@@ -128,9 +160,18 @@ pub fn write_csv<W: Write>(mut w: W, samples: &[Sample]) -> io::Result<()> {
             tilt,
             c.gf[1].hypot(c.gf[2]),
         );
-        writeln!(w, "{line}")?;
+        line.push('\n');
+        self.w.write_all(line.as_bytes())
     }
-    w.flush()
+
+    /// Flushes and returns the writer.
+    ///
+    /// # Errors
+    /// The writer's.
+    pub fn finish(mut self) -> io::Result<W> {
+        self.w.flush()?;
+        Ok(self.w)
+    }
 }
 
 /// The content of `results.json`.
@@ -424,7 +465,7 @@ pub fn report_markdown(
     let _ = writeln!(md, "## Runs\n");
     let _ = writeln!(
         md,
-        "| controller | completed | in control | max ‖e_p‖ [m] | max tilt [deg] | \
+        "| controller | verdict | max ‖e_p‖ [m] | final ‖e_p‖ [m] | max tilt [deg] | \
          max ‖τ_φθ‖ [N m] | fault ticks | max QP iterations | saturated steps | \
          wall time [s] |\n|---|---|---|---|---|---|---|---|---|---|"
     );
@@ -434,13 +475,9 @@ pub fn report_markdown(
             md,
             "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             run.controller,
-            if s.completed {
-                "yes".to_string()
-            } else {
-                format!("no, stopped at {:.3} s", s.end_time)
-            },
-            if s.in_control { "yes" } else { "no" },
+            s.verdict,
             num(s.max_position_error, 3),
+            num(s.final_position_error, 3),
             num(s.max_tilt_deg, 2),
             num(s.max_roll_pitch_torque, 3),
             s.fault_ticks,
@@ -448,14 +485,14 @@ pub fn report_markdown(
             s.saturated_steps,
             wall_times.get(i).map_or("–".into(), |t| format!("{t:.3}")),
         );
-        if let Some(f) = &s.failure {
-            let _ = writeln!(md, "\n{}: {f}\n", run.controller);
-        }
     }
     let _ = writeln!(
         md,
-        "\nIn control: position error under 1 m and tilt under 60° throughout. Wall time: \
-         the simulation alone (no file output), release build.\n"
+        "\nIn control: the run reached its end with the position error under {} m and the \
+         tilt under {}° at every plant step (not only at the logged samples). Wall time: the \
+         simulation alone (no file output), release build.\n",
+        crate::run::LOSS_OF_CONTROL_POSITION_ERROR,
+        crate::run::LOSS_OF_CONTROL_TILT_DEG
     );
 
     if !figures.is_empty() {
@@ -487,11 +524,59 @@ pub struct WrittenFiles {
     pub dir: PathBuf,
     /// Every file written, in order.
     pub files: Vec<PathBuf>,
+    /// Files of an earlier run in the folder that this run did not write (removed).
+    pub cleared: Vec<String>,
 }
 
-/// Writes `scenario.toml`, one CSV per run, `results.json` and `report.md` into `dir`
-/// (created if needed). Figures are separate ([`crate::plots::write_figures`]); pass their
-/// names and captions in `figures` so the report links them.
+/// Whether `name` is a file `kestrel-sim` writes into its output folder (the folder may
+/// hold nothing else, [`OutputDir::prepare`]).
+pub fn is_output_name(name: &str) -> bool {
+    matches!(name, "scenario.toml" | "results.json" | "report.md")
+        || ControllerKind::BOTH.iter().any(|&k| name == csv_name(k))
+        || (name.starts_with("fig") && name.ends_with(".png"))
+}
+
+/// Writes `scenario.toml`, `report.md` and, last, `results.json` into the staging folder
+/// of `out`; returns their names.
+///
+/// # Errors
+/// A file cannot be written.
+pub fn write_reports(
+    out: &OutputDir,
+    scenario: &Scenario,
+    runs: &[RunResult],
+    wall_times: &[f64],
+    command: &str,
+    figures: &[(String, String)],
+) -> io::Result<Vec<String>> {
+    let text = scenario
+        .to_toml_string()
+        .map_err(|e| io::Error::other(e.to_string()))?;
+    out.write("scenario.toml", text)?;
+    out.write(
+        "report.md",
+        report_markdown(scenario, runs, wall_times, command, figures),
+    )?;
+    let json = serde_json::to_string_pretty(&results_file(scenario, runs, wall_times))
+        .map_err(io::Error::other)?;
+    out.write("results.json", json + "\n")?;
+    Ok(vec![
+        "scenario.toml".into(),
+        "report.md".into(),
+        "results.json".into(),
+    ])
+}
+
+/// Writes `scenario.toml`, one CSV per run (from [`RunResult::samples`]), `report.md` and
+/// `results.json` into `dir`, which then holds this run and nothing else: the files are
+/// written beside it and replace its content in one step ([`OutputDir`]), so `dir` holds
+/// either its previous run or this one, whatever happens meanwhile. The figures named in
+/// `figures` are taken over from `dir` when they are there (write them first, with
+/// [`crate::plots::write_figures`]), and the report links them.
+///
+/// # Errors
+/// `dir` is not a folder or holds files `kestrel-sim` does not write, or a file cannot be
+/// written; `dir` then still holds its previous run.
 pub fn write_outputs(
     dir: &Path,
     scenario: &Scenario,
@@ -500,39 +585,29 @@ pub fn write_outputs(
     command: &str,
     figures: &[(String, String)],
 ) -> io::Result<WrittenFiles> {
-    std::fs::create_dir_all(dir)?;
-    let mut files = Vec::new();
-
-    let path = dir.join("scenario.toml");
-    let text = scenario
-        .to_toml_string()
-        .map_err(|e| io::Error::other(e.to_string()))?;
-    std::fs::write(&path, text)?;
-    files.push(path);
-
-    for run in runs {
-        let path = dir.join(csv_name(run.controller));
-        let file = std::fs::File::create(&path)?;
-        write_csv(io::BufWriter::new(file), &run.samples)?;
-        files.push(path);
+    let out =
+        OutputDir::prepare(dir, is_output_name).map_err(|e| io::Error::other(e.to_string()))?;
+    let mut names = vec![];
+    for (file, _) in figures {
+        let existing = dir.join(file);
+        if existing.is_file() {
+            std::fs::copy(&existing, out.path(file))?;
+        }
     }
-
-    let path = dir.join("results.json");
-    let json = serde_json::to_string_pretty(&results_file(scenario, runs, wall_times))
-        .map_err(io::Error::other)?;
-    std::fs::write(&path, json + "\n")?;
-    files.push(path);
-
-    let path = dir.join("report.md");
-    std::fs::write(
-        &path,
-        report_markdown(scenario, runs, wall_times, command, figures),
-    )?;
-    files.push(path);
-
+    for run in runs {
+        let name = csv_name(run.controller);
+        let file = std::fs::File::create(out.path(&name))?;
+        write_csv(io::BufWriter::new(file), &run.samples)?;
+        names.push(name);
+    }
+    let reports = write_reports(&out, scenario, runs, wall_times, command, figures)?;
+    names.splice(0..0, reports.first().cloned());
+    names.extend(reports.into_iter().skip(1));
+    let committed = out.commit()?;
     Ok(WrittenFiles {
         dir: dir.to_path_buf(),
-        files,
+        files: names.iter().map(|n| dir.join(n)).collect(),
+        cleared: committed.cleared,
     })
 }
 
@@ -589,7 +664,12 @@ mod tests {
                 roll_pitch_ref: [f("roll_ref_rad"), f("pitch_ref_rad")],
             }
         });
-        let m = Metrics::compute(samples, 0.0, 3.0);
+        let mut m = Metrics::compute(samples, 0.0, 3.0);
+        // The largest error over every plant step is at least that of the logged samples;
+        // the CSV has only the latter.
+        assert!(runs[0].metrics.position_max_all_steps >= m.position_max);
+        assert!(m.position_max_all_steps.is_nan());
+        m.position_max_all_steps = runs[0].metrics.position_max_all_steps;
         assert_eq!(m, runs[0].metrics);
     }
 
@@ -654,8 +734,8 @@ mod tests {
                 "scenario.toml",
                 "smc.csv",
                 "asmc.csv",
-                "results.json",
-                "report.md"
+                "report.md",
+                "results.json"
             ]
         );
         let again = Scenario::load(&dir.join("scenario.toml")).unwrap();

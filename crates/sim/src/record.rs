@@ -80,24 +80,47 @@ impl Default for ControlOutput {
     }
 }
 
-/// How the run went, beyond the windowed metrics.
+/// How the run went, beyond the windowed metrics. The maxima and the verdict are taken
+/// over every plant step, not only the logged samples.
+///
+/// Non-finite values are written to JSON as `"NaN"`, `"inf"`, `"-inf"`
+/// ([`crate::json_float`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunSummary {
-    /// The run reached the scenario's duration.
+    /// One line a reader needs first: `in control`, or when and how control was lost, or
+    /// why the run stopped early.
+    #[serde(default)]
+    pub verdict: String,
+    /// The run reached the scenario's duration (whether in control or not: see
+    /// [`RunSummary::in_control`] and [`RunSummary::verdict`]).
     pub completed: bool,
     /// Simulated time reached, s.
+    #[serde(with = "crate::json_float")]
     pub end_time: f64,
     /// Why the run stopped early (plant error), if it did.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub failure: Option<String>,
-    /// Largest ‖p − p^r‖ over the whole run (logged samples), m.
+    /// First time the position error reached
+    /// [`LOSS_OF_CONTROL_POSITION_ERROR`](crate::run::LOSS_OF_CONTROL_POSITION_ERROR) or
+    /// the tilt [`LOSS_OF_CONTROL_TILT_DEG`](crate::run::LOSS_OF_CONTROL_TILT_DEG) (or the
+    /// state stopped being finite), s; absent when that never happened.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lost_control_at: Option<f64>,
+    /// Largest ‖p − p^r‖ over the whole run (every plant step), m.
+    #[serde(with = "crate::json_float")]
     pub max_position_error: f64,
-    /// Largest tilt (angle of the body z axis from vertical) over the whole run, deg.
+    /// ‖p − p^r‖ at the end of the run, m.
+    #[serde(with = "crate::json_float", default = "nan")]
+    pub final_position_error: f64,
+    /// Largest tilt (angle of the body z axis from vertical) over the whole run (every
+    /// plant step), deg.
+    #[serde(with = "crate::json_float")]
     pub max_tilt_deg: f64,
     /// Position error stayed under [`LOSS_OF_CONTROL_POSITION_ERROR`](crate::run::LOSS_OF_CONTROL_POSITION_ERROR) and tilt under
-    /// [`LOSS_OF_CONTROL_TILT_DEG`](crate::run::LOSS_OF_CONTROL_TILT_DEG) throughout, and the run completed.
+    /// [`LOSS_OF_CONTROL_TILT_DEG`](crate::run::LOSS_OF_CONTROL_TILT_DEG) at every plant step, and the run completed.
     pub in_control: bool,
     /// Largest roll–pitch torque effort ‖[τ_φ τ_θ]‖ commanded, N m.
+    #[serde(with = "crate::json_float")]
     pub max_roll_pitch_torque: f64,
     /// Inner ticks run.
     pub inner_ticks: u64,
@@ -110,13 +133,17 @@ pub struct RunSummary {
     /// Switching activity of the attitude loop: total variation of the commanded roll and
     /// pitch torques over the inner ticks, Σ_k (|Δτ_φ,k| + |Δτ_θ,k|), per second of
     /// simulated time, N m/s.
-    #[serde(default)]
+    #[serde(default, with = "crate::json_float")]
     pub torque_variation_rate: f64,
     /// Switching activity of the attitude loop: sign changes of sat_φ(s_φ) and sat_φ(s_θ)
     /// (i.e. of s_φ and s_θ) between consecutive inner ticks, both axes summed, per second of
     /// simulated time, 1/s.
-    #[serde(default)]
+    #[serde(default, with = "crate::json_float")]
     pub surface_sign_changes_rate: f64,
+}
+
+fn nan() -> f64 {
+    f64::NAN
 }
 
 /// T → f64 (exact for f32 and f64).

@@ -16,7 +16,7 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use crate::engine::{ControlInput, End, Engine, tilt_deg};
-use crate::metrics::Metrics;
+use crate::metrics::{Metrics, MetricsAccumulator};
 use crate::record::control_output;
 pub use crate::record::{ControlOutput, RunSummary, Sample};
 use crate::scenario::{Scalar, Scenario, ScenarioError};
@@ -42,6 +42,8 @@ pub enum SimError {
     Controller(String),
     /// The simulator itself failed (thread could not start, or panicked).
     Internal(String),
+    /// A logged sample could not be written (the streaming sink of [`run_streaming`]).
+    Output(String),
 }
 
 impl fmt::Display for SimError {
@@ -51,6 +53,7 @@ impl fmt::Display for SimError {
             Self::Plant(e) => write!(f, "plant: {e}"),
             Self::Controller(e) => write!(f, "flight controller: {e}"),
             Self::Internal(e) => write!(f, "simulator: {e}"),
+            Self::Output(e) => write!(f, "writing the log: {e}"),
         }
     }
 }
@@ -70,7 +73,8 @@ pub struct RunResult {
     pub controller: ControllerKind,
     /// Scalar type the cascade ran in.
     pub scalar: Scalar,
-    /// Logged samples, every `rates.log_period`.
+    /// Logged samples, every `rates.log_period` ([`run_streaming`]: an evenly thinned
+    /// subset of at most the number it was asked to keep, for the figures).
     pub samples: Vec<Sample>,
     /// Eq. (34)–(36) over the scenario's window.
     pub metrics: Metrics,
@@ -86,14 +90,96 @@ pub struct RunResult {
 /// its QP matrices inline, which overflows the 2 MiB default of spawned threads in
 /// unoptimised builds), so it may be called from test harness or worker-pool threads.
 pub fn run(scenario: &Scenario, controller: ControllerKind) -> Result<RunResult, SimError> {
+    let mut samples = Vec::new();
+    let mut result = run_on_thread(scenario, controller, &mut |s: &Sample| {
+        samples.push(s.clone());
+        Ok(())
+    })?;
+    result.samples = samples;
+    Ok(result)
+}
+
+/// Where [`run_streaming`] hands each logged sample.
+pub type SampleSink<'a> = dyn FnMut(&Sample) -> std::io::Result<()> + Send + 'a;
+
+/// As [`run`], in memory independent of the run's length: each logged sample goes to
+/// `sink` (e.g. a CSV writer) as it is produced, the metrics are accumulated on the way,
+/// and [`RunResult::samples`] keeps an evenly thinned subset of at most `keep` samples
+/// (every 2^k-th, for the figures; all of them when the run has no more than `keep`).
+///
+/// # Errors
+/// As [`run`], and [`SimError::Output`] when `sink` fails (the run stops there).
+pub fn run_streaming(
+    scenario: &Scenario,
+    controller: ControllerKind,
+    sink: &mut SampleSink<'_>,
+    keep: usize,
+) -> Result<RunResult, SimError> {
+    let mut thinned = Thinned::new(keep);
+    let mut result = run_on_thread(scenario, controller, &mut |s: &Sample| {
+        sink(s)?;
+        thinned.push(s);
+        Ok(())
+    })?;
+    result.samples = thinned.samples;
+    Ok(result)
+}
+
+/// At most `cap` samples, evenly spaced: every `stride`-th of those offered, the stride
+/// doubling whenever the buffer fills.
+struct Thinned {
+    cap: usize,
+    stride: usize,
+    offered: usize,
+    samples: Vec<Sample>,
+}
+
+impl Thinned {
+    fn new(cap: usize) -> Self {
+        Self {
+            cap,
+            stride: 1,
+            offered: 0,
+            samples: Vec::new(),
+        }
+    }
+
+    fn push(&mut self, s: &Sample) {
+        let index = self.offered;
+        self.offered += 1;
+        if self.cap == 0 || !index.is_multiple_of(self.stride) {
+            return;
+        }
+        if self.samples.len() == self.cap {
+            // Keep every other one (the multiples of twice the stride).
+            let mut i = 0;
+            self.samples.retain(|_| {
+                i += 1;
+                (i - 1) % 2 == 0
+            });
+            self.stride *= 2;
+            if !index.is_multiple_of(self.stride) {
+                return;
+            }
+        }
+        self.samples.push(s.clone());
+    }
+}
+
+/// The run on its own thread, samples to `log`.
+fn run_on_thread(
+    scenario: &Scenario,
+    controller: ControllerKind,
+    log: &mut SampleSink<'_>,
+) -> Result<RunResult, SimError> {
     scenario.validate()?;
     std::thread::scope(|scope| {
         let handle = std::thread::Builder::new()
             .name(format!("kestrel-sim-{}", controller.id()))
             .stack_size(RUN_STACK_BYTES)
             .spawn_scoped(scope, || match scenario.scalar {
-                Scalar::F64 => run_cascade::<f64>(scenario, controller),
-                Scalar::F32 => run_cascade::<f32>(scenario, controller),
+                Scalar::F64 => run_cascade::<f64>(scenario, controller, log),
+                Scalar::F32 => run_cascade::<f32>(scenario, controller, log),
             })
             .map_err(|e| SimError::Internal(format!("cannot start the run thread: {e}")))?;
         handle
@@ -124,7 +210,11 @@ where
 }
 
 /// `kestrel::PaperFlightController<T>` in the loop: the only control law the simulator runs.
-fn run_cascade<T>(scenario: &Scenario, controller: ControllerKind) -> Result<RunResult, SimError>
+fn run_cascade<T>(
+    scenario: &Scenario,
+    controller: ControllerKind,
+    log: &mut SampleSink<'_>,
+) -> Result<RunResult, SimError>
 where
     T: RealField + Copy + Serialize + DeserializeOwned,
 {
@@ -143,7 +233,7 @@ where
         Vector3::zeros(),
         c(scenario.reference.yaw_deg.to_radians()),
     );
-    simulate(scenario, controller, move |input| {
+    simulate_into(scenario, controller, log, move |input| {
         if cascade.outer_due() {
             reference.preview = ReferencePreview::from_fn(|i| {
                 let r = input.preview.get(i).copied().unwrap_or_default();
@@ -176,12 +266,46 @@ fn convert_bounds<T: RealField + Copy>(b: &InputBounds<f64>) -> InputBounds<T> {
     }
 }
 
-/// The closed loop around any per-inner-tick control law: the [`Engine`] of the scenario,
-/// with every `log_period` recorded as a [`Sample`] and the [`RunSummary`] kept over the
-/// run.
+/// The closed loop around any per-inner-tick control law, samples kept in memory
+/// (tests).
+#[cfg(test)]
 pub(crate) fn simulate<F>(
     scenario: &Scenario,
     controller: ControllerKind,
+    control: F,
+) -> Result<RunResult, SimError>
+where
+    F: FnMut(&ControlInput<'_>) -> ControlOutput,
+{
+    let mut samples = Vec::new();
+    let mut result = simulate_into(
+        scenario,
+        controller,
+        &mut |s: &Sample| {
+            samples.push(s.clone());
+            Ok(())
+        },
+        control,
+    )?;
+    result.samples = samples;
+    Ok(result)
+}
+
+/// ‖p − p^r‖ as the metrics compute it, m.
+fn position_error(position: &[f64; 3], reference: &[f64; 3]) -> f64 {
+    (0..3)
+        .map(|i| (position[i] - reference[i]).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// The closed loop around any per-inner-tick control law: the [`Engine`] of the scenario,
+/// with every `log_period` a [`Sample`] handed to `log`, the metrics accumulated and the
+/// [`RunSummary`] kept over every plant step. [`RunResult::samples`] is left empty.
+pub(crate) fn simulate_into<F>(
+    scenario: &Scenario,
+    controller: ControllerKind,
+    log: &mut SampleSink<'_>,
     mut control: F,
 ) -> Result<RunResult, SimError>
 where
@@ -189,13 +313,17 @@ where
 {
     let mut engine = Engine::for_scenario(scenario)?;
     let per_log = scenario.rates.plant_steps_per_log();
+    let (window_start, window_end) = scenario.metric_window();
+    let mut metrics = MetricsAccumulator::new(window_start, window_end);
     let mut output = ControlOutput::default();
-    let mut samples = Vec::with_capacity(engine.steps() / per_log + 1);
     let mut summary = RunSummary {
+        verdict: String::new(),
         completed: false,
         end_time: 0.0,
         failure: None,
+        lost_control_at: None,
         max_position_error: 0.0,
+        final_position_error: f64::NAN,
         max_tilt_deg: 0.0,
         in_control: false,
         max_roll_pitch_torque: 0.0,
@@ -206,6 +334,8 @@ where
         torque_variation_rate: 0.0,
         surface_sign_changes_rate: 0.0,
     };
+    // Why control was lost, first time only.
+    let mut loss: Option<String> = None;
     // Switching-activity accumulators (roll and pitch), over the inner ticks.
     let (mut torque_variation, mut sign_changes) = (0.0_f64, 0u64);
     let mut previous: Option<ControlOutput> = None;
@@ -247,13 +377,41 @@ where
             summary.saturated_steps += 1;
         }
         summary.end_time = t;
-        if k % per_log == 0 {
-            let state = &record.state;
-            let reference = engine.reference().sample(t);
-            let error = (state.position - Vector3::from(reference.position)).norm();
+
+        // Every plant step: the verdict does not depend on the logging period.
+        let state = &record.state;
+        let reference = engine.reference().sample(t);
+        let position = [state.position.x, state.position.y, state.position.z];
+        let error = position_error(&position, &reference.position);
+        let tilt = tilt_deg(&state.attitude);
+        metrics.push_step_error(t, error);
+        summary.final_position_error = error;
+        if error.is_finite() && tilt.is_finite() {
             summary.max_position_error = summary.max_position_error.max(error);
-            summary.max_tilt_deg = summary.max_tilt_deg.max(tilt_deg(&state.attitude));
-            samples.push(Sample {
+            summary.max_tilt_deg = summary.max_tilt_deg.max(tilt);
+        } else {
+            summary.max_position_error = f64::NAN;
+            summary.max_tilt_deg = f64::NAN;
+        }
+        if loss.is_none() {
+            loss = if !(error.is_finite() && tilt.is_finite()) {
+                Some("the state is no longer finite".into())
+            } else if error >= LOSS_OF_CONTROL_POSITION_ERROR {
+                Some(format!(
+                    "position error {error:.3} m ≥ {LOSS_OF_CONTROL_POSITION_ERROR} m"
+                ))
+            } else if tilt >= LOSS_OF_CONTROL_TILT_DEG {
+                Some(format!("tilt {tilt:.1}° ≥ {LOSS_OF_CONTROL_TILT_DEG}°"))
+            } else {
+                None
+            };
+            if loss.is_some() {
+                summary.lost_control_at = Some(t);
+            }
+        }
+
+        if k % per_log == 0 {
+            let sample = Sample {
                 time: t,
                 position: state.position.into(),
                 velocity: state.velocity.into(),
@@ -265,7 +423,9 @@ where
                 disturbance: record.disturbance.to_array(),
                 applied: record.applied.to_array(),
                 rotor_saturation: record.saturation.bits(),
-            });
+            };
+            metrics.push(&sample.metric_sample());
+            log(&sample).map_err(|e| SimError::Output(e.to_string()))?;
         }
         match step.end {
             None => {}
@@ -284,22 +444,39 @@ where
         summary.surface_sign_changes_rate = sign_changes as f64 / summary.end_time;
     }
     summary.in_control = summary.completed
+        && loss.is_none()
         && summary.max_position_error < LOSS_OF_CONTROL_POSITION_ERROR
         && summary.max_tilt_deg < LOSS_OF_CONTROL_TILT_DEG;
+    summary.verdict = verdict(&summary, loss.as_deref());
 
-    let (window_start, window_end) = scenario.metric_window();
-    let metrics = Metrics::compute(
-        samples.iter().map(Sample::metric_sample),
-        window_start,
-        window_end,
-    );
     Ok(RunResult {
         controller,
         scalar: scenario.scalar,
-        samples,
-        metrics,
+        samples: Vec::new(),
+        metrics: metrics.finish(),
         summary,
     })
+}
+
+/// The one-line verdict of a run.
+fn verdict(summary: &RunSummary, loss: Option<&str>) -> String {
+    let mut text = match (summary.in_control, summary.lost_control_at, loss) {
+        (true, _, _) => "in control".to_owned(),
+        (false, Some(at), Some(why)) => format!("lost control at {at:.3} s ({why})"),
+        _ => "not in control".to_owned(),
+    };
+    if let Some(failure) = &summary.failure {
+        text.push_str(&format!(
+            "; stopped early at {:.3} s: {failure}",
+            summary.end_time
+        ));
+    } else if !summary.in_control {
+        text.push_str(&format!(
+            "; ran to {:.3} s, {:.3} m from the reference at the end",
+            summary.end_time, summary.final_position_error
+        ));
+    }
+    text
 }
 
 #[cfg(test)]
@@ -348,18 +525,19 @@ pub(crate) mod tests {
         s
     }
 
-    /// A yaw reference beyond the plausibility bound (60 000° > 1000 rad) is rejected by
-    /// the cascade on every tick: the fault reaches every logged sample and the summary.
+    /// A yaw reference beyond the plausibility bound (50° > 0.5 rad) is rejected by the
+    /// cascade on every tick: the fault reaches every logged sample and the summary.
     #[test]
     fn input_plausibility_faults_reach_the_log_and_the_summary() {
         let mut s = quick_scenario();
         s.duration = 0.5;
-        s.reference.yaw_deg = 60_000.0;
+        s.reference.yaw_deg = 50.0;
+        s.input_bounds.angle = 0.5;
         let r = run(&s, ControllerKind::Asmc).unwrap();
         assert_eq!(r.summary.fault_ticks, r.summary.inner_ticks);
         assert!(r.samples.iter().all(|x| x.control.fault == "input"));
         // Within the bound the same scenario has no fault.
-        s.reference.yaw_deg = 50.0;
+        s.input_bounds.angle = 1000.0;
         let r = run(&s, ControllerKind::Asmc).unwrap();
         assert_eq!(r.summary.fault_ticks, 0);
         assert!(r.samples.iter().all(|x| x.control.fault == "none"));

@@ -66,6 +66,10 @@ pub use sections::{
     SensorNoiseConfig, SmcConfig,
 };
 use validate::invalid;
+pub use validate::{
+    MAX_DURATION, MAX_GAIN, MAX_LATENCY, MAX_LATENCY_TICKS, MAX_MAGNITUDE, MAX_PLANT_STEPS,
+    MAX_YAW_DEG,
+};
 
 /// The paper's Section IV scenario as shipped in `scenarios/paper.toml`.
 pub const PAPER_SCENARIO_TOML: &str = include_str!("../../../../scenarios/paper.toml");
@@ -206,9 +210,18 @@ impl Scenario {
     }
 
     /// Parses and validates a scenario.
+    ///
+    /// Arrays must have the length of their field (a fourth inertia is an error, not
+    /// dropped).
     pub fn from_toml_str(text: &str) -> Result<Self, ScenarioError> {
+        let given: toml::Table = text
+            .parse()
+            .map_err(|e: toml::de::Error| ScenarioError::Parse(e.to_string()))?;
         let scenario: Self =
             toml::from_str(text).map_err(|e| ScenarioError::Parse(e.to_string()))?;
+        let kept = toml::Value::try_from(&scenario)
+            .map_err(|e| invalid("scenario", format!("cannot be represented: {e}")))?;
+        validate::check_lengths("", &toml::Value::Table(given), &kept)?;
         scenario.validate()?;
         Ok(scenario)
     }

@@ -12,6 +12,98 @@ use crate::run::ControllerKind;
 /// Relative tolerance for "a whole multiple of".
 const RATIO_TOLERANCE: f64 = 1e-6;
 
+/// Longest simulated time a scenario may ask for, s (one day of flight).
+pub const MAX_DURATION: f64 = 86_400.0;
+/// Most plant steps a run may take (`duration / rates.plant_step`): about an hour of wall
+/// time on a workstation.
+pub const MAX_PLANT_STEPS: f64 = 1e9;
+/// Longest measurement latency, s.
+pub const MAX_LATENCY: f64 = 1.0;
+/// Most inner ticks of measurements the latency may hold back.
+pub const MAX_LATENCY_TICKS: f64 = 1e5;
+/// Largest |ψ_d| of `reference.yaw_deg`, deg: one turn either way.
+pub const MAX_YAW_DEG: f64 = 360.0;
+/// Largest controller gain (`[mpc]` weights, `[asmc]` Λ, K₁, K₂, ρ, `[smc]` K₂).
+pub const MAX_GAIN: f64 = 1e6;
+/// Largest magnitude of any number in a scenario.
+pub const MAX_MAGNITUDE: f64 = 1e12;
+
+/// The gain fields [`MAX_GAIN`] bounds (dotted prefixes of the scenario's TOML form).
+const GAIN_FIELDS: [&str; 11] = [
+    "mpc.position_weight",
+    "mpc.velocity_weight",
+    "mpc.acceleration_weight",
+    "mpc.acceleration_increment_weight",
+    "asmc.lambda",
+    "asmc.k1",
+    "asmc.k2",
+    "asmc.adaptation.rho0",
+    "asmc.adaptation.rho1",
+    "asmc.adaptation.rho2",
+    "smc.switching_gain",
+];
+
+/// Every float of `value` with its dotted path (`a.b[2].c`).
+fn floats(path: &str, value: &toml::Value, out: &mut Vec<(String, f64)>) {
+    match value {
+        toml::Value::Float(x) => out.push((path.to_owned(), *x)),
+        toml::Value::Integer(i) => out.push((path.to_owned(), *i as f64)),
+        toml::Value::Array(items) => {
+            for (i, item) in items.iter().enumerate() {
+                floats(&format!("{path}[{i}]"), item, out);
+            }
+        }
+        toml::Value::Table(table) => {
+            for (key, item) in table {
+                let sub = if path.is_empty() {
+                    key.clone()
+                } else {
+                    format!("{path}.{key}")
+                };
+                floats(&sub, item, out);
+            }
+        }
+        _ => {}
+    }
+}
+
+/// Arrays of `given` (what a file said) whose length differs in `kept` (what was read from
+/// it): extra elements would otherwise be dropped without a word.
+pub(super) fn check_lengths(
+    path: &str,
+    given: &toml::Value,
+    kept: &toml::Value,
+) -> Result<(), ScenarioError> {
+    match (given, kept) {
+        (toml::Value::Array(g), toml::Value::Array(k)) => {
+            if g.len() != k.len() {
+                return Err(invalid(
+                    path,
+                    format!("has {} elements, expected {}", g.len(), k.len()),
+                ));
+            }
+            for (i, (a, b)) in g.iter().zip(k).enumerate() {
+                check_lengths(&format!("{path}[{i}]"), a, b)?;
+            }
+            Ok(())
+        }
+        (toml::Value::Table(g), toml::Value::Table(k)) => {
+            for (key, a) in g {
+                if let Some(b) = k.get(key) {
+                    let sub = if path.is_empty() {
+                        key.clone()
+                    } else {
+                        format!("{path}.{key}")
+                    };
+                    check_lengths(&sub, a, b)?;
+                }
+            }
+            Ok(())
+        }
+        _ => Ok(()),
+    }
+}
+
 /// `a / b` when it is (within [`RATIO_TOLERANCE`]) a positive whole number.
 pub(super) fn whole_ratio(a: f64, b: f64) -> Option<usize> {
     if !(a.is_finite() && b.is_finite() && a > 0.0 && b > 0.0) {
@@ -90,6 +182,15 @@ impl Scenario {
             ));
         }
         positive("duration", self.duration)?;
+        if self.duration > MAX_DURATION {
+            return Err(invalid(
+                "duration",
+                format!(
+                    "at most {MAX_DURATION} s (one day of simulated flight), got {} s",
+                    self.duration
+                ),
+            ));
+        }
 
         self.vehicle
             .validate()
@@ -129,6 +230,17 @@ impl Scenario {
                 ),
             ));
         }
+        let steps = self.duration / r.plant_step;
+        if steps > MAX_PLANT_STEPS {
+            return Err(invalid(
+                "duration",
+                format!(
+                    "{} s at rates.plant_step = {} s is {steps:.3e} plant steps; at most \
+                     {MAX_PLANT_STEPS:.0e} (about an hour of wall time)",
+                    self.duration, r.plant_step
+                ),
+            ));
+        }
         if whole_ratio(self.duration, r.plant_step).is_none() {
             return Err(invalid(
                 "duration",
@@ -145,6 +257,16 @@ impl Scenario {
         non_negative("reference.start_time", rf.start_time)?;
         positive("reference.duration", rf.duration)?;
         finite("reference.yaw_deg", rf.yaw_deg)?;
+        if rf.yaw_deg.abs() > MAX_YAW_DEG {
+            return Err(invalid(
+                "reference.yaw_deg",
+                format!(
+                    "must be within ±{MAX_YAW_DEG}° (give the heading modulo one turn: the \
+                     cascade compares yaw unwrapped), got {}°",
+                    rf.yaw_deg
+                ),
+            ));
+        }
         if rf.control_points.len() < 2 || rf.control_points.len() > MAX_CONTROL_POINTS {
             return Err(invalid(
                 "reference.control_points",
@@ -183,6 +305,27 @@ impl Scenario {
         non_negative("sensor_noise.attitude_std_deg", n.attitude_std_deg)?;
         non_negative("sensor_noise.rate_std_deg", n.rate_std_deg)?;
         non_negative("sensor_noise.latency", n.latency)?;
+        let latency_ticks = (n.latency * r.inner_rate).round();
+        if latency_ticks > MAX_LATENCY_TICKS {
+            return Err(invalid(
+                "sensor_noise.latency",
+                format!(
+                    "{} s at rates.inner_rate = {} Hz is {latency_ticks:e} inner ticks of \
+                     measurements held back; at most {MAX_LATENCY_TICKS:e}",
+                    n.latency, r.inner_rate
+                ),
+            ));
+        }
+        if n.latency > MAX_LATENCY || n.latency >= self.duration {
+            return Err(invalid(
+                "sensor_noise.latency",
+                format!(
+                    "must be at most {MAX_LATENCY} s and shorter than duration = {} s (the \
+                     controller would fly on the first measurement alone), got {} s",
+                    self.duration, n.latency
+                ),
+            ));
+        }
 
         non_negative("metrics.start", self.metrics.start)?;
         let (start, end) = self.metric_window();
@@ -195,6 +338,40 @@ impl Scenario {
                     self.duration
                 ),
             ));
+        }
+        self.validate_magnitudes()
+    }
+
+    /// Every number finite and within [`MAX_MAGNITUDE`], the gains within [`MAX_GAIN`].
+    fn validate_magnitudes(&self) -> Result<(), ScenarioError> {
+        let value = toml::Value::try_from(self)
+            .map_err(|e| invalid("scenario", format!("cannot be represented: {e}")))?;
+        let mut all = Vec::new();
+        floats("", &value, &mut all);
+        for (path, x) in all {
+            if !x.is_finite() {
+                return Err(invalid(path, format!("must be finite, got {x}")));
+            }
+            if x.abs() > MAX_MAGNITUDE {
+                return Err(invalid(
+                    path,
+                    format!("magnitude at most {MAX_MAGNITUDE:e}, got {x:e}"),
+                ));
+            }
+            let is_gain = GAIN_FIELDS.iter().any(|g| {
+                path.strip_prefix(g)
+                    .is_some_and(|rest| rest.starts_with('['))
+            });
+            if is_gain && x.abs() > MAX_GAIN {
+                return Err(invalid(
+                    path,
+                    format!(
+                        "a gain of at most {MAX_GAIN:e} (larger ones command torques and \
+                         accelerations no vehicle produces and overflow the cascade's \
+                         arithmetic), got {x:e}"
+                    ),
+                ));
+            }
         }
         Ok(())
     }

@@ -287,7 +287,8 @@ pub struct Outcome {
 /// Flies `scenario` with `controller`; a run that cannot start is an error, a run that
 /// diverges is an outcome with `in_control == false`.
 pub fn fly(scenario: &Scenario, controller: ControllerKind) -> Result<Outcome, SimError> {
-    let result = run::run(scenario, controller)?;
+    // Nothing logged is kept: the outcome is the metrics and the summary.
+    let result = run::run_streaming(scenario, controller, &mut |_| Ok(()), 0)?;
     let (m, s) = (&result.metrics, &result.summary);
     Ok(Outcome {
         controller,
