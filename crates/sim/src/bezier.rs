@@ -152,6 +152,18 @@ impl BezierTrajectory {
             *slot = self.sample(t0 + (k + 1) as f64 * dt);
         }
     }
+
+    /// `sample(t).position` alone (the same arithmetic, without the derivatives).
+    pub fn position(&self, t: f64) -> [f64; 3] {
+        let u = if t <= self.start_time {
+            0.0
+        } else if t >= self.end_time() {
+            1.0
+        } else {
+            (t - self.start_time) / self.duration
+        };
+        std::array::from_fn(|axis| de_casteljau(&self.points[axis][..self.count], u))
+    }
 }
 
 /// Value at `u` of the Bezier polynomial with coefficients `coeffs` (at most

@@ -44,6 +44,11 @@ pub trait ReferenceSource {
     /// The reference at time `t`, s.
     fn sample(&self, t: f64) -> ReferenceSample;
 
+    /// `sample(t).position` (sources may compute it faster alone).
+    fn position(&self, t: f64) -> [f64; 3] {
+        self.sample(t).position
+    }
+
     /// `out[k] = sample(t0 + (k + 1) dt)`: the preview of an outer tick at `t0`.
     fn preview_into(&self, t0: f64, dt: f64, out: &mut [ReferenceSample]) {
         for (k, slot) in out.iter_mut().enumerate() {
@@ -61,6 +66,10 @@ pub trait ReferenceSource {
 impl ReferenceSource for BezierTrajectory {
     fn sample(&self, t: f64) -> ReferenceSample {
         BezierTrajectory::sample(self, t)
+    }
+
+    fn position(&self, t: f64) -> [f64; 3] {
+        BezierTrajectory::position(self, t)
     }
 
     fn preview_into(&self, t0: f64, dt: f64, out: &mut [ReferenceSample]) {

@@ -4,7 +4,7 @@
 use std::io::BufWriter;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use clap::{Parser, ValueEnum};
 use kestrel_sim::console;
@@ -141,10 +141,22 @@ fn try_main() -> Result<(), String> {
         let file = std::fs::File::create(out.path(&csv))
             .map_err(|e| format!("cannot write {csv}: {e}"))?;
         let mut log = CsvLog::new(BufWriter::new(file)).map_err(|e| format!("{csv}: {e}"))?;
+        // Wall time of the simulation alone: the time spent writing the log is taken out.
+        let mut logging = Duration::ZERO;
         let started = Instant::now();
-        let result = run_streaming(&scenario, kind, &mut |s| log.row(s), FIGURE_SAMPLES)
-            .map_err(|e| format!("{kind}: {e}"))?;
-        let wall = started.elapsed().as_secs_f64();
+        let result = run_streaming(
+            &scenario,
+            kind,
+            &mut |s| {
+                let at = Instant::now();
+                let written = log.row(s);
+                logging += at.elapsed();
+                written
+            },
+            FIGURE_SAMPLES,
+        )
+        .map_err(|e| format!("{kind}: {e}"))?;
+        let wall = started.elapsed().saturating_sub(logging).as_secs_f64();
         log.finish().map_err(|e| format!("{csv}: {e}"))?;
         let m = &result.metrics;
         console::line(&format!(

@@ -380,9 +380,18 @@ where
 
         // Every plant step: the verdict does not depend on the logging period.
         let state = &record.state;
-        let reference = engine.reference().sample(t);
+        let logged = k % per_log == 0;
+        let reference = if logged {
+            Some(engine.reference().sample(t))
+        } else {
+            None
+        };
+        let reference_position = match &reference {
+            Some(r) => r.position,
+            None => engine.reference().position(t),
+        };
         let position = [state.position.x, state.position.y, state.position.z];
-        let error = position_error(&position, &reference.position);
+        let error = position_error(&position, &reference_position);
         let tilt = tilt_deg(&state.attitude);
         metrics.push_step_error(t, error);
         summary.final_position_error = error;
@@ -410,7 +419,7 @@ where
             }
         }
 
-        if k % per_log == 0 {
+        if let Some(reference) = reference {
             let sample = Sample {
                 time: t,
                 position: state.position.into(),
