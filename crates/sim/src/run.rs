@@ -335,7 +335,7 @@ where
         surface_sign_changes_rate: 0.0,
     };
     // Why control was lost, first time only.
-    let mut loss: Option<String> = None;
+    let mut loss: Option<Loss> = None;
     // Switching-activity accumulators (roll and pitch), over the inner ticks.
     let (mut torque_variation, mut sign_changes) = (0.0_f64, 0u64);
     let mut previous: Option<ControlOutput> = None;
@@ -404,13 +404,11 @@ where
         }
         if loss.is_none() {
             loss = if !(error.is_finite() && tilt.is_finite()) {
-                Some("the state is no longer finite".into())
+                Some(Loss::NonFinite)
             } else if error >= LOSS_OF_CONTROL_POSITION_ERROR {
-                Some(format!(
-                    "position error {error:.3} m ≥ {LOSS_OF_CONTROL_POSITION_ERROR} m"
-                ))
+                Some(Loss::Position)
             } else if tilt >= LOSS_OF_CONTROL_TILT_DEG {
-                Some(format!("tilt {tilt:.1}° ≥ {LOSS_OF_CONTROL_TILT_DEG}°"))
+                Some(Loss::Tilt)
             } else {
                 None
             };
@@ -456,7 +454,7 @@ where
         && loss.is_none()
         && summary.max_position_error < LOSS_OF_CONTROL_POSITION_ERROR
         && summary.max_tilt_deg < LOSS_OF_CONTROL_TILT_DEG;
-    summary.verdict = verdict(&summary, loss.as_deref());
+    summary.verdict = verdict(&summary, loss);
 
     Ok(RunResult {
         controller,
@@ -467,11 +465,30 @@ where
     })
 }
 
+/// What crossed a loss-of-control threshold first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Loss {
+    Position,
+    Tilt,
+    NonFinite,
+}
+
 /// The one-line verdict of a run.
-fn verdict(summary: &RunSummary, loss: Option<&str>) -> String {
+fn verdict(summary: &RunSummary, loss: Option<Loss>) -> String {
     let mut text = match (summary.in_control, summary.lost_control_at, loss) {
         (true, _, _) => "in control".to_owned(),
-        (false, Some(at), Some(why)) => format!("lost control at {at:.3} s ({why})"),
+        (false, Some(at), Some(Loss::Position)) => format!(
+            "lost control at {at:.3} s: position error ≥ {LOSS_OF_CONTROL_POSITION_ERROR} m \
+             (largest {:.3} m)",
+            summary.max_position_error
+        ),
+        (false, Some(at), Some(Loss::Tilt)) => format!(
+            "lost control at {at:.3} s: tilt ≥ {LOSS_OF_CONTROL_TILT_DEG}° (largest {:.1}°)",
+            summary.max_tilt_deg
+        ),
+        (false, Some(at), Some(Loss::NonFinite)) => {
+            format!("lost control at {at:.3} s: the state is no longer finite")
+        }
         _ => "not in control".to_owned(),
     };
     if let Some(failure) = &summary.failure {
@@ -481,7 +498,7 @@ fn verdict(summary: &RunSummary, loss: Option<&str>) -> String {
         ));
     } else if !summary.in_control {
         text.push_str(&format!(
-            "; ran to {:.3} s, {:.3} m from the reference at the end",
+            "; ran to the end ({:.3} s), {:.3} m from the reference there",
             summary.end_time, summary.final_position_error
         ));
     }
@@ -550,6 +567,72 @@ pub(crate) mod tests {
         let r = run(&s, ControllerKind::Asmc).unwrap();
         assert_eq!(r.summary.fault_ticks, 0);
         assert!(r.samples.iter().all(|x| x.control.fault == "none"));
+    }
+
+    #[test]
+    fn streaming_keeps_a_bounded_even_subset_and_the_same_results() {
+        let mut s = quick_scenario();
+        s.duration = 2.0;
+        s.reference.start_time = 0.5;
+        s.reference.duration = 1.0;
+        let full = run(&s, ControllerKind::Asmc).unwrap();
+        let mut rows = Vec::new();
+        let streamed = run_streaming(
+            &s,
+            ControllerKind::Asmc,
+            &mut |x: &Sample| {
+                rows.push(x.time);
+                Ok(())
+            },
+            64,
+        )
+        .unwrap();
+        assert_eq!(rows.len(), 201);
+        assert_eq!(full.samples.len(), 201);
+        assert_eq!(streamed.metrics, full.metrics);
+        assert_eq!(streamed.summary, full.summary);
+        // 201 samples into 64 slots: every 4th, from the first.
+        assert_eq!(streamed.samples.len(), 51);
+        for (i, x) in streamed.samples.iter().enumerate() {
+            assert_eq!(*x, full.samples[4 * i]);
+        }
+        // A failing sink stops the run with an error.
+        let err = run_streaming(
+            &s,
+            ControllerKind::Asmc,
+            &mut |_: &Sample| Err(std::io::Error::other("disk full")),
+            0,
+        )
+        .unwrap_err();
+        assert!(
+            matches!(err, SimError::Output(ref m) if m.contains("disk full")),
+            "{err}"
+        );
+    }
+
+    /// 1.5 × Table II on the paper scenario: control is lost (1.33 m) between logged
+    /// samples 5 s apart; the verdict and the maxima see every plant step.
+    #[test]
+    fn a_coarse_log_period_does_not_hide_a_loss_of_control() {
+        let mut s = Scenario::paper().unwrap();
+        for d in &mut s.disturbances {
+            d.amplitude *= 1.5;
+        }
+        s.rates.log_period = 5.0;
+        let r = run(&s, ControllerKind::Smc).unwrap();
+        assert_eq!(r.samples.len(), 16);
+        assert!(r.metrics.position_max < 0.01, "{:?}", r.metrics);
+        assert!(r.summary.completed);
+        assert!(!r.summary.in_control, "{:?}", r.summary);
+        assert!(r.summary.max_position_error > 1.3, "{:?}", r.summary);
+        assert!(r.metrics.position_max_all_steps > 1.3, "{:?}", r.metrics);
+        let at = r.summary.lost_control_at.unwrap();
+        assert!((25.0..45.0).contains(&at), "{at}");
+        assert!(
+            r.summary.verdict.starts_with("lost control at"),
+            "{}",
+            r.summary.verdict
+        );
     }
 
     #[test]

@@ -305,6 +305,16 @@ impl Scenario {
         non_negative("sensor_noise.attitude_std_deg", n.attitude_std_deg)?;
         non_negative("sensor_noise.rate_std_deg", n.rate_std_deg)?;
         non_negative("sensor_noise.latency", n.latency)?;
+        if n.latency > MAX_LATENCY || n.latency >= self.duration {
+            return Err(invalid(
+                "sensor_noise.latency",
+                format!(
+                    "must be at most {MAX_LATENCY} s and shorter than duration = {} s (the \
+                     controller would fly on the first measurement alone), got {} s",
+                    self.duration, n.latency
+                ),
+            ));
+        }
         let latency_ticks = (n.latency * r.inner_rate).round();
         if latency_ticks > MAX_LATENCY_TICKS {
             return Err(invalid(
@@ -313,16 +323,6 @@ impl Scenario {
                     "{} s at rates.inner_rate = {} Hz is {latency_ticks:e} inner ticks of \
                      measurements held back; at most {MAX_LATENCY_TICKS:e}",
                     n.latency, r.inner_rate
-                ),
-            ));
-        }
-        if n.latency > MAX_LATENCY || n.latency >= self.duration {
-            return Err(invalid(
-                "sensor_noise.latency",
-                format!(
-                    "must be at most {MAX_LATENCY} s and shorter than duration = {} s (the \
-                     controller would fly on the first measurement alone), got {} s",
-                    self.duration, n.latency
                 ),
             ));
         }
