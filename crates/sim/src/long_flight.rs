@@ -172,14 +172,50 @@ impl ReferenceSource for PingPong {
     }
 }
 
-/// Flies `scenario` (noise forced on) with MPC–ASMC under `law` for `duration` seconds,
-/// recording a [`GainSample`] every `sample_period` seconds.
+/// Checks a long flight's duration: positive, finite and at most
+/// [`MAX_DURATION`](crate::scenario::MAX_DURATION).
+///
+/// # Errors
+/// The reason, as text.
+pub fn check_duration(duration: f64) -> Result<(), String> {
+    let max = crate::scenario::MAX_DURATION;
+    if duration.is_finite() && duration > 0.0 && duration <= max {
+        Ok(())
+    } else {
+        Err(format!(
+            "must be a number of seconds in (0, {max}] (one day of simulated flight), got \
+             {duration}"
+        ))
+    }
+}
+
+/// Flies `scenario` (noise forced on; its rotor model, latency and everything else as
+/// given) with MPC–ASMC under `law` for `duration` seconds, recording a [`GainSample`]
+/// every `sample_period` seconds.
+///
+/// # Errors
+/// An invalid scenario, duration (see [`check_duration`]) or sample period, or a flight
+/// that cannot start.
 pub fn fly(
     scenario: &Scenario,
     law: Law,
     duration: f64,
     sample_period: f64,
 ) -> Result<LongFlight, SimError> {
+    check_duration(duration).map_err(|reason| {
+        SimError::Scenario(crate::scenario::ScenarioError::Invalid {
+            field: "long flight duration".into(),
+            reason,
+        })
+    })?;
+    if !(sample_period.is_finite() && sample_period > 0.0) {
+        return Err(SimError::Scenario(
+            crate::scenario::ScenarioError::Invalid {
+                field: "long flight sample period".into(),
+                reason: format!("must be a number of seconds > 0, got {sample_period}"),
+            },
+        ));
+    }
     let mut scenario = law.apply(scenario);
     scenario.sensor_noise.enabled = true;
     scenario.validate()?;
@@ -228,7 +264,7 @@ fn fly_on_thread(
         max_position_error: 0.0,
         max_tilt_deg: 0.0,
         last_period_rmse: 0.0,
-        samples: Vec::with_capacity(steps / per_sample + 1),
+        samples: Vec::new(),
     };
     let (mut last_sq, mut last_n) = (0.0, 0usize);
     let last_period_start = duration - 2.0 * scenario.duration;

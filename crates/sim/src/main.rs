@@ -89,7 +89,7 @@ fn main() -> ExitCode {
 }
 
 /// Logged samples each run keeps in memory for the figures (the CSV gets all of them).
-const FIGURE_SAMPLES: usize = 1 << 15;
+const FIGURE_SAMPLES: usize = 1 << 13;
 
 fn try_main() -> Result<(), String> {
     let cli = Cli::parse();

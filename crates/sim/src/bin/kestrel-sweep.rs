@@ -1,17 +1,20 @@
 //! `kestrel-sweep`: Monte Carlo robustness sweeps and long flights of the Kestrel cascade.
 //! `cargo xtask sweep ARGS` forwards here (release build).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use clap::Parser;
-use indicatif::{ProgressBar, ProgressStyle};
+use kestrel_sim::console::{self, Progress};
 use kestrel_sim::long_flight::{self, Law, LongFlight};
+use kestrel_sim::outdir::OutputDir;
 use kestrel_sim::robustness_plots;
 use kestrel_sim::run::ControllerKind;
 use kestrel_sim::scenario::Scenario;
-use kestrel_sim::sweep::{self, DrawRanges, INNER_RATES, SweepSettings, slot};
+use kestrel_sim::sweep::{
+    self, DrawRanges, PARTIAL_FORMAT, Shard, SweepPartial, SweepSettings, slot,
+};
 
 /// Robustness campaign of the cascade on the QDrone2 model.
 ///
@@ -47,9 +50,17 @@ struct Cli {
     /// Step of the scale grid.
     #[arg(long, default_value_t = 0.25)]
     grid_step: f64,
-    /// Upper end of the survivable-scale bisection.
+    /// Upper end of the survivable-scale bisection (× Table II).
     #[arg(long, default_value_t = 12.0)]
     bisection_max: f64,
+    /// Steps of the bisection: the limit is known to BISECTION_MAX / 2^(STEPS − 1).
+    #[arg(long, default_value_t = 10)]
+    bisection_steps: usize,
+    /// Fly only shard K of N of the sweep (1 ≤ K ≤ N) and write its partial result,
+    /// `shard-K-of-N.json`, into the output folder (default out/sweep-shards); combine
+    /// the N partials with `kestrel-sweep merge` (`cargo xtask sweep merge`).
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
     /// Largest measurement latency of the draws, whole ms.
     #[arg(long, default_value_t = 30)]
     max_latency_ms: u32,
@@ -83,33 +94,65 @@ struct Cli {
 }
 
 fn main() -> ExitCode {
-    match try_main() {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e}");
+    // A panic is a bug, but it still ends with the error exit code and a message.
+    std::panic::set_hook(Box::new(|info| {
+        console::note(&format!("error: internal: {info}"));
+    }));
+    match std::panic::catch_unwind(try_main) {
+        Ok(Ok(())) => ExitCode::SUCCESS,
+        Ok(Err(e)) => {
+            console::note(&format!("error: {e}"));
             ExitCode::FAILURE
         }
+        Err(_) => ExitCode::FAILURE,
     }
 }
 
-fn write(path: &Path, text: &str) -> Result<(), String> {
-    std::fs::write(path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))
+/// `kestrel-sweep merge`: partial results of the shards of one sweep into its outputs.
+#[derive(Debug, Parser)]
+#[command(name = "kestrel-sweep merge", version)]
+struct MergeCli {
+    /// The partial results (`shard-K-of-N.json`) of every shard, in any order.
+    #[arg(required = true, value_name = "PARTIAL")]
+    partials: Vec<PathBuf>,
+    /// Output folder. Default: out/sweep.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Skip the figures.
+    #[arg(long)]
+    no_plots: bool,
 }
 
-fn progress_bar(total: u64, what: &str) -> ProgressBar {
-    let bar = ProgressBar::new(total);
-    let style = ProgressStyle::with_template(
-        "{msg} [{bar:40}] {pos}/{len} flights, {elapsed_precise} elapsed, about {eta} left",
+/// Whether `name` is a file the Monte Carlo sweep writes into its folder.
+fn is_sweep_output(name: &str) -> bool {
+    matches!(
+        name,
+        "runs.csv"
+            | "grid.csv"
+            | "sweep.json"
+            | "summary.md"
+            | "rmse_vs_scale.png"
+            | "success_vs_scale.png"
     )
-    .map(|s| s.progress_chars("=> "))
-    .unwrap_or_else(|_| ProgressStyle::default_bar());
-    bar.set_style(style);
-    bar.set_message(what.to_string());
-    bar.enable_steady_tick(Duration::from_millis(500));
-    bar
+}
+
+/// Whether `name` is a file the long flight writes into its folder.
+fn is_long_flight_output(name: &str) -> bool {
+    matches!(
+        name,
+        "long_flight.csv" | "long_flight.md" | "long_flight_gains.png"
+    )
 }
 
 fn try_main() -> Result<(), String> {
+    let args: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    if args.get(1).is_some_and(|a| a == "merge") {
+        let cli = MergeCli::parse_from(
+            std::iter::once(std::ffi::OsString::from("kestrel-sweep merge"))
+                .chain(args.into_iter().skip(2)),
+        );
+        return merge_main(&cli);
+    }
     let cli = Cli::parse();
     let base = match &cli.scenario {
         Some(path) => Scenario::load(path),
@@ -117,6 +160,9 @@ fn try_main() -> Result<(), String> {
     }
     .map_err(|e| e.to_string())?;
     if let Some(n) = cli.threads {
+        if n == 0 {
+            return Err("--threads: at least 1".into());
+        }
         rayon::ThreadPoolBuilder::new()
             .num_threads(n)
             .build_global()
@@ -129,160 +175,232 @@ fn try_main() -> Result<(), String> {
     }
 }
 
-fn monte_carlo(cli: &Cli, base: &Scenario) -> Result<(), String> {
-    if !(cli.max_scale.is_finite() && cli.max_scale > 0.0) {
-        return Err("--max-scale must be positive".into());
-    }
-    if !(cli.grid_step.is_finite() && cli.grid_step > 0.0) {
-        return Err("--grid-step must be positive".into());
-    }
-    let ranges = draw_ranges(cli)?;
+/// Progress lines of a batch without a terminal: every 10 s.
+const PROGRESS_EVERY: Duration = Duration::from_secs(10);
+
+fn settings_of(cli: &Cli) -> Result<SweepSettings, String> {
     let settings = SweepSettings {
         runs: cli.runs,
         seed: cli.seed,
         max_scale: cli.max_scale,
         grid_step: cli.grid_step,
         bisection_max: cli.bisection_max,
-        ranges,
-        ..SweepSettings::default()
+        bisection_steps: cli.bisection_steps,
+        ranges: draw_ranges(cli)?,
     };
-    let out = cli
+    settings.validate().map_err(|e| e.to_string())?;
+    Ok(settings)
+}
+
+fn monte_carlo(cli: &Cli, base: &Scenario) -> Result<(), String> {
+    let settings = settings_of(cli)?;
+    let scenario_arg = cli.scenario.as_ref().map(|p| p.display().to_string());
+    if let Some(shard) = &cli.shard {
+        let shard = Shard::parse(shard).map_err(|e| format!("--shard: {e}"))?;
+        return one_shard(cli, base, &settings, shard, scenario_arg);
+    }
+    let out_path = cli
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("out/sweep"));
-    std::fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let out = OutputDir::prepare(&out_path, is_sweep_output).map_err(|e| e.to_string())?;
     let started = Instant::now();
-    let bar = progress_bar(0, "sweep");
-    let result = sweep::sweep(base, &settings, &|done, total| {
-        if bar.length() != Some(total) {
-            bar.set_length(total);
-        }
-        bar.set_position(done);
+    let progress = Progress::new("sweep", PROGRESS_EVERY);
+    let partial = sweep::sweep_shard(base, &settings, Shard::WHOLE, scenario_arg, &|d, t| {
+        progress.update(d, t)
     })
     .map_err(|e| e.to_string())?;
-    bar.finish_and_clear();
+    progress.finish();
     let wall = started.elapsed().as_secs_f64();
+    let (base, settings, result) = sweep::merge(&[partial]).map_err(|e| e.to_string())?;
+    let scenario_arg = cli.scenario.as_ref().map(|p| p.display().to_string());
+    write_sweep(
+        out,
+        cli.no_plots,
+        &base,
+        scenario_arg.as_deref(),
+        &settings,
+        &result,
+    )?;
+    console::line(&format!(
+        "{} flights in {wall:.1} s wall time on {} worker threads",
+        sweep::flight_count(&result, &settings),
+        rayon::current_num_threads()
+    ));
+    Ok(())
+}
 
-    write(&out.join("runs.csv"), &sweep::runs_csv(&result))?;
-    write(&out.join("grid.csv"), &grid_csv(&result))?;
-    let json = serde_json::to_string_pretty(&result).map_err(|e| e.to_string())?;
-    write(&out.join("sweep.json"), &json)?;
-    let mut md = format!(
-        "# Robustness sweep\n\nBase scenario `{}`; {} draws, seed {}; {} flights in {:.1} s \
-         wall time on {} worker threads.\n\nCommand: `cargo xtask sweep{} --runs {} --seed {} \
-         --max-scale {} --grid-step {} --bisection-max {}{}`\n\n",
-        base.name,
-        settings.runs,
-        settings.seed,
-        2 * (result.runs.len() + result.grid.len() + result.single_factors.len())
-            + 4 * settings.bisection_steps,
-        wall,
-        rayon::current_num_threads(),
-        scenario_arg(cli),
-        settings.runs,
-        settings.seed,
-        settings.max_scale,
-        settings.grid_step,
-        settings.bisection_max,
-        ranges_args(&settings.ranges)
-    );
-    md.push_str(&sweep::summary_markdown(&result, &settings));
-    write(&out.join("summary.md"), &md)?;
-    if !cli.no_plots {
-        robustness_plots::rmse_vs_scale(
-            &out.join("rmse_vs_scale.png"),
-            &result,
-            settings.max_scale,
-        )
-        .map_err(|e| format!("rmse_vs_scale.png: {e}"))?;
+/// `--shard K/N`: flies the shard and writes its partial result, atomically, as
+/// `shard-K-of-N.json` in the output folder (which many shards may share).
+fn one_shard(
+    cli: &Cli,
+    base: &Scenario,
+    settings: &SweepSettings,
+    shard: Shard,
+    scenario_arg: Option<String>,
+) -> Result<(), String> {
+    let dir = cli
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out/sweep-shards"));
+    let name = format!("shard-{}-of-{}.json", shard.index, shard.count);
+    let path = dir.join(&name);
+    // Checked before the flights: a folder that can be written.
+    if dir.exists() && !dir.is_dir() {
+        return Err(format!(
+            "output folder `{}`: exists and is not a folder",
+            dir.display()
+        ));
+    }
+    std::fs::create_dir_all(&dir)
+        .map_err(|e| format!("output folder `{}`: cannot be created: {e}", dir.display()))?;
+    let temp = dir.join(format!(".{name}.partial-{}", std::process::id()));
+    std::fs::write(&temp, b"")
+        .map_err(|e| format!("output folder `{}`: cannot be written: {e}", dir.display()))?;
+    let started = Instant::now();
+    let progress = Progress::new(&format!("shard {shard}"), PROGRESS_EVERY);
+    let flown = sweep::sweep_shard(base, settings, shard, scenario_arg, &|d, t| {
+        progress.update(d, t)
+    });
+    progress.finish();
+    let partial = match flown {
+        Ok(p) => p,
+        Err(e) => {
+            let _ = std::fs::remove_file(&temp);
+            return Err(e.to_string());
+        }
+    };
+    let json = serde_json::to_string(&partial).map_err(|e| e.to_string())?;
+    let written = std::fs::write(&temp, json + "\n").and_then(|()| std::fs::rename(&temp, &path));
+    if let Err(e) = written {
+        let _ = std::fs::remove_file(&temp);
+        return Err(format!("cannot write {}: {e}", path.display()));
+    }
+    console::line(&format!(
+        "shard {shard}: {} jobs and {} bisections in {:.1} s; partial result in {}",
+        partial.outcomes.len(),
+        partial.limits.len(),
+        started.elapsed().as_secs_f64(),
+        path.display()
+    ));
+    Ok(())
+}
+
+fn merge_main(cli: &MergeCli) -> Result<(), String> {
+    let out_path = cli
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out/sweep"));
+    let out = OutputDir::prepare(&out_path, is_sweep_output).map_err(|e| e.to_string())?;
+    let mut partials = Vec::new();
+    for path in &cli.partials {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let partial: SweepPartial = serde_json::from_str(&text).map_err(|e| {
+            format!(
+                "{}: not a partial sweep result ({PARTIAL_FORMAT}): {e}",
+                path.display()
+            )
+        })?;
+        partials.push(partial);
+    }
+    let scenario_arg = partials.first().and_then(|p| p.scenario_arg.clone());
+    let (base, settings, result) = sweep::merge(&partials).map_err(|e| e.to_string())?;
+    write_sweep(
+        out,
+        cli.no_plots,
+        &base,
+        scenario_arg.as_deref(),
+        &settings,
+        &result,
+    )
+}
+
+/// The sweep's files (runs.csv, grid.csv, sweep.json, summary.md and the figures) into
+/// `out`, which then holds them and nothing else; the verdict lines on stdout.
+fn write_sweep(
+    out: OutputDir,
+    no_plots: bool,
+    base: &Scenario,
+    scenario_arg: Option<&str>,
+    settings: &SweepSettings,
+    result: &sweep::SweepResult,
+) -> Result<(), String> {
+    let fail = |e: std::io::Error| format!("writing {}: {e}", out.target().display());
+    out.write("runs.csv", sweep::runs_csv(result))
+        .map_err(fail)?;
+    out.write("grid.csv", sweep::grid_csv(result))
+        .map_err(fail)?;
+    let json = serde_json::to_string_pretty(result).map_err(|e| e.to_string())?;
+    out.write("sweep.json", json).map_err(fail)?;
+    if !no_plots {
+        robustness_plots::rmse_vs_scale(&out.path("rmse_vs_scale.png"), result, settings.max_scale)
+            .map_err(|e| format!("rmse_vs_scale.png: {e}"))?;
         robustness_plots::success_vs_scale(
-            &out.join("success_vs_scale.png"),
-            &result,
+            &out.path("success_vs_scale.png"),
+            result,
             settings.max_scale,
         )
         .map_err(|e| format!("success_vs_scale.png: {e}"))?;
     }
+    out.write(
+        "summary.md",
+        sweep::summary_file(base, scenario_arg, settings, result),
+    )
+    .map_err(fail)?;
+    let target = out.target().to_path_buf();
+    let committed = out
+        .commit()
+        .map_err(|e| format!("cannot put the sweep into {}: {e}", target.display()))?;
     for c in ControllerKind::BOTH {
         let ok = result
             .runs
             .iter()
             .filter(|r| r.outcomes[slot(c)].in_control)
             .count();
-        println!(
+        console::line(&format!(
             "{:<9} in control in {ok}/{} draws; first failure at scale {}",
             c.label(),
             result.runs.len(),
-            sweep::first_failure_scale(&result, c)
+            sweep::first_failure_scale(result, c)
                 .map_or_else(|| "none".to_string(), |s| format!("{s:.3}"))
-        );
+        ));
     }
     for l in &result.limits {
-        println!(
-            "{:<9} rotor model {:<3}: in control up to scale {:.3}, lost at {}",
+        console::line(&format!(
+            "{:<9} rotor model {:<3}: in control up to scale {:.3}, lost at {} (bisection \
+             resolution {:.3})",
             l.controller.label(),
             if l.actuator { "on" } else { "off" },
             l.survives,
             l.fails
-                .map_or_else(|| "-".to_string(), |f| format!("{f:.3}"))
-        );
+                .map_or_else(|| "-".to_string(), |f| format!("{f:.3}")),
+            settings.bisection_resolution()
+        ));
     }
-    println!(
-        "{} flights in {wall:.1} s; outputs in {}",
-        2 * (result.runs.len() + result.grid.len() + result.single_factors.len())
-            + 4 * settings.bisection_steps,
-        out.display()
-    );
+    if !committed.cleared.is_empty() {
+        console::line(&format!(
+            "removed from the earlier sweep in {}: {}",
+            target.display(),
+            committed.cleared.join(", ")
+        ));
+    }
+    console::line(&format!("outputs in {}", target.display()));
     Ok(())
 }
 
-fn grid_csv(result: &sweep::SweepResult) -> String {
-    use std::fmt::Write as _;
-    let mut out = String::from("scale,actuator");
-    for c in ControllerKind::BOTH {
-        let id = c.id();
-        let _ = write!(
-            out,
-            ",{id}_in_control,{id}_position_rmse_m,{id}_position_mae_m,{id}_position_max_m,\
-             {id}_roll_pitch_rmse_deg,{id}_max_tilt_deg,{id}_saturated_steps"
-        );
-    }
-    out.push('\n');
-    for g in &result.grid {
-        let _ = write!(out, "{:.4},{}", g.scale, g.actuator);
-        for o in &g.outcomes {
-            let _ = write!(
-                out,
-                ",{},{:.6},{:.6},{:.6},{:.6},{:.3},{}",
-                o.in_control,
-                o.position_rmse,
-                o.position_mae,
-                o.position_max,
-                o.roll_pitch_rmse_deg,
-                o.max_tilt_deg,
-                o.saturated_steps
-            );
-        }
-        out.push('\n');
-    }
-    out
-}
-
 fn long_flights(cli: &Cli, base: &Scenario) -> Result<(), String> {
-    if !(cli.duration.is_finite() && cli.duration > 0.0) {
-        return Err("--duration must be positive".into());
-    }
-    let out = cli
+    long_flight::check_duration(cli.duration).map_err(|e| format!("--duration: {e}"))?;
+    let out_path = cli
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("out/long-flight"));
-    std::fs::create_dir_all(&out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let out = OutputDir::prepare(&out_path, is_long_flight_output).map_err(|e| e.to_string())?;
     let started = Instant::now();
-    let bar = ProgressBar::new_spinner();
-    bar.set_message(format!(
+    console::note(&format!(
         "flying {:.0} s with the plain and the safeguarded law",
         cli.duration
     ));
-    bar.enable_steady_tick(Duration::from_millis(500));
     let flights: Vec<Result<LongFlight, String>> = {
         use rayon::prelude::*;
         Law::BOTH
@@ -290,17 +408,16 @@ fn long_flights(cli: &Cli, base: &Scenario) -> Result<(), String> {
             .map(|law| long_flight::fly(base, *law, cli.duration, 1.0).map_err(|e| e.to_string()))
             .collect()
     };
-    bar.finish_and_clear();
     let flights = flights.into_iter().collect::<Result<Vec<_>, _>>()?;
     let wall = started.elapsed().as_secs_f64();
-    write(
-        &out.join("long_flight.csv"),
-        &long_flight::samples_csv(&flights),
-    )?;
+    let fail = |e: std::io::Error| format!("writing {}: {e}", out_path.display());
+    out.write("long_flight.csv", long_flight::samples_csv(&flights))
+        .map_err(fail)?;
     let mut md = format!(
         "# Long flight\n\nBase scenario `{}` flown forward and back (period {:.0} s) for {:.0} s \
-         with sensor noise (σ = {} m, {} m/s, {}°, {}°/s) and the disturbance pulses on \
-         every forward leg; MPC–ASMC, 1 sample per second. {wall:.1} s wall time.\n\n\
+         with sensor noise (σ = {} m, {} m/s, {}°, {}°/s), measurement latency {} s, the \
+         rotor model {}, and the disturbance pulses on every forward leg; MPC–ASMC, 1 \
+         sample per second. The maxima are over every plant step.\n\n\
          Command: `cargo xtask sweep{} --long-flight --duration {}`\n\n\
          | law | completed | in control | max position error [m] | RMSE last period [m] | max tilt [°] | â₀ at end (roll, pitch, yaw) [rad/s²] | â₀ growth, 2nd half (roll, pitch, yaw) [rad/s² per h] | K_eff max (roll, pitch) [rad/s²] |\n\
          |---|---|---|---|---|---|---|---|---|\n",
@@ -311,6 +428,17 @@ fn long_flights(cli: &Cli, base: &Scenario) -> Result<(), String> {
         base.sensor_noise.velocity_std,
         base.sensor_noise.attitude_std_deg,
         base.sensor_noise.rate_std_deg,
+        base.sensor_noise.latency,
+        if base.actuator.enabled {
+            format!(
+                "on (rotor thrust {}–{} N, motor time constant {} s)",
+                base.actuator.rotor_thrust_min,
+                base.actuator.rotor_thrust_max,
+                base.actuator.motor_time_constant
+            )
+        } else {
+            "off".to_string()
+        },
         scenario_arg(cli),
         cli.duration
     );
@@ -337,7 +465,7 @@ fn long_flights(cli: &Cli, base: &Scenario) -> Result<(), String> {
             k_max[0],
             k_max[1]
         ));
-        println!(
+        console::line(&format!(
             "{:<12} completed {} in control {} max error {:.3} m, a0 end {:.2?}, growth {:.2?} per h",
             f.law.id(),
             f.failure.is_none(),
@@ -345,47 +473,27 @@ fn long_flights(cli: &Cli, base: &Scenario) -> Result<(), String> {
             f.max_position_error,
             end,
             growth
-        );
+        ));
         if let Some(reason) = &f.failure {
             md.push_str(&format!("\n{}: {reason}\n", f.law.id()));
         }
     }
-    write(&out.join("long_flight.md"), &md)?;
     if !cli.no_plots {
-        robustness_plots::long_flight_gains(&out.join("long_flight_gains.png"), &flights)
+        robustness_plots::long_flight_gains(&out.path("long_flight_gains.png"), &flights)
             .map_err(|e| format!("long_flight_gains.png: {e}"))?;
     }
-    println!("{wall:.1} s wall time; outputs in {}", out.display());
+    out.write("long_flight.md", &md).map_err(fail)?;
+    out.commit()
+        .map_err(|e| format!("cannot put the flight into {}: {e}", out_path.display()))?;
+    console::line(&format!(
+        "{wall:.1} s wall time; outputs in {}",
+        out_path.display()
+    ));
     Ok(())
 }
 
-/// The draw-range options that differ from their defaults, as command-line text.
-fn ranges_args(r: &DrawRanges) -> String {
-    let d = DrawRanges::default();
-    let mut out = String::new();
-    if r.max_latency_ms != d.max_latency_ms {
-        out.push_str(&format!(" --max-latency-ms {}", r.max_latency_ms));
-    }
-    if r.motor_time_constant != d.motor_time_constant {
-        let [lo, hi] = r.motor_time_constant;
-        out.push_str(&format!(" --motor-lag {lo},{hi}"));
-    }
-    if r.max_pulse_duration != d.max_pulse_duration {
-        out.push_str(&format!(" --max-pulse-duration {}", r.max_pulse_duration));
-    }
-    if r.max_onset_shift != d.max_onset_shift {
-        out.push_str(&format!(" --max-onset-shift {}", r.max_onset_shift));
-    }
-    if r.rotor_model_always {
-        out.push_str(" --rotor-model-always");
-    }
-    if let Some(rate) = r.inner_rate {
-        out.push_str(&format!(" --inner-rate {rate}"));
-    }
-    out
-}
-
-/// The draw ranges of the command line, checked.
+/// The draw ranges of the command line (checked with the other settings by
+/// [`SweepSettings::validate`]).
 fn draw_ranges(cli: &Cli) -> Result<DrawRanges, String> {
     let lag: Vec<f64> = cli
         .motor_lag
@@ -396,22 +504,6 @@ fn draw_ranges(cli: &Cli) -> Result<DrawRanges, String> {
     let [lo, hi] = lag[..] else {
         return Err("--motor-lag: expected two values LO,HI in s".into());
     };
-    if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && hi > lo) {
-        return Err("--motor-lag: need 0 < LO < HI (a zero lag: use a small LO)".into());
-    }
-    if !(cli.max_pulse_duration.is_finite() && cli.max_pulse_duration > 0.5) {
-        return Err("--max-pulse-duration must be above 0.5 s".into());
-    }
-    if !(cli.max_onset_shift.is_finite() && cli.max_onset_shift >= 0.0) {
-        return Err("--max-onset-shift must be finite and >= 0".into());
-    }
-    if let Some(rate) = cli.inner_rate
-        && !INNER_RATES.contains(&rate)
-    {
-        return Err(format!(
-            "--inner-rate must be one of {INNER_RATES:?} Hz (whole plant steps per tick)"
-        ));
-    }
     Ok(DrawRanges {
         max_latency_ms: cli.max_latency_ms,
         motor_time_constant: [lo, hi],

@@ -16,22 +16,57 @@
 //! Success is [`RunSummary::in_control`](crate::run::RunSummary::in_control): the position
 //! error stayed under 1 m and the tilt under 60° for the whole run.
 
+use std::fmt;
+
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::{Rng, SeedableRng};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::run::{self, ControllerKind, SimError};
 use crate::scenario::Scenario;
 
 mod report;
-pub use report::{runs_csv, summary_markdown};
+mod shard;
+pub use report::{flight_count, grid_csv, runs_csv, summary_file, summary_markdown, sweep_command};
+pub use shard::{PARTIAL_FORMAT, Shard, SweepPartial, merge, sweep_shard};
 
 /// Inner-loop rates a Monte Carlo run may use, Hz (each divides the 50 Hz outer rate and
 /// is a whole number of 1 ms plant steps).
 pub const INNER_RATES: [f64; 4] = [1000.0, 500.0, 250.0, 100.0];
 
+/// Most Monte Carlo draws of one sweep (over all its shards).
+pub const MAX_RUNS: usize = 10_000_000;
+/// Largest disturbance scale of the draws, the grid and the bisection (× Table II).
+pub const MAX_SCALE: f64 = 100.0;
+/// Most points of one half of the scale grid.
+pub const MAX_GRID_POINTS: usize = 10_001;
+/// Most bisection steps.
+pub const MAX_BISECTION_STEPS: usize = 52;
+
+/// A sweep setting that cannot be used: the setting (as the command line names it) and
+/// why.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SettingError {
+    /// The command-line option, e.g. `--grid-step`.
+    pub option: &'static str,
+    /// What is wrong with its value.
+    pub reason: String,
+}
+
+impl fmt::Display for SettingError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {}", self.option, self.reason)
+    }
+}
+
+impl std::error::Error for SettingError {}
+
+fn setting(option: &'static str, reason: String) -> SettingError {
+    SettingError { option, reason }
+}
+
 /// What a sweep runs.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SweepSettings {
     /// Monte Carlo parameter sets (each flown by both controllers). Default 200.
     pub runs: usize,
@@ -54,7 +89,7 @@ pub struct SweepSettings {
 /// [`SweepSettings::max_scale`]). The defaults are the sweep's historical ranges; a draw
 /// consumes its random stream the same way whatever the ranges, so a draw's index keeps
 /// its other parameters when one range changes.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct DrawRanges {
     /// Largest measurement latency, whole ms (drawn uniformly in 0..=max). Default 30.
     pub max_latency_ms: u32,
@@ -82,6 +117,122 @@ impl Default for DrawRanges {
             rotor_model_always: false,
             inner_rate: None,
         }
+    }
+}
+
+impl SweepSettings {
+    /// Width of the interval the bisection ends on, `bisection_max / 2^(steps − 1)`: the
+    /// limit lies between the reported "in control" and "lost" scales, this far apart.
+    pub fn bisection_resolution(&self) -> f64 {
+        let halvings = i32::try_from(self.bisection_steps.saturating_sub(1)).unwrap_or(i32::MAX);
+        self.bisection_max / 2f64.powi(halvings)
+    }
+
+    /// Points of one half of the scale grid, `0, step, …, max_scale`.
+    pub fn grid_points(&self) -> usize {
+        let n = (self.max_scale / self.grid_step).round();
+        if n.is_finite() && n >= 0.0 && n < MAX_GRID_POINTS as f64 {
+            n as usize + 1
+        } else {
+            MAX_GRID_POINTS
+        }
+    }
+
+    /// Checks every setting; the error names the command-line option.
+    ///
+    /// # Errors
+    /// The first setting out of its range, with the reason.
+    pub fn validate(&self) -> Result<(), SettingError> {
+        if self.runs > MAX_RUNS {
+            return Err(setting(
+                "--runs",
+                format!(
+                    "at most {MAX_RUNS} draws in one sweep (split it with --shard), got {}",
+                    self.runs
+                ),
+            ));
+        }
+        let scale = |option, v: f64| {
+            if v.is_finite() && v > 0.0 && v <= MAX_SCALE {
+                Ok(())
+            } else {
+                Err(setting(
+                    option,
+                    format!("must be a number in (0, {MAX_SCALE}] (× Table II), got {v}"),
+                ))
+            }
+        };
+        scale("--max-scale", self.max_scale)?;
+        scale("--bisection-max", self.bisection_max)?;
+        if !(self.grid_step.is_finite() && self.grid_step > 0.0) {
+            return Err(setting(
+                "--grid-step",
+                format!("must be a number > 0, got {}", self.grid_step),
+            ));
+        }
+        let points = (self.max_scale / self.grid_step).round() + 1.0;
+        if points > MAX_GRID_POINTS as f64 {
+            return Err(setting(
+                "--grid-step",
+                format!(
+                    "{} up to --max-scale {} is {points:.3e} grid points; at most \
+                     {MAX_GRID_POINTS}",
+                    self.grid_step, self.max_scale
+                ),
+            ));
+        }
+        if self.bisection_steps == 0 || self.bisection_steps > MAX_BISECTION_STEPS {
+            return Err(setting(
+                "--bisection-steps",
+                format!(
+                    "must be in 1..={MAX_BISECTION_STEPS}, got {}",
+                    self.bisection_steps
+                ),
+            ));
+        }
+        let r = &self.ranges;
+        let [lo, hi] = r.motor_time_constant;
+        if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && hi > lo && hi <= 1.0) {
+            return Err(setting(
+                "--motor-lag",
+                format!("need 0 < LO < HI ≤ 1 s (a zero lag: use a small LO), got {lo},{hi}"),
+            ));
+        }
+        if !(r.max_pulse_duration.is_finite()
+            && r.max_pulse_duration > 0.5
+            && r.max_pulse_duration <= 100.0)
+        {
+            return Err(setting(
+                "--max-pulse-duration",
+                format!("must be in (0.5, 100] s, got {}", r.max_pulse_duration),
+            ));
+        }
+        if !(r.max_onset_shift.is_finite()
+            && r.max_onset_shift >= 0.0
+            && r.max_onset_shift <= 1000.0)
+        {
+            return Err(setting(
+                "--max-onset-shift",
+                format!("must be in [0, 1000] s, got {}", r.max_onset_shift),
+            ));
+        }
+        if r.max_latency_ms > 1000 {
+            return Err(setting(
+                "--max-latency-ms",
+                format!("at most 1000 ms, got {}", r.max_latency_ms),
+            ));
+        }
+        if let Some(rate) = r.inner_rate
+            && !INNER_RATES.contains(&rate)
+        {
+            return Err(setting(
+                "--inner-rate",
+                format!(
+                    "must be one of {INNER_RATES:?} Hz (whole plant steps per tick), got {rate}"
+                ),
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -258,23 +409,28 @@ impl Perturbation {
 }
 
 /// The outcome of one run, flat for the CSV.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Outcome {
     /// Inner-loop law.
     pub controller: ControllerKind,
     /// The run reached its duration.
     pub completed: bool,
-    /// Position error < 1 m and tilt < 60° throughout (and completed).
+    /// Position error < 1 m and tilt < 60° at every plant step (and completed).
     pub in_control: bool,
-    /// RMSE_p, eq. (35), m.
+    /// RMSE_p, eq. (35), m (over the logged samples).
+    #[serde(with = "crate::json_float")]
     pub position_rmse: f64,
-    /// MAE_p, eq. (35), m.
+    /// MAE_p, eq. (35), m (over the logged samples).
+    #[serde(with = "crate::json_float")]
     pub position_mae: f64,
-    /// Largest e_p, m.
+    /// Largest e_p over every plant step of the metric window, m.
+    #[serde(with = "crate::json_float")]
     pub position_max: f64,
     /// RMSE_φθ, eq. (36), deg.
+    #[serde(with = "crate::json_float")]
     pub roll_pitch_rmse_deg: f64,
-    /// Largest tilt, deg.
+    /// Largest tilt over every plant step, deg.
+    #[serde(with = "crate::json_float")]
     pub max_tilt_deg: f64,
     /// Plant steps with a rotor at a thrust limit.
     pub saturated_steps: u64,
@@ -296,7 +452,7 @@ pub fn fly(scenario: &Scenario, controller: ControllerKind) -> Result<Outcome, S
         in_control: s.in_control,
         position_rmse: m.position_rmse,
         position_mae: m.position_mae,
-        position_max: m.position_max,
+        position_max: m.position_max_all_steps,
         roll_pitch_rmse_deg: m.roll_pitch_rmse_deg,
         max_tilt_deg: s.max_tilt_deg,
         saturated_steps: s.saturated_steps,
@@ -326,7 +482,7 @@ pub struct GridPoint {
 }
 
 /// The largest scale a controller survives with the base scenario otherwise unchanged.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Limit {
     /// Inner-loop law.
     pub controller: ControllerKind,
@@ -420,140 +576,167 @@ pub fn single_factor_scenarios(base: &Scenario) -> Vec<(String, Scenario)> {
     out
 }
 
-/// A unit of work: what the pool executes.
+/// A unit of work: what the pool executes. Job `j` of a sweep is the `j`-th Monte Carlo
+/// draw for `j < runs`, then the grid points (ideal actuator, then the rotor model), then
+/// the single-factor scenarios.
 #[derive(Debug, Clone)]
-enum Job {
+pub(crate) enum Job {
     MonteCarlo(Perturbation),
     Grid(f64, bool),
     Single(String, Box<Scenario>),
 }
 
-/// Runs the Monte Carlo draws and the grid in parallel (rayon), then the bisections (two
-/// controllers × two actuator models, in parallel). `progress` is called once per finished
-/// flight with (done, total).
+/// Jobs of a sweep, in order.
+pub(crate) fn job_count(base: &Scenario, settings: &SweepSettings) -> usize {
+    settings.runs + 2 * settings.grid_points() + single_factor_scenarios(base).len()
+}
+
+/// Job `index` of the sweep (see [`Job`]).
+pub(crate) fn job(
+    base: &Scenario,
+    settings: &SweepSettings,
+    singles: &[(String, Scenario)],
+    index: usize,
+) -> Job {
+    let grid = settings.grid_points();
+    if index < settings.runs {
+        Job::MonteCarlo(Perturbation::sample_in(
+            base,
+            settings.seed,
+            index,
+            settings.max_scale,
+            &settings.ranges,
+        ))
+    } else if index < settings.runs + 2 * grid {
+        let k = index - settings.runs;
+        Job::Grid((k % grid) as f64 * settings.grid_step, k >= grid)
+    } else {
+        let (label, scenario) = &singles[index - settings.runs - 2 * grid];
+        Job::Single(label.clone(), Box::new(scenario.clone()))
+    }
+}
+
+/// Both controllers on `job`.
+pub(crate) fn fly_job(
+    base: &Scenario,
+    job: &Job,
+    tick: &(dyn Fn() + Sync),
+) -> Result<[Outcome; 2], SimError> {
+    let scenario = match job {
+        Job::MonteCarlo(p) => p.apply(base),
+        Job::Grid(scale, actuator) => Perturbation::nominal(base, *scale, *actuator).apply(base),
+        Job::Single(_, scenario) => (**scenario).clone(),
+    };
+    let smc = fly(&scenario, ControllerKind::Smc)?;
+    tick();
+    let asmc = fly(&scenario, ControllerKind::Asmc)?;
+    tick();
+    Ok([smc, asmc])
+}
+
+/// The bisection searches of a sweep, in order: (controller, rotor model).
+pub(crate) fn searches() -> Vec<(ControllerKind, bool)> {
+    [false, true]
+        .into_iter()
+        .flat_map(|a| ControllerKind::BOTH.map(|c| (c, a)))
+        .collect()
+}
+
+/// One bisection for the largest survivable scale.
+pub(crate) fn bisect(
+    base: &Scenario,
+    settings: &SweepSettings,
+    controller: ControllerKind,
+    actuator: bool,
+    tick: &(dyn Fn() + Sync),
+) -> Result<Limit, SimError> {
+    let mut lo = 0.0;
+    let mut hi = settings.bisection_max;
+    let at = |scale: f64| -> Result<bool, SimError> {
+        let s = Perturbation::nominal(base, scale, actuator).apply(base);
+        let out = fly(&s, controller)?;
+        tick();
+        Ok(out.in_control)
+    };
+    if at(hi)? {
+        // Survives the top of the range: no failure found.
+        for _ in 1..settings.bisection_steps {
+            tick();
+        }
+        return Ok(Limit {
+            controller,
+            actuator,
+            survives: hi,
+            fails: None,
+        });
+    }
+    let mut fails = Some(hi);
+    for _ in 1..settings.bisection_steps {
+        let mid = 0.5 * (lo + hi);
+        if at(mid)? {
+            lo = mid;
+        } else {
+            hi = mid;
+            fails = Some(mid);
+        }
+    }
+    Ok(Limit {
+        controller,
+        actuator,
+        survives: lo,
+        fails,
+    })
+}
+
+/// Why a sweep could not run.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum SweepError {
+    /// A sweep setting is out of range.
+    Setting(SettingError),
+    /// The base scenario or a run failed.
+    Sim(SimError),
+}
+
+impl fmt::Display for SweepError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Setting(e) => write!(f, "{e}"),
+            Self::Sim(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for SweepError {}
+
+impl From<SimError> for SweepError {
+    fn from(e: SimError) -> Self {
+        Self::Sim(e)
+    }
+}
+
+impl From<SettingError> for SweepError {
+    fn from(e: SettingError) -> Self {
+        Self::Setting(e)
+    }
+}
+
+/// Runs the Monte Carlo draws, the grid and the single factors in parallel (rayon), then
+/// the bisections (two controllers × two actuator models, in parallel). `progress` is
+/// called once per finished flight with (done, total). The same as [`sweep_shard`] over
+/// [`Shard::WHOLE`], merged.
+///
+/// # Errors
+/// A setting out of range, an invalid base scenario, or a run that cannot start.
 pub fn sweep(
     base: &Scenario,
     settings: &SweepSettings,
     progress: &(dyn Fn(u64, u64) + Sync),
-) -> Result<SweepResult, SimError> {
-    use rayon::prelude::*;
-    use std::sync::atomic::{AtomicU64, Ordering};
-
-    base.validate()?;
-    let grid_points = (settings.max_scale / settings.grid_step).round() as usize + 1;
-    let mut jobs: Vec<Job> = (0..settings.runs)
-        .map(|i| {
-            Job::MonteCarlo(Perturbation::sample_in(
-                base,
-                settings.seed,
-                i,
-                settings.max_scale,
-                &settings.ranges,
-            ))
-        })
-        .collect();
-    for actuator in [false, true] {
-        for k in 0..grid_points {
-            jobs.push(Job::Grid(k as f64 * settings.grid_step, actuator));
-        }
-    }
-    for (label, scenario) in single_factor_scenarios(base) {
-        jobs.push(Job::Single(label, Box::new(scenario)));
-    }
-    let total = (jobs.len() * 2 + 4 * settings.bisection_steps) as u64;
-    let done = AtomicU64::new(0);
-    let tick = || progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
-    let pair = |scenario: &Scenario| -> Result<[Outcome; 2], SimError> {
-        let smc = fly(scenario, ControllerKind::Smc)?;
-        tick();
-        let asmc = fly(scenario, ControllerKind::Asmc)?;
-        tick();
-        Ok([smc, asmc])
-    };
-    let finished: Vec<Result<(Job, [Outcome; 2]), SimError>> = jobs
-        .into_par_iter()
-        .map(|job| {
-            let scenario = match &job {
-                Job::MonteCarlo(p) => p.apply(base),
-                Job::Grid(scale, actuator) => {
-                    Perturbation::nominal(base, *scale, *actuator).apply(base)
-                }
-                Job::Single(_, scenario) => (**scenario).clone(),
-            };
-            pair(&scenario).map(|outcomes| (job, outcomes))
-        })
-        .collect();
-    let mut runs = Vec::new();
-    let mut grid = Vec::new();
-    let mut single_factors = Vec::new();
-    for item in finished {
-        let (job, outcomes) = item?;
-        match job {
-            Job::MonteCarlo(perturbation) => runs.push(PairedRun {
-                perturbation,
-                outcomes,
-            }),
-            Job::Grid(scale, actuator) => grid.push(GridPoint {
-                scale,
-                actuator,
-                outcomes,
-            }),
-            Job::Single(label, _) => single_factors.push((label, outcomes)),
-        }
-    }
-
-    let searches: Vec<(ControllerKind, bool)> = [false, true]
-        .into_iter()
-        .flat_map(|a| ControllerKind::BOTH.map(|c| (c, a)))
-        .collect();
-    let limits: Vec<Result<Limit, SimError>> = searches
-        .into_par_iter()
-        .map(|(controller, actuator)| {
-            let mut lo = 0.0;
-            let mut hi = settings.bisection_max;
-            let at = |scale: f64| -> Result<bool, SimError> {
-                let s = Perturbation::nominal(base, scale, actuator).apply(base);
-                let out = fly(&s, controller)?;
-                tick();
-                Ok(out.in_control)
-            };
-            if at(hi)? {
-                // Survives the top of the range: no failure found.
-                for _ in 1..settings.bisection_steps {
-                    tick();
-                }
-                return Ok(Limit {
-                    controller,
-                    actuator,
-                    survives: hi,
-                    fails: None,
-                });
-            }
-            let mut fails = Some(hi);
-            for _ in 1..settings.bisection_steps {
-                let mid = 0.5 * (lo + hi);
-                if at(mid)? {
-                    lo = mid;
-                } else {
-                    hi = mid;
-                    fails = Some(mid);
-                }
-            }
-            Ok(Limit {
-                controller,
-                actuator,
-                survives: lo,
-                fails,
-            })
-        })
-        .collect();
-    let limits = limits.into_iter().collect::<Result<Vec<_>, _>>()?;
-    Ok(SweepResult {
-        runs,
-        grid,
-        limits,
-        single_factors,
-    })
+) -> Result<SweepResult, SweepError> {
+    let partial = sweep_shard(base, settings, Shard::WHOLE, None, progress)?;
+    merge(&[partial])
+        .map(|(_, _, result)| result)
+        .map_err(|e| SweepError::Sim(SimError::Internal(e.to_string())))
 }
 
 /// Summary statistics of a sample.

@@ -4,10 +4,119 @@
 use std::fmt::Write as _;
 
 use super::{
-    Distribution, Outcome, PairedRun, Perturbation, SweepResult, SweepSettings,
+    Distribution, DrawRanges, Outcome, PairedRun, Perturbation, SweepResult, SweepSettings,
     first_failure_scale, slot,
 };
 use crate::run::ControllerKind;
+use crate::scenario::Scenario;
+
+/// The grid CSV: one row per grid point, both controllers' metrics.
+pub fn grid_csv(result: &SweepResult) -> String {
+    let mut out = String::from("scale,actuator");
+    for c in ControllerKind::BOTH {
+        let id = c.id();
+        let _ = write!(
+            out,
+            ",{id}_in_control,{id}_position_rmse_m,{id}_position_mae_m,{id}_position_max_m,\
+             {id}_roll_pitch_rmse_deg,{id}_max_tilt_deg,{id}_saturated_steps"
+        );
+    }
+    out.push('\n');
+    for g in &result.grid {
+        let _ = write!(out, "{:.4},{}", g.scale, g.actuator);
+        for o in &g.outcomes {
+            let _ = write!(
+                out,
+                ",{},{:.6},{:.6},{:.6},{:.6},{:.3},{}",
+                o.in_control,
+                o.position_rmse,
+                o.position_mae,
+                o.position_max,
+                o.roll_pitch_rmse_deg,
+                o.max_tilt_deg,
+                o.saturated_steps
+            );
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// Flights a sweep with `settings` and this result flies.
+pub fn flight_count(result: &SweepResult, settings: &SweepSettings) -> usize {
+    2 * (result.runs.len() + result.grid.len() + result.single_factors.len())
+        + 4 * settings.bisection_steps
+}
+
+/// The command line that reproduces a sweep (`scenario_arg`: the `--scenario` file as
+/// given, `None` for the built-in paper scenario).
+pub fn sweep_command(scenario_arg: Option<&str>, settings: &SweepSettings) -> String {
+    let mut out = String::from("cargo xtask sweep");
+    if let Some(path) = scenario_arg {
+        out.push_str(&format!(" --scenario {path}"));
+    }
+    out.push_str(&format!(
+        " --runs {} --seed {} --max-scale {} --grid-step {} --bisection-max {}",
+        settings.runs,
+        settings.seed,
+        settings.max_scale,
+        settings.grid_step,
+        settings.bisection_max
+    ));
+    if settings.bisection_steps != SweepSettings::default().bisection_steps {
+        out.push_str(&format!(" --bisection-steps {}", settings.bisection_steps));
+    }
+    out.push_str(&ranges_args(&settings.ranges));
+    out
+}
+
+/// The draw-range options that differ from their defaults, as command-line text.
+fn ranges_args(r: &DrawRanges) -> String {
+    let d = DrawRanges::default();
+    let mut out = String::new();
+    if r.max_latency_ms != d.max_latency_ms {
+        out.push_str(&format!(" --max-latency-ms {}", r.max_latency_ms));
+    }
+    if r.motor_time_constant != d.motor_time_constant {
+        let [lo, hi] = r.motor_time_constant;
+        out.push_str(&format!(" --motor-lag {lo},{hi}"));
+    }
+    if r.max_pulse_duration != d.max_pulse_duration {
+        out.push_str(&format!(" --max-pulse-duration {}", r.max_pulse_duration));
+    }
+    if r.max_onset_shift != d.max_onset_shift {
+        out.push_str(&format!(" --max-onset-shift {}", r.max_onset_shift));
+    }
+    if r.rotor_model_always {
+        out.push_str(" --rotor-model-always");
+    }
+    if let Some(rate) = r.inner_rate {
+        out.push_str(&format!(" --inner-rate {rate}"));
+    }
+    out
+}
+
+/// `summary.md`: a header naming the base scenario and the command, then
+/// [`summary_markdown`]. Deterministic (no wall time), so a merged sharded sweep writes the
+/// same file as the sweep in one run.
+pub fn summary_file(
+    base: &Scenario,
+    scenario_arg: Option<&str>,
+    settings: &SweepSettings,
+    result: &SweepResult,
+) -> String {
+    let mut md = format!(
+        "# Robustness sweep\n\nBase scenario `{}`; {} draws, seed {}; {} flights.\n\n\
+         Command: `{}`\n\n",
+        base.name,
+        settings.runs,
+        settings.seed,
+        flight_count(result, settings),
+        sweep_command(scenario_arg, settings)
+    );
+    md.push_str(&summary_markdown(result, settings));
+    md
+}
 
 /// The per-run CSV: the draw's parameters and both controllers' metrics, one row per run.
 pub fn runs_csv(result: &SweepResult) -> String {
@@ -391,8 +500,11 @@ pub fn summary_markdown(result: &SweepResult, settings: &SweepSettings) -> Strin
 
     let _ = writeln!(
         md,
-        "\n## Largest survivable scale (base scenario, bisection on [0, {}], {} steps)\n",
-        settings.bisection_max, settings.bisection_steps
+        "\n## Largest survivable scale (base scenario, bisection on [0, {}], {} steps: the limit \
+         lies between the two columns, known to {:.3})\n",
+        settings.bisection_max,
+        settings.bisection_steps,
+        settings.bisection_resolution()
     );
     let _ = writeln!(md, "| controller | rotor model | in control at | lost at |");
     let _ = writeln!(md, "|---|---|---|---|");
