@@ -372,7 +372,7 @@ mod tests {
         std::fs::create_dir_all(&stale).unwrap();
         std::fs::write(stale.join("a.txt"), "half").unwrap();
         let dir = OutputDir::prepare(&out, ours).unwrap();
-        assert_eq!(dir.removed_leftovers(), [stale.clone()]);
+        assert_eq!(dir.removed_leftovers(), std::slice::from_ref(&stale));
         assert!(!stale.exists());
         drop(dir);
         std::fs::remove_dir_all(&root).unwrap();

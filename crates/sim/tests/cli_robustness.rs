@@ -2,6 +2,9 @@
 //! kill at a random moment. Every case ends with exit code 0, 1 or 2, a message naming
 //! the field or folder, and an output folder that holds one complete run.
 
+// Helpers outside #[test] functions unwrap too (clippy's test allowance covers only those).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};

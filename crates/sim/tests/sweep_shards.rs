@@ -1,6 +1,9 @@
 //! A sweep split into shards and merged gives the files of the sweep run at once, byte for
 //! byte; bad sweep flags are errors naming the flag.
 
+// Helpers outside #[test] functions unwrap too (clippy's test allowance covers only those).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
