@@ -32,8 +32,11 @@ Commands:
   sweep       Monte Carlo robustness sweep (release build of kestrel-sweep): both
               controllers over disturbance scale, sign and timing, mass/inertia
               mismatch, noise, latency, rotor model and inner rate, into out/sweep
-              (`--runs N`, `--seed N`, `--out DIR`); `--long-flight [--duration S]`
-              flies an hour with noise, plain vs safeguarded adaptation; `--help`
+              (`--runs N`, `--seed N`, `--out DIR`); `--shard K/N` flies one slice
+              and writes a partial result, `cargo xtask sweep merge PARTIAL... --out
+              DIR` combines the partials into the outputs one run gives
+              (docs/sharded-sweeps.md); `--long-flight [--duration S]` flies an hour
+              with noise, plain vs safeguarded adaptation; `--help`
   qp-corpus   generate the seeded MPC QP corpus (classes a-e, soft and stiff
               weightings) and write it as JSON lines into target/qp-corpus
               (`--out DIR`, `--seed N`, `--small`); release build of kestrel-bench
