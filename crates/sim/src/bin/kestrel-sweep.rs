@@ -82,6 +82,11 @@ struct Cli {
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
+    /// Also fly every draw once per factor (disturbance scale, pulse timing, mass,
+    /// inertia, noise, latency, rotor model, inner rate) with that factor removed, and
+    /// report how many draws each factor alone loses (9 × the Monte Carlo flights).
+    #[arg(long)]
+    ablation: bool,
     /// Skip the figures.
     #[arg(long)]
     no_plots: bool,
@@ -187,6 +192,7 @@ fn settings_of(cli: &Cli) -> Result<SweepSettings, String> {
         bisection_max: cli.bisection_max,
         bisection_steps: cli.bisection_steps,
         ranges: draw_ranges(cli)?,
+        ablation: cli.ablation,
     };
     settings.validate().map_err(|e| e.to_string())?;
     Ok(settings)

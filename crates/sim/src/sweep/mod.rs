@@ -83,6 +83,10 @@ pub struct SweepSettings {
     pub bisection_steps: usize,
     /// The ranges of the draws other than the scale. Default: [`DrawRanges::default`].
     pub ranges: DrawRanges,
+    /// Also fly every draw once more per [`ABLATION_FACTORS`] entry, with that factor set
+    /// back to the base scenario's value (× 9 the Monte Carlo flights). Default `false`.
+    #[serde(default)]
+    pub ablation: bool,
 }
 
 /// The ranges the Monte Carlo draws take their parameters from (the disturbance scale is
@@ -246,6 +250,7 @@ impl Default for SweepSettings {
             bisection_max: 12.0,
             bisection_steps: 10,
             ranges: DrawRanges::default(),
+            ablation: false,
         }
     }
 }
@@ -379,6 +384,38 @@ impl Perturbation {
         }
     }
 
+    /// This draw with factor `factor` of [`ABLATION_FACTORS`] set back to the base
+    /// scenario's value (disturbances at Table II scale 1 with their signs).
+    pub fn without(&self, base: &Scenario, factor: usize) -> Self {
+        let nominal = Self::nominal(base, 1.0, false);
+        let mut p = self.clone();
+        match factor {
+            0 => {
+                p.scale = 1.0;
+                for q in &mut p.pulses {
+                    q.sign = 1.0;
+                }
+            }
+            1 => {
+                for (q, n) in p.pulses.iter_mut().zip(&nominal.pulses) {
+                    q.onset_shift = n.onset_shift;
+                    q.duration = n.duration;
+                }
+            }
+            2 => p.mass_scale = nominal.mass_scale,
+            3 => p.inertia_scale = nominal.inertia_scale,
+            4 => p.noise_level = nominal.noise_level,
+            5 => p.latency = nominal.latency,
+            6 => {
+                p.actuator = nominal.actuator;
+                p.motor_time_constant = nominal.motor_time_constant;
+                p.rotor_thrust_max = nominal.rotor_thrust_max;
+            }
+            _ => p.inner_rate = nominal.inner_rate,
+        }
+        p
+    }
+
     /// The base scenario with this perturbation applied. The run's noise seed is the
     /// base seed plus the run index.
     pub fn apply(&self, base: &Scenario) -> Scenario {
@@ -506,6 +543,34 @@ pub struct SweepResult {
     pub limits: Vec<Limit>,
     /// One factor at a time at Table II scale 1: label and both outcomes.
     pub single_factors: Vec<(String, [Outcome; 2])>,
+    /// With [`SweepSettings::ablation`]: every draw with one factor removed, by draw, then
+    /// factor.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub ablation: Vec<AblationRun>,
+}
+
+/// The factors of a draw that an ablation removes one at a time (sets back to the base
+/// scenario's value).
+pub const ABLATION_FACTORS: [&str; 8] = [
+    "disturbance scale and signs",
+    "pulse onsets and durations",
+    "plant mass mismatch",
+    "plant inertia mismatch",
+    "sensor noise",
+    "latency",
+    "rotor model",
+    "inner rate",
+];
+
+/// A draw flown with one factor removed.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AblationRun {
+    /// Index of the draw.
+    pub index: usize,
+    /// Index in [`ABLATION_FACTORS`] of the factor removed.
+    pub factor: usize,
+    /// MPC–SMC, then MPC–ASMC.
+    pub outcomes: [Outcome; 2],
 }
 
 /// The base scenario at Table II scale 1 with one factor set to an extreme of the
@@ -584,11 +649,18 @@ pub(crate) enum Job {
     MonteCarlo(Perturbation),
     Grid(f64, bool),
     Single(String, Box<Scenario>),
+    /// Draw `.1`, factor `.2` removed: `.0` is the changed draw.
+    Ablation(Perturbation, usize, usize),
 }
 
-/// Jobs of a sweep, in order.
+/// Jobs of a sweep, in order (with [`SweepSettings::ablation`], the ablation runs last).
 pub(crate) fn job_count(base: &Scenario, settings: &SweepSettings) -> usize {
-    settings.runs + 2 * settings.grid_points() + single_factor_scenarios(base).len()
+    let ablation = if settings.ablation {
+        settings.runs * ABLATION_FACTORS.len()
+    } else {
+        0
+    };
+    settings.runs + 2 * settings.grid_points() + single_factor_scenarios(base).len() + ablation
 }
 
 /// Job `index` of the sweep (see [`Job`]).
@@ -610,9 +682,20 @@ pub(crate) fn job(
     } else if index < settings.runs + 2 * grid {
         let k = index - settings.runs;
         Job::Grid((k % grid) as f64 * settings.grid_step, k >= grid)
-    } else {
+    } else if index < settings.runs + 2 * grid + singles.len() {
         let (label, scenario) = &singles[index - settings.runs - 2 * grid];
         Job::Single(label.clone(), Box::new(scenario.clone()))
+    } else {
+        let k = index - settings.runs - 2 * grid - singles.len();
+        let (draw, factor) = (k / ABLATION_FACTORS.len(), k % ABLATION_FACTORS.len());
+        let p = Perturbation::sample_in(
+            base,
+            settings.seed,
+            draw,
+            settings.max_scale,
+            &settings.ranges,
+        );
+        Job::Ablation(p.without(base, factor), draw, factor)
     }
 }
 
@@ -623,7 +706,7 @@ pub(crate) fn fly_job(
     tick: &(dyn Fn() + Sync),
 ) -> Result<[Outcome; 2], SimError> {
     let scenario = match job {
-        Job::MonteCarlo(p) => p.apply(base),
+        Job::MonteCarlo(p) | Job::Ablation(p, _, _) => p.apply(base),
         Job::Grid(scale, actuator) => Perturbation::nominal(base, *scale, *actuator).apply(base),
         Job::Single(_, scenario) => (**scenario).clone(),
     };
@@ -862,6 +945,29 @@ mod tests {
             Perturbation::sample_in(&base, 7, 3, 3.0, &DrawRanges::default()),
             Perturbation::sample(&base, 7, 3, 3.0)
         );
+    }
+
+    #[test]
+    fn an_ablation_removes_exactly_one_factor() {
+        let base = Scenario::paper().unwrap();
+        let nominal = Perturbation::nominal(&base, 1.0, false);
+        let p = Perturbation::sample(&base, 7, 3, 3.0);
+        let mut all = p.clone();
+        for f in 0..ABLATION_FACTORS.len() {
+            let q = p.without(&base, f);
+            assert_ne!(q, p, "factor {f} was already nominal");
+            all = all.without(&base, f);
+            // Removing one factor twice is removing it once.
+            assert_eq!(q.without(&base, f), q);
+        }
+        // Every factor removed: the base scenario itself (Table II scale 1).
+        assert_eq!(
+            all.apply(&base).disturbances,
+            nominal.apply(&base).disturbances
+        );
+        let mut b = all.apply(&base);
+        b.seed = base.seed;
+        assert_eq!(b, base);
     }
 
     #[test]

@@ -44,7 +44,10 @@ pub fn grid_csv(result: &SweepResult) -> String {
 
 /// Flights a sweep with `settings` and this result flies.
 pub fn flight_count(result: &SweepResult, settings: &SweepSettings) -> usize {
-    2 * (result.runs.len() + result.grid.len() + result.single_factors.len())
+    2 * (result.runs.len()
+        + result.grid.len()
+        + result.single_factors.len()
+        + result.ablation.len())
         + 4 * settings.bisection_steps
 }
 
@@ -63,6 +66,9 @@ pub fn sweep_command(scenario_arg: Option<&str>, settings: &SweepSettings) -> St
         settings.grid_step,
         settings.bisection_max
     ));
+    if settings.ablation {
+        out.push_str(" --ablation");
+    }
     if settings.bisection_steps != SweepSettings::default().bisection_steps {
         out.push_str(&format!(" --bisection-steps {}", settings.bisection_steps));
     }
@@ -263,6 +269,56 @@ fn factors() -> [Factor; 9] {
     ]
 }
 
+/// The ablation table: in-control counts with each factor of the draws removed in turn.
+fn ablation_markdown(md: &mut String, result: &SweepResult) {
+    let n = result.runs.len();
+    let full = |c: usize| {
+        result
+            .runs
+            .iter()
+            .filter(|r| r.outcomes[c].in_control)
+            .count()
+    };
+    let _ = writeln!(
+        md,
+        "\n### Ablation: the draws with one factor removed (set to the base scenario's value)\n"
+    );
+    let _ = writeln!(
+        md,
+        "Each row flies all {n} draws again with that factor alone back at its base value; \
+         the gain over all factors is how many draws that factor alone loses.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| factor removed | MPC–SMC in control | gain | MPC–ASMC in control | gain |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|");
+    let _ = writeln!(
+        md,
+        "| none (all factors) | {}/{n} | – | {}/{n} | – |",
+        full(0),
+        full(1)
+    );
+    for (f, name) in super::ABLATION_FACTORS.iter().enumerate() {
+        let ok = |c: usize| {
+            result
+                .ablation
+                .iter()
+                .filter(|a| a.factor == f && a.outcomes[c].in_control)
+                .count()
+        };
+        let gain = |c: usize| ok(c) as i64 - full(c) as i64;
+        let _ = writeln!(
+            md,
+            "| {name} | {}/{n} | {:+} | {}/{n} | {:+} |",
+            ok(0),
+            gain(0),
+            ok(1),
+            gain(1)
+        );
+    }
+}
+
 /// The Markdown summary: success rates, metric distributions (all runs, and runs in
 /// control), survival by scale bin, grid table, limits, and where the rotors saturate.
 pub fn summary_markdown(result: &SweepResult, settings: &SweepSettings) -> String {
@@ -360,6 +416,9 @@ pub fn summary_markdown(result: &SweepResult, settings: &SweepSettings) -> Strin
             s.max_tilt_deg,
             a.max_tilt_deg
         );
+    }
+    if !result.ablation.is_empty() {
+        ablation_markdown(&mut md, result);
     }
     let _ = writeln!(
         md,

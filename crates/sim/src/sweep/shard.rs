@@ -275,6 +275,7 @@ pub fn merge(
         grid: Vec::new(),
         limits: Vec::new(),
         single_factors: Vec::new(),
+        ablation: Vec::new(),
     };
     for (j, outcomes) in by_job.into_iter().enumerate() {
         let Some(outcomes) = outcomes else {
@@ -294,6 +295,11 @@ pub fn merge(
                 outcomes,
             }),
             Job::Single(label, _) => result.single_factors.push((label, outcomes)),
+            Job::Ablation(_, index, factor) => result.ablation.push(super::AblationRun {
+                index,
+                factor,
+                outcomes,
+            }),
         }
     }
     for (i, limit) in by_search.into_iter().enumerate() {
