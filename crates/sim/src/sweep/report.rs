@@ -331,7 +331,7 @@ pub fn summary_markdown(result: &SweepResult, settings: &SweepSettings) -> Strin
     );
     let _ = writeln!(
         md,
-        "Success: position error < 1 m and tilt < 60° for the whole run.\n"
+        "Success: position error < 1 m and tilt < 60° at every plant step of the run.\n"
     );
     let _ = writeln!(md, "| controller | in control | first failure at scale |");
     let _ = writeln!(md, "|---|---|---|");
