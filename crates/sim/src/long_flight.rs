@@ -410,6 +410,25 @@ mod tests {
     }
 
     #[test]
+    fn the_scenario_rotor_model_and_latency_fly_along() {
+        // Rotors limited below the hover share (m g / 4 = 3.69 N): the vehicle sinks.
+        let mut s = Scenario::paper().unwrap();
+        s.actuator.enabled = true;
+        s.actuator.rotor_thrust_max = 3.0;
+        let weak = fly(&s, Law::Safeguarded, 3.0, 1.0).unwrap();
+        assert!(!weak.in_control, "{:?}", weak.max_position_error);
+        assert!(weak.max_position_error > 1.0);
+        // The same with the latency of the scenario: it reaches the controller too.
+        let mut late = Scenario::paper().unwrap();
+        late.sensor_noise.latency = 0.05;
+        let a = fly(&late, Law::Safeguarded, 2.0, 1.0).unwrap();
+        let b = fly(&Scenario::paper().unwrap(), Law::Safeguarded, 2.0, 1.0).unwrap();
+        assert_ne!(a.samples, b.samples);
+        // A duration beyond a day is an error, not an allocation.
+        assert!(fly(&s, Law::Plain, 1e12, 1.0).is_err());
+    }
+
+    #[test]
     fn growth_rate_of_a_ramp() {
         let samples = (0..=100)
             .map(|i| GainSample {
