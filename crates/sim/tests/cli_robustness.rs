@@ -336,7 +336,7 @@ fn a_kill_at_any_moment_leaves_the_old_or_the_new_run() {
     }
     assert_ne!(complete[0], complete[1]);
 
-    let mut rng = ChaCha8Rng::seed_from_u64(18);
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
     let mut outcomes = [0usize; 2];
     for round in 0..20 {
         let seed = 1 + (round % 2) as u64;
