@@ -79,12 +79,17 @@ fn three_shards_merged_equal_the_whole_sweep() {
     ok(&sweep(&a));
 
     let shards = dir.0.join("shards");
+    // What a killed run of shard 1 left (no process has this id): removed by the next one.
+    std::fs::create_dir_all(&shards).unwrap();
+    let stale = shards.join(".shard-1-of-3.json.partial-4294967295");
+    std::fs::write(&stale, "{\"half\":").unwrap();
     // Shards in any order, all into one shared folder.
     for k in ["2/3", "3/3", "1/3"] {
         let mut a = args.clone();
         a.extend(["--shard", k, "--out", shards.to_str().unwrap()]);
         ok(&sweep(&a));
     }
+    assert!(!stale.exists());
     let partials: Vec<PathBuf> = (1..=3)
         .map(|k| shards.join(format!("shard-{k}-of-3.json")))
         .collect();

@@ -260,6 +260,23 @@ fn one_shard(
     }
     std::fs::create_dir_all(&dir)
         .map_err(|e| format!("output folder `{}`: cannot be created: {e}", dir.display()))?;
+    // Temporary files of killed runs of this shard.
+    let stale_prefix = format!(".{name}.partial-");
+    if let Ok(entries) = std::fs::read_dir(&dir) {
+        for entry in entries.flatten() {
+            let file_name = entry.file_name().to_string_lossy().into_owned();
+            let dead = file_name
+                .strip_prefix(&stale_prefix)
+                .and_then(|pid| pid.parse::<u32>().ok())
+                .is_some_and(|pid| {
+                    cfg!(target_os = "linux")
+                        && !std::path::Path::new("/proc").join(pid.to_string()).exists()
+                });
+            if dead {
+                let _ = std::fs::remove_file(entry.path());
+            }
+        }
+    }
     let temp = dir.join(format!(".{name}.partial-{}", std::process::id()));
     std::fs::write(&temp, b"")
         .map_err(|e| format!("output folder `{}`: cannot be written: {e}", dir.display()))?;
