@@ -34,9 +34,19 @@ pub struct ReferenceSample {
 pub struct BezierTrajectory {
     /// Control points per axis, `count` of them used.
     points: [[f64; MAX_CONTROL_POINTS]; 3],
+    /// The same polynomials in the power basis about u = 0, `Σ_j power[axis][j] u^j`,
+    /// and about u = 1, `Σ_j power_end[axis][j] (1 − u)^j`, for
+    /// [`BezierTrajectory::position`] (each used on its half, where it is accurate).
+    power: [[f64; MAX_CONTROL_POINTS]; 3],
+    power_end: [[f64; MAX_CONTROL_POINTS]; 3],
     count: usize,
     start_time: f64,
     duration: f64,
+}
+
+/// Binomial coefficient C(n, k) for n < [`MAX_CONTROL_POINTS`] (exact in f64).
+fn binomial(n: usize, k: usize) -> f64 {
+    (0..k).fold(1.0, |c, i| c * (n - i) as f64 / (i + 1) as f64)
 }
 
 impl BezierTrajectory {
@@ -89,8 +99,26 @@ impl BezierTrajectory {
                 points[axis][i] = p[axis];
             }
         }
+        // a_j = C(n, j) Σ_{i ≤ j} (−1)^(j−i) C(j, i) P_i.
+        let n = control_points.len() - 1;
+        let mut power = [[0.0; MAX_CONTROL_POINTS]; 3];
+        let mut power_end = [[0.0; MAX_CONTROL_POINTS]; 3];
+        for axis in 0..3 {
+            for j in 0..=n {
+                let (mut sum, mut sum_end) = (0.0, 0.0);
+                for i in 0..=j {
+                    let sign = if (j - i) % 2 == 0 { 1.0 } else { -1.0 };
+                    sum += sign * binomial(j, i) * points[axis][i];
+                    sum_end += sign * binomial(j, i) * points[axis][n - i];
+                }
+                power[axis][j] = binomial(n, j) * sum;
+                power_end[axis][j] = binomial(n, j) * sum_end;
+            }
+        }
         Ok(Self {
             points,
+            power,
+            power_end,
             count: control_points.len(),
             start_time,
             duration,
@@ -153,16 +181,27 @@ impl BezierTrajectory {
         }
     }
 
-    /// `sample(t).position` alone (the same arithmetic, without the derivatives).
+    /// The position at time `t` alone, s: `sample(t).position` to rounding (a Horner
+    /// evaluation in the power basis, several times cheaper; the holds before and after
+    /// the curve are exact).
     pub fn position(&self, t: f64) -> [f64; 3] {
-        let u = if t <= self.start_time {
-            0.0
-        } else if t >= self.end_time() {
-            1.0
+        let n = self.count - 1;
+        if t <= self.start_time {
+            return std::array::from_fn(|axis| self.points[axis][0]);
+        }
+        if t >= self.end_time() {
+            return std::array::from_fn(|axis| self.points[axis][n]);
+        }
+        let u = (t - self.start_time) / self.duration;
+        let (coefficients, x) = if u <= 0.5 {
+            (&self.power, u)
         } else {
-            (t - self.start_time) / self.duration
+            (&self.power_end, 1.0 - u)
         };
-        std::array::from_fn(|axis| de_casteljau(&self.points[axis][..self.count], u))
+        std::array::from_fn(|axis| {
+            let a = &coefficients[axis];
+            (0..n).rev().fold(a[n], |acc, j| acc * x + a[j])
+        })
     }
 }
 
@@ -183,6 +222,24 @@ fn de_casteljau(coeffs: &[f64], u: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn position_alone_agrees_with_the_full_sample() {
+        let curve = paper();
+        for k in 0..=8000 {
+            let t = 0.01 * f64::from(k);
+            let (fast, full) = (curve.position(t), curve.sample(t).position);
+            for axis in 0..3 {
+                assert!(
+                    (fast[axis] - full[axis]).abs() < 1e-12,
+                    "t = {t}: {fast:?} {full:?}"
+                );
+            }
+        }
+        // Exact on the holds.
+        assert_eq!(curve.position(5.0), curve.sample(5.0).position);
+        assert_eq!(curve.position(75.0), curve.sample(75.0).position);
+    }
 
     fn paper() -> BezierTrajectory {
         BezierTrajectory::new(&BezierTrajectory::PAPER_CONTROL_POINTS, 20.0, 50.0).unwrap()
