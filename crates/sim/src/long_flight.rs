@@ -172,14 +172,50 @@ impl ReferenceSource for PingPong {
     }
 }
 
-/// Flies `scenario` (noise forced on) with MPC–ASMC under `law` for `duration` seconds,
-/// recording a [`GainSample`] every `sample_period` seconds.
+/// Checks a long flight's duration: positive, finite and at most
+/// [`MAX_DURATION`](crate::scenario::MAX_DURATION).
+///
+/// # Errors
+/// The reason, as text.
+pub fn check_duration(duration: f64) -> Result<(), String> {
+    let max = crate::scenario::MAX_DURATION;
+    if duration.is_finite() && duration > 0.0 && duration <= max {
+        Ok(())
+    } else {
+        Err(format!(
+            "must be a number of seconds in (0, {max}] (one day of simulated flight), got \
+             {duration}"
+        ))
+    }
+}
+
+/// Flies `scenario` (noise forced on; its rotor model, latency and everything else as
+/// given) with MPC–ASMC under `law` for `duration` seconds, recording a [`GainSample`]
+/// every `sample_period` seconds.
+///
+/// # Errors
+/// An invalid scenario, duration (see [`check_duration`]) or sample period, or a flight
+/// that cannot start.
 pub fn fly(
     scenario: &Scenario,
     law: Law,
     duration: f64,
     sample_period: f64,
 ) -> Result<LongFlight, SimError> {
+    check_duration(duration).map_err(|reason| {
+        SimError::Scenario(crate::scenario::ScenarioError::Invalid {
+            field: "long flight duration".into(),
+            reason,
+        })
+    })?;
+    if !(sample_period.is_finite() && sample_period > 0.0) {
+        return Err(SimError::Scenario(
+            crate::scenario::ScenarioError::Invalid {
+                field: "long flight sample period".into(),
+                reason: format!("must be a number of seconds > 0, got {sample_period}"),
+            },
+        ));
+    }
     let mut scenario = law.apply(scenario);
     scenario.sensor_noise.enabled = true;
     scenario.validate()?;
@@ -228,7 +264,7 @@ fn fly_on_thread(
         max_position_error: 0.0,
         max_tilt_deg: 0.0,
         last_period_rmse: 0.0,
-        samples: Vec::with_capacity(steps / per_sample + 1),
+        samples: Vec::new(),
     };
     let (mut last_sq, mut last_n) = (0.0, 0usize);
     let last_period_start = duration - 2.0 * scenario.duration;
@@ -371,6 +407,25 @@ mod tests {
         for w in plain.samples.windows(2) {
             assert!(w[1].a0.iter().zip(&w[0].a0).all(|(b, a)| b >= a));
         }
+    }
+
+    #[test]
+    fn the_scenario_rotor_model_and_latency_fly_along() {
+        // Rotors limited below the hover share (m g / 4 = 3.69 N): the vehicle sinks.
+        let mut s = Scenario::paper().unwrap();
+        s.actuator.enabled = true;
+        s.actuator.rotor_thrust_max = 3.0;
+        let weak = fly(&s, Law::Safeguarded, 3.0, 1.0).unwrap();
+        assert!(!weak.in_control, "{:?}", weak.max_position_error);
+        assert!(weak.max_position_error > 1.0);
+        // The same with the latency of the scenario: it reaches the controller too.
+        let mut late = Scenario::paper().unwrap();
+        late.sensor_noise.latency = 0.05;
+        let a = fly(&late, Law::Safeguarded, 2.0, 1.0).unwrap();
+        let b = fly(&Scenario::paper().unwrap(), Law::Safeguarded, 2.0, 1.0).unwrap();
+        assert_ne!(a.samples, b.samples);
+        // A duration beyond a day is an error, not an allocation.
+        assert!(fly(&s, Law::Plain, 1e12, 1.0).is_err());
     }
 
     #[test]

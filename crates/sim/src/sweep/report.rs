@@ -4,10 +4,125 @@
 use std::fmt::Write as _;
 
 use super::{
-    Distribution, Outcome, PairedRun, Perturbation, SweepResult, SweepSettings,
+    Distribution, DrawRanges, Outcome, PairedRun, Perturbation, SweepResult, SweepSettings,
     first_failure_scale, slot,
 };
 use crate::run::ControllerKind;
+use crate::scenario::Scenario;
+
+/// The grid CSV: one row per grid point, both controllers' metrics.
+pub fn grid_csv(result: &SweepResult) -> String {
+    let mut out = String::from("scale,actuator");
+    for c in ControllerKind::BOTH {
+        let id = c.id();
+        let _ = write!(
+            out,
+            ",{id}_in_control,{id}_position_rmse_m,{id}_position_mae_m,{id}_position_max_m,\
+             {id}_roll_pitch_rmse_deg,{id}_max_tilt_deg,{id}_saturated_steps"
+        );
+    }
+    out.push('\n');
+    for g in &result.grid {
+        let _ = write!(out, "{:.4},{}", g.scale, g.actuator);
+        for o in &g.outcomes {
+            let _ = write!(
+                out,
+                ",{},{:.6},{:.6},{:.6},{:.6},{:.3},{}",
+                o.in_control,
+                o.position_rmse,
+                o.position_mae,
+                o.position_max,
+                o.roll_pitch_rmse_deg,
+                o.max_tilt_deg,
+                o.saturated_steps
+            );
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// Flights a sweep with `settings` and this result flies.
+pub fn flight_count(result: &SweepResult, settings: &SweepSettings) -> usize {
+    2 * (result.runs.len()
+        + result.grid.len()
+        + result.single_factors.len()
+        + result.ablation.len())
+        + 4 * settings.bisection_steps
+}
+
+/// The command line that reproduces a sweep (`scenario_arg`: the `--scenario` file as
+/// given, `None` for the built-in paper scenario).
+pub fn sweep_command(scenario_arg: Option<&str>, settings: &SweepSettings) -> String {
+    let mut out = String::from("cargo xtask sweep");
+    if let Some(path) = scenario_arg {
+        out.push_str(&format!(" --scenario {path}"));
+    }
+    out.push_str(&format!(
+        " --runs {} --seed {} --max-scale {} --grid-step {} --bisection-max {}",
+        settings.runs,
+        settings.seed,
+        settings.max_scale,
+        settings.grid_step,
+        settings.bisection_max
+    ));
+    if settings.ablation {
+        out.push_str(" --ablation");
+    }
+    if settings.bisection_steps != SweepSettings::default().bisection_steps {
+        out.push_str(&format!(" --bisection-steps {}", settings.bisection_steps));
+    }
+    out.push_str(&ranges_args(&settings.ranges));
+    out
+}
+
+/// The draw-range options that differ from their defaults, as command-line text.
+fn ranges_args(r: &DrawRanges) -> String {
+    let d = DrawRanges::default();
+    let mut out = String::new();
+    if r.max_latency_ms != d.max_latency_ms {
+        out.push_str(&format!(" --max-latency-ms {}", r.max_latency_ms));
+    }
+    if r.motor_time_constant != d.motor_time_constant {
+        let [lo, hi] = r.motor_time_constant;
+        out.push_str(&format!(" --motor-lag {lo},{hi}"));
+    }
+    if r.max_pulse_duration != d.max_pulse_duration {
+        out.push_str(&format!(" --max-pulse-duration {}", r.max_pulse_duration));
+    }
+    if r.max_onset_shift != d.max_onset_shift {
+        out.push_str(&format!(" --max-onset-shift {}", r.max_onset_shift));
+    }
+    if r.rotor_model_always {
+        out.push_str(" --rotor-model-always");
+    }
+    if let Some(rate) = r.inner_rate {
+        out.push_str(&format!(" --inner-rate {rate}"));
+    }
+    out
+}
+
+/// `summary.md`: a header naming the base scenario and the command, then
+/// [`summary_markdown`]. Deterministic (no wall time), so a merged sharded sweep writes the
+/// same file as the sweep in one run.
+pub fn summary_file(
+    base: &Scenario,
+    scenario_arg: Option<&str>,
+    settings: &SweepSettings,
+    result: &SweepResult,
+) -> String {
+    let mut md = format!(
+        "# Robustness sweep\n\nBase scenario `{}`; {} draws, seed {}; {} flights.\n\n\
+         Command: `{}`\n\n",
+        base.name,
+        settings.runs,
+        settings.seed,
+        flight_count(result, settings),
+        sweep_command(scenario_arg, settings)
+    );
+    md.push_str(&summary_markdown(result, settings));
+    md
+}
 
 /// The per-run CSV: the draw's parameters and both controllers' metrics, one row per run.
 pub fn runs_csv(result: &SweepResult) -> String {
@@ -154,6 +269,56 @@ fn factors() -> [Factor; 9] {
     ]
 }
 
+/// The ablation table: in-control counts with each factor of the draws removed in turn.
+fn ablation_markdown(md: &mut String, result: &SweepResult) {
+    let n = result.runs.len();
+    let full = |c: usize| {
+        result
+            .runs
+            .iter()
+            .filter(|r| r.outcomes[c].in_control)
+            .count()
+    };
+    let _ = writeln!(
+        md,
+        "\n### Ablation: the draws with one factor removed (set to the base scenario's value)\n"
+    );
+    let _ = writeln!(
+        md,
+        "Each row flies all {n} draws again with that factor alone back at its base value; \
+         the gain over all factors is how many draws that factor alone loses.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| factor removed | MPC–SMC in control | gain | MPC–ASMC in control | gain |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|");
+    let _ = writeln!(
+        md,
+        "| none (all factors) | {}/{n} | – | {}/{n} | – |",
+        full(0),
+        full(1)
+    );
+    for (f, name) in super::ABLATION_FACTORS.iter().enumerate() {
+        let ok = |c: usize| {
+            result
+                .ablation
+                .iter()
+                .filter(|a| a.factor == f && a.outcomes[c].in_control)
+                .count()
+        };
+        let gain = |c: usize| ok(c) as i64 - full(c) as i64;
+        let _ = writeln!(
+            md,
+            "| {name} | {}/{n} | {:+} | {}/{n} | {:+} |",
+            ok(0),
+            gain(0),
+            ok(1),
+            gain(1)
+        );
+    }
+}
+
 /// The Markdown summary: success rates, metric distributions (all runs, and runs in
 /// control), survival by scale bin, grid table, limits, and where the rotors saturate.
 pub fn summary_markdown(result: &SweepResult, settings: &SweepSettings) -> String {
@@ -166,7 +331,7 @@ pub fn summary_markdown(result: &SweepResult, settings: &SweepSettings) -> Strin
     );
     let _ = writeln!(
         md,
-        "Success: position error < 1 m and tilt < 60° for the whole run.\n"
+        "Success: position error < 1 m and tilt < 60° at every plant step of the run.\n"
     );
     let _ = writeln!(md, "| controller | in control | first failure at scale |");
     let _ = writeln!(md, "|---|---|---|");
@@ -251,6 +416,9 @@ pub fn summary_markdown(result: &SweepResult, settings: &SweepSettings) -> Strin
             s.max_tilt_deg,
             a.max_tilt_deg
         );
+    }
+    if !result.ablation.is_empty() {
+        ablation_markdown(&mut md, result);
     }
     let _ = writeln!(
         md,
@@ -391,8 +559,11 @@ pub fn summary_markdown(result: &SweepResult, settings: &SweepSettings) -> Strin
 
     let _ = writeln!(
         md,
-        "\n## Largest survivable scale (base scenario, bisection on [0, {}], {} steps)\n",
-        settings.bisection_max, settings.bisection_steps
+        "\n## Largest survivable scale (base scenario, bisection on [0, {}], {} steps: the limit \
+         lies between the two columns, known to {:.3})\n",
+        settings.bisection_max,
+        settings.bisection_steps,
+        settings.bisection_resolution()
     );
     let _ = writeln!(md, "| controller | rotor model | in control at | lost at |");
     let _ = writeln!(md, "|---|---|---|---|");
