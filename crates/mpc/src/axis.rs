@@ -130,7 +130,7 @@ impl<T: RealField + Copy, const N: usize> AxisQp<T, N> {
     ///
     /// # Errors
     /// [`QpError::NotFactorized`] before a successful [`AxisQp::reinit`]; otherwise those
-    /// of [`FallbackSolver::solve`] (non-finite `f` or bounds).
+    /// of [`FallbackSolver::solve_capped`] (non-finite `f` or bounds).
     pub fn solve(
         &mut self,
         condensing: &Condensing<T, N>,

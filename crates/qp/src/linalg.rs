@@ -136,7 +136,7 @@ pub(crate) fn rotate<T: RealField + Copy>(x: &mut [T], y: &mut [T], c: T, s: T) 
 }
 
 /// In-place inverse of a symmetric positive definite matrix (its lower triangle is read):
-/// Cholesky `M = L Lᵀ` ([`cholesky_in_place`]), then `L⁻¹` over `L`, then
+/// Cholesky `M = L Lᵀ` in place, then `L⁻¹` over `L`, then
 /// `M⁻¹ = L⁻ᵀ L⁻¹` over `L⁻¹`, all in the matrix itself (the LAPACK `potrf`/`potri`
 /// order; no `N × N` temporary, so the stack it needs does not grow with `N`).
 ///
