@@ -58,9 +58,15 @@ pub struct InputBounds<T> {
     pub position: T,
     /// Largest |velocity| component, measured or referenced, m/s. Default 100.
     pub velocity: T,
-    /// Largest |Euler angle| (φ, θ, ψ, and ψ_d), rad. Default 1e3 (angles are wrapped
-    /// downstream, so unwrapped yaw is fine).
+    /// Largest |roll| and |pitch| (φ, θ), rad. Default 1e3 (angles are wrapped downstream).
     pub angle: T,
+    /// Largest |yaw|, measured ψ and reference ψ_d, rad. Default 1e4: yaw is wrapped
+    /// downstream (the attitude error of eq. 15 to (−π, π], the thrust direction through
+    /// sin and cos), so an unwrapped yaw that has turned many times flies as it is; the
+    /// bound is where a yaw stops carrying its fraction of a turn (in `f32` a value near
+    /// 1e4 rad resolves 1e-3 rad; near 1e5, 8e-3 rad). Wrap it in the estimator to stay
+    /// far below.
+    pub yaw: T,
     /// Largest |body rate| component and |ψ̇_d|, rad/s. Default 100 (about 5700 °/s, beyond
     /// common gyro full scales).
     pub rate: T,
@@ -72,6 +78,7 @@ impl<T: RealField + Copy> Default for InputBounds<T> {
             position: nalgebra::convert(1.0e4),
             velocity: nalgebra::convert(100.0),
             angle: nalgebra::convert(1.0e3),
+            yaw: nalgebra::convert(1.0e4),
             rate: nalgebra::convert(100.0),
         }
     }
@@ -86,6 +93,7 @@ impl<T: Copy> InputBounds<T> {
             position: zero,
             velocity: zero,
             angle: zero,
+            yaw: zero,
             rate: zero,
         }
     }
@@ -102,6 +110,7 @@ impl<T: RealField + Copy> InputBounds<T> {
             (self.position, InputBound::Position),
             (self.velocity, InputBound::Velocity),
             (self.angle, InputBound::Angle),
+            (self.yaw, InputBound::Yaw),
             (self.rate, InputBound::Rate),
         ];
         match bounds.iter().find(|(x, _)| !ok(*x)) {
@@ -112,7 +121,11 @@ impl<T: RealField + Copy> InputBounds<T> {
 
     /// The first of attitude and body rate that is finite but beyond the bounds.
     pub(crate) fn check_rotational(&self, state: &State<T>) -> Option<InputFault> {
-        if beyond(&state.attitude, self.angle) {
+        let a = &state.attitude;
+        if beyond_scalar(a.x, self.angle)
+            || beyond_scalar(a.y, self.angle)
+            || beyond_scalar(a.z, self.yaw)
+        {
             Some(InputFault::Attitude)
         } else if beyond(&state.body_rate, self.rate) {
             Some(InputFault::BodyRate)
@@ -150,7 +163,7 @@ impl<T: RealField + Copy> InputBounds<T> {
         let preview = &reference.preview;
         preview.position.iter().any(|p| beyond(p, self.position))
             || preview.velocity.iter().any(|v| beyond(v, self.velocity))
-            || beyond_scalar(reference.yaw, self.angle)
+            || beyond_scalar(reference.yaw, self.yaw)
             || beyond_scalar(reference.yaw_rate, self.rate)
     }
 }
@@ -165,6 +178,8 @@ pub enum InputBound {
     Velocity,
     /// [`InputBounds::angle`].
     Angle,
+    /// [`InputBounds::yaw`].
+    Yaw,
     /// [`InputBounds::rate`].
     Rate,
 }
@@ -176,6 +191,7 @@ impl InputBound {
             Self::Position => "position",
             Self::Velocity => "velocity",
             Self::Angle => "angle",
+            Self::Yaw => "yaw",
             Self::Rate => "rate",
         }
     }

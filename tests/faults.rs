@@ -791,7 +791,8 @@ impl Input {
             Input::State(Field::Velocity(_)) | Input::Reference(RefField::Velocity(..)) => {
                 b.velocity
             }
-            Input::State(Field::Attitude(_)) | Input::Reference(RefField::Yaw) => b.angle,
+            Input::State(Field::Attitude(2)) | Input::Reference(RefField::Yaw) => b.yaw,
+            Input::State(Field::Attitude(_)) => b.angle,
             Input::State(Field::BodyRate(_)) | Input::Reference(RefField::YawRate) => b.rate,
         }
     }

@@ -186,3 +186,40 @@ fn stale_inputs_and_bad_steps_give_their_fault_and_safe_command() {
         assert!(out.faults.is_empty());
     });
 }
+
+#[test]
+fn an_unwrapped_yaw_that_has_turned_many_times_flies_as_its_wrapped_value() {
+    with_large_stack(|| {
+        let settings = CascadeSettings::<f64>::paper(ControllerKind::Asmc);
+        let turns = 795.0 * core::f64::consts::TAU; // about 5 000 rad, beyond the roll/pitch bound
+        let fly = |offset: f64| {
+            let mut controller = Box::new(PaperFlightController::new(&settings).unwrap());
+            let state = State {
+                attitude: Vector3::new(0.02, -0.01, offset + 0.4),
+                ..tilted()
+            };
+            let reference = Reference::hold(Vector3::new(0.5, 0.0, 1.0), offset + 0.1);
+            (0..40)
+                .map(|_| controller.step(&state, &reference))
+                .collect::<Vec<_>>()
+        };
+        let (wrapped, unwrapped) = (fly(0.0), fly(turns));
+        for (a, b) in wrapped.iter().zip(&unwrapped) {
+            assert!(b.faults.is_empty(), "{:?}", b.faults);
+            let scale = 1.0 + a.command.torque.amax();
+            assert!((a.command.torque - b.command.torque).amax() <= 1e-9 * scale);
+            assert!(
+                (a.command.thrust - b.command.thrust).abs()
+                    <= 1e-9 * (1.0 + a.command.thrust.abs())
+            );
+        }
+        // Beyond the yaw bound the measurement is rejected.
+        let mut controller = Box::new(PaperFlightController::new(&settings).unwrap());
+        let state = State {
+            attitude: Vector3::new(0.0, 0.0, 2.0e4),
+            ..tilted()
+        };
+        let out = controller.step(&state, &Reference::hold(Vector3::new(0.0, 0.0, 1.0), 0.0));
+        assert_eq!(out.faults.input, Some(InputFault::Attitude));
+    });
+}

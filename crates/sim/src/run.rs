@@ -262,6 +262,7 @@ fn convert_bounds<T: RealField + Copy>(b: &InputBounds<f64>) -> InputBounds<T> {
         position: c(b.position),
         velocity: c(b.velocity),
         angle: c(b.angle),
+        yaw: c(b.yaw),
         rate: c(b.rate),
     }
 }

@@ -386,6 +386,7 @@ fn non_default_settings() -> (CascadeSettings<f64>, InputBounds<f64>, [f64; 3]) 
         position: 500.0,
         velocity: 50.0,
         angle: 100.0,
+        yaw: 700.0,
         rate: 20.0,
     };
     (settings, bounds, [6.0, 6.5, 3.5])
