@@ -552,19 +552,19 @@ pub(crate) mod tests {
         s
     }
 
-    /// A yaw reference beyond the plausibility bound (50° > 0.5 rad) is rejected by the
+    /// A yaw reference beyond the yaw plausibility bound (50° > 0.5 rad) is rejected by the
     /// cascade on every tick: the fault reaches every logged sample and the summary.
     #[test]
     fn input_plausibility_faults_reach_the_log_and_the_summary() {
         let mut s = quick_scenario();
         s.duration = 0.5;
         s.reference.yaw_deg = 50.0;
-        s.input_bounds.angle = 0.5;
+        s.input_bounds.yaw = 0.5;
         let r = run(&s, ControllerKind::Asmc).unwrap();
         assert_eq!(r.summary.fault_ticks, r.summary.inner_ticks);
         assert!(r.samples.iter().all(|x| x.control.fault == "input"));
         // Within the bound the same scenario has no fault.
-        s.input_bounds.angle = 1000.0;
+        s.input_bounds.yaw = 1.0e4;
         let r = run(&s, ControllerKind::Asmc).unwrap();
         assert_eq!(r.summary.fault_ticks, 0);
         assert!(r.samples.iter().all(|x| x.control.fault == "none"));
