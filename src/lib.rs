@@ -77,7 +77,7 @@
 #![deny(missing_docs)]
 
 use kestrel_asmc::{AsmcDiagnostics, AttitudeController};
-use kestrel_mpc::{DisturbanceEstimator, Flatness, FlatnessSettings, MpcError};
+use kestrel_mpc::{DisturbanceEstimator, Flatness, FlatnessSettings, MpcSettingsError};
 
 /// What [`FlightController::validated_parts`] builds: the flatness mapping, the attitude
 /// controller and the estimator (when on).
@@ -175,7 +175,7 @@ impl<T: RealField + Copy, const HORIZON: usize> FlightController<T, HORIZON> {
     /// of `cargo xtask firmware`).
     ///
     /// Until a `reinit` succeeds every tick outputs zero torque and zero thrust (relative
-    /// to hover) with [`Faults::mpc`] = [`MpcError::NotConfigured`] and
+    /// to hover) with [`Faults::mpc`] = [`kestrel_mpc::MpcError::NotConfigured`] and
     /// [`Faults::attitude`] = [`kestrel_asmc::AsmcError::NotConfigured`]: firmware must not
     /// arm on it.
     ///
@@ -208,7 +208,7 @@ impl<T: RealField + Copy, const HORIZON: usize> FlightController<T, HORIZON> {
     /// # Errors
     /// In this order: [`CascadeError::ZeroInnerTicks`]; an MPC setting out of range
     /// ([`CascadeError::Mpc`]); a QP solver setting out of range
-    /// ([`CascadeError::Mpc`] with [`MpcError::Solver`]); [`CascadeError::Flatness`];
+    /// ([`CascadeError::Mpc`] with [`MpcSettingsError::Solver`]); [`CascadeError::Flatness`];
     /// [`CascadeError::InconsistentLimits`]; [`CascadeError::Attitude`]; the estimator,
     /// rotor and delay settings; then a failed factorization ([`CascadeError::Mpc`]).
     /// Every error except a failed factorization is found before anything is written: the
@@ -260,7 +260,7 @@ impl<T: RealField + Copy, const HORIZON: usize> FlightController<T, HORIZON> {
         settings
             .qp
             .validate()
-            .map_err(|e| CascadeError::Mpc(MpcError::Solver(e)))?;
+            .map_err(|e| CascadeError::Mpc(MpcSettingsError::Solver(e)))?;
         let flatness_settings = FlatnessSettings {
             mass: settings.vehicle.mass,
             gravity: settings.vehicle.gravity,
@@ -570,7 +570,7 @@ mod tests {
             let state = State::hover_at(hover);
             let reference = Reference::hold(hover + Vector3::new(1.0, 0.0, 0.0), 0.0);
             for out in outputs(&mut controller) {
-                assert_eq!(out.faults.mpc, Some(MpcError::NotConfigured));
+                assert_eq!(out.faults.mpc, Some(kestrel_mpc::MpcError::NotConfigured));
                 assert_eq!(
                     out.faults.attitude,
                     Some(kestrel_asmc::AsmcError::NotConfigured)
@@ -609,7 +609,7 @@ mod tests {
             singular.mpc.acceleration_increment_weight[2] = 0.0;
             assert_eq!(
                 controller.reinit(&singular).unwrap_err(),
-                CascadeError::Mpc(MpcError::HessianNotPositiveDefinite)
+                CascadeError::Mpc(MpcSettingsError::HessianNotPositiveDefinite)
             );
             let mut heavy = settings;
             heavy.vehicle.mass = -1.0;

@@ -221,11 +221,10 @@ impl<T: RealField + Copy, const HORIZON: usize> OuterLoop<T, HORIZON> {
     /// from another controller, which hands over the acceleration it was commanding.
     ///
     /// # Errors
-    /// [`CascadeError::Mpc`] with [`MpcError::NonFiniteLastAcceleration`] for a non-finite
-    /// value; nothing changes.
-    pub fn set_last_acceleration(&mut self, acceleration: Vector3<T>) -> Result<(), CascadeError> {
+    /// [`MpcError::NonFiniteLastAcceleration`] for a non-finite value; nothing changes.
+    pub fn set_last_acceleration(&mut self, acceleration: Vector3<T>) -> Result<(), MpcError> {
         if !acceleration.iter().all(|a| a.is_finite()) {
-            return Err(CascadeError::Mpc(MpcError::NonFiniteLastAcceleration));
+            return Err(MpcError::NonFiniteLastAcceleration);
         }
         self.last_acceleration = acceleration;
         Ok(())

@@ -5,7 +5,8 @@ use core::fmt;
 
 use kestrel_asmc::{AsmcError, AsmcSettings};
 use kestrel_mpc::{
-    EstimatorError, EstimatorSettings, FlatnessError, FlatnessSettings, MpcError, MpcSettings,
+    EstimatorError, EstimatorSettings, FlatnessError, FlatnessSettings, MpcSettings,
+    MpcSettingsError,
 };
 use kestrel_qp::FallbackSettings;
 use nalgebra::RealField;
@@ -248,7 +249,7 @@ impl<T: RealField + Copy> CascadeSettings<T> {
 #[non_exhaustive]
 pub enum CascadeError {
     /// The MPC settings are invalid, or its QP could not be factorized.
-    Mpc(MpcError),
+    Mpc(MpcSettingsError),
     /// The flatness settings are invalid.
     Flatness(FlatnessError),
     /// The attitude-controller settings or the inertia are invalid.

@@ -13,7 +13,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use kestrel::kestrel_asmc::{Adaptation, AsmcError, Setting};
-use kestrel::kestrel_mpc::{FlatnessError, MpcError, Weight};
+use kestrel::kestrel_mpc::{FlatnessError, MpcError, MpcSettingsError, Weight};
 use kestrel::kestrel_qp::Status;
 use kestrel::{
     CascadeError, CascadeSettings, ControllerKind, PaperFlightController, Reference,
@@ -531,7 +531,7 @@ fn qp_iteration_caps_of_the_cascade_settings_bound_the_solve() {
         zero.qp.active_set.max_iterations = 0;
         assert!(matches!(
             PaperFlightController::<f64>::new(&zero),
-            Err(CascadeError::Mpc(MpcError::Solver(_)))
+            Err(CascadeError::Mpc(MpcSettingsError::Solver(_)))
         ));
     });
 }
@@ -551,23 +551,29 @@ fn contradictory_cascade_settings_are_rejected_at_construction() {
         );
         assert_eq!(
             build(&|s| s.mpc.acceleration_min = [5.0, -4.0, -4.0]),
-            Some(CascadeError::Mpc(MpcError::InvalidAccelerationLimits))
+            Some(CascadeError::Mpc(
+                MpcSettingsError::InvalidAccelerationLimits
+            ))
         );
         assert_eq!(
             build(&|s| s.mpc.acceleration_max[2] = f64::NAN),
-            Some(CascadeError::Mpc(MpcError::InvalidAccelerationLimits))
+            Some(CascadeError::Mpc(
+                MpcSettingsError::InvalidAccelerationLimits
+            ))
         );
         assert_eq!(
             build(&|s| s.mpc.jerk_max = [0.0; 3]),
-            Some(CascadeError::Mpc(MpcError::InvalidRateLimit))
+            Some(CascadeError::Mpc(MpcSettingsError::InvalidRateLimit))
         );
         assert_eq!(
             build(&|s| s.mpc.sample_time = -0.02),
-            Some(CascadeError::Mpc(MpcError::InvalidSampleTime))
+            Some(CascadeError::Mpc(MpcSettingsError::InvalidSampleTime))
         );
         assert_eq!(
             build(&|s| s.mpc.position_weight[1] = -1.0),
-            Some(CascadeError::Mpc(MpcError::InvalidWeight(Weight::Position)))
+            Some(CascadeError::Mpc(MpcSettingsError::InvalidWeight(
+                Weight::Position
+            )))
         );
         assert_eq!(
             build(&|s| {
@@ -576,7 +582,9 @@ fn contradictory_cascade_settings_are_rejected_at_construction() {
                 s.mpc.acceleration_weight[0] = 0.0;
                 s.mpc.acceleration_increment_weight[0] = 0.0;
             }),
-            Some(CascadeError::Mpc(MpcError::HessianNotPositiveDefinite))
+            Some(CascadeError::Mpc(
+                MpcSettingsError::HessianNotPositiveDefinite
+            ))
         );
         assert_eq!(
             build(&|s| {

@@ -8,6 +8,8 @@ use std::fmt;
 pub enum BenchError {
     /// The MPC rejected its settings or inputs.
     Mpc(kestrel_mpc::MpcError),
+    /// The MPC rejected its settings.
+    MpcSettings(kestrel_mpc::MpcSettingsError),
     /// A Kestrel QP solver rejected its data.
     Qp(kestrel_qp::QpError),
     /// The flight controller, the plant or the scenario of the closed loop failed.
@@ -37,6 +39,7 @@ impl fmt::Display for BenchError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::Mpc(e) => write!(f, "MPC: {e}"),
+            Self::MpcSettings(e) => write!(f, "MPC settings: {e}"),
             Self::Qp(e) => write!(f, "QP solver: {e}"),
             Self::ClosedLoop(e) => write!(f, "closed loop: {e}"),
             Self::Clarabel(e) => write!(f, "clarabel: {e}"),
@@ -54,6 +57,12 @@ impl fmt::Display for BenchError {
 }
 
 impl std::error::Error for BenchError {}
+
+impl From<kestrel_mpc::MpcSettingsError> for BenchError {
+    fn from(e: kestrel_mpc::MpcSettingsError) -> Self {
+        Self::MpcSettings(e)
+    }
+}
 
 impl From<kestrel_mpc::MpcError> for BenchError {
     fn from(e: kestrel_mpc::MpcError) -> Self {

@@ -339,9 +339,13 @@ impl Runner<'_> {
     }
 
     fn floor(&self, class: Class) -> Result<Vec<Sample>, BenchError> {
-        let neg_inverse = -self.corpus.hessian.try_inverse().ok_or(BenchError::Mpc(
-            kestrel_mpc::MpcError::HessianNotPositiveDefinite,
-        ))?;
+        let neg_inverse = -self
+            .corpus
+            .hessian
+            .try_inverse()
+            .ok_or(BenchError::MpcSettings(
+                kestrel_mpc::MpcSettingsError::HessianNotPositiveDefinite,
+            ))?;
         let condensing = self.corpus.mpc.condensing();
         let mut samples = Vec::new();
         if let Some(first) = self.corpus.class(class).first() {

@@ -222,11 +222,12 @@ fn cold_tick<T: nalgebra::RealField + Copy>(
 /// Runs the search.
 ///
 /// # Errors
-/// [`BenchError::Mpc`] if the paper's MPC cannot be built or faults on an input inside the
+/// [`BenchError::MpcSettings`] if the paper's MPC cannot be built, [`BenchError::Mpc`] if
+/// it faults on an input inside the
 /// envelope (it should not).
 pub fn search(config: &SearchConfig) -> Result<SearchResult, BenchError> {
     let settings = MpcSettings::<f64>::default();
-    let mut mpc = Box::new(PaperMpc::<f64>::new(settings).map_err(BenchError::Mpc)?);
+    let mut mpc = Box::new(PaperMpc::<f64>::new(settings).map_err(BenchError::MpcSettings)?);
     mpc.set_warm_start(WarmStart::Cold);
     let mut draw = Draw(ChaCha8Rng::seed_from_u64(config.seed));
     let envelope = config.envelope;
@@ -266,8 +267,9 @@ pub fn search(config: &SearchConfig) -> Result<SearchResult, BenchError> {
             "qp-worst: nothing was searched".into(),
         ));
     };
-    let mut mpc32 =
-        Box::new(PaperMpc::<f32>::new(MpcSettings::<f32>::default()).map_err(BenchError::Mpc)?);
+    let mut mpc32 = Box::new(
+        PaperMpc::<f32>::new(MpcSettings::<f32>::default()).map_err(BenchError::MpcSettings)?,
+    );
     mpc32.set_warm_start(WarmStart::Cold);
     let worst_tick_f32 = cold_tick(&mut mpc32, &worst_tick.1)?;
     Ok(SearchResult {

@@ -47,7 +47,7 @@
 
 use nalgebra::{RealField, SMatrix, SVector, Vector3};
 
-use crate::error::MpcError;
+use crate::error::MpcSettingsError;
 use crate::kernels::tr_mul;
 use crate::reference::{ReferencePreview, TranslationalState};
 use crate::settings::MpcSettings;
@@ -159,7 +159,7 @@ impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
     ///
     /// # Errors
     /// As [`Condensing::reinit`].
-    pub fn new(settings: &MpcSettings<T>) -> Result<Self, MpcError> {
+    pub fn new(settings: &MpcSettings<T>) -> Result<Self, MpcSettingsError> {
         let mut condensing = Self::zeroed_with(T::zero());
         condensing.reinit(settings)?;
         Ok(condensing)
@@ -171,14 +171,14 @@ impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
     ///
     /// # Errors
     /// A setting out of range ([`MpcSettings::validate`]) or an axis whose weights are all
-    /// zero ([`MpcError::HessianNotPositiveDefinite`]): found before anything is written,
+    /// zero ([`MpcSettingsError::HessianNotPositiveDefinite`]): found before anything is written,
     /// `self` is unchanged. A block whose factorization fails in spite of a positive
     /// weight (weights so small that the factor underflows) is reported the same way
     /// after the blocks were written: `self` then holds a partly condensed problem that
     /// its caller must not use (the MPC marks itself unfactorized).
     // Out of line: keeps the block temporaries out of the caller's frame.
     #[inline(never)]
-    pub fn reinit(&mut self, settings: &MpcSettings<T>) -> Result<(), MpcError> {
+    pub fn reinit(&mut self, settings: &MpcSettings<T>) -> Result<(), MpcSettingsError> {
         const { assert!(HORIZON > 0, "the MPC horizon must be at least one sample") };
         let weights = Self::checked_weights(settings)?;
         let ts = settings.sample_time;
@@ -209,8 +209,10 @@ impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
     /// settings, and a positive weight on every axis (without one the block is zero).
     ///
     /// # Errors
-    /// As [`MpcSettings::validate`]; [`MpcError::HessianNotPositiveDefinite`].
-    pub fn checked_weights(settings: &MpcSettings<T>) -> Result<[AxisWeights<T>; 3], MpcError> {
+    /// As [`MpcSettings::validate`]; [`MpcSettingsError::HessianNotPositiveDefinite`].
+    pub fn checked_weights(
+        settings: &MpcSettings<T>,
+    ) -> Result<[AxisWeights<T>; 3], MpcSettingsError> {
         settings.validate()?;
         let weights: [AxisWeights<T>; 3] = core::array::from_fn(|axis| AxisWeights {
             position: settings.position_weight[axis],
@@ -226,7 +228,7 @@ impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
         if weights.iter().all(positive) {
             Ok(weights)
         } else {
-            Err(MpcError::HessianNotPositiveDefinite)
+            Err(MpcSettingsError::HessianNotPositiveDefinite)
         }
     }
 
@@ -259,7 +261,7 @@ impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
 
     /// The inverse of the Hessian block of `axis`, formed and inverted in its own slot
     /// ([`kestrel_qp::invert_spd_in_place`]): no `N × N` temporary.
-    fn invert_block(&mut self, axis: Axis) -> Result<(), MpcError> {
+    fn invert_block(&mut self, axis: Axis) -> Result<(), MpcSettingsError> {
         for c in 0..HORIZON {
             for r in 0..HORIZON {
                 let entry = self.axis_hessian_entry(axis, r, c);
@@ -269,7 +271,7 @@ impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
         if kestrel_qp::invert_spd_in_place(&mut self.hessian_inverse[axis as usize]) {
             Ok(())
         } else {
-            Err(MpcError::HessianNotPositiveDefinite)
+            Err(MpcSettingsError::HessianNotPositiveDefinite)
         }
     }
 

@@ -13,7 +13,7 @@ use nalgebra::{RealField, SVector, Vector3};
 
 use crate::axis::{AxisQp, larger, worse};
 use crate::condense::{Axis, Condensing};
-use crate::error::{MpcError, MpcFault};
+use crate::error::{MpcError, MpcFault, MpcSettingsError};
 use crate::reference::{ReferencePreview, TranslationalState};
 use crate::settings::{MpcSettings, validate_acceleration_limits, validate_jerk_limits};
 
@@ -177,7 +177,7 @@ impl<T: RealField + Copy, const N: usize> Mpc<T, N> {
     ///
     /// # Errors
     /// As [`Mpc::with_solver_settings`].
-    pub fn new(settings: MpcSettings<T>) -> Result<Self, MpcError> {
+    pub fn new(settings: MpcSettings<T>) -> Result<Self, MpcSettingsError> {
         Self::with_solver_settings(settings, default_qp_settings())
     }
 
@@ -193,7 +193,7 @@ impl<T: RealField + Copy, const N: usize> Mpc<T, N> {
     pub fn with_solver_settings(
         settings: MpcSettings<T>,
         solver_settings: FallbackSettings<T>,
-    ) -> Result<Self, MpcError> {
+    ) -> Result<Self, MpcSettingsError> {
         let mut mpc = Self::unconfigured(settings);
         mpc.reinit(settings, solver_settings)?;
         Ok(mpc)
@@ -224,11 +224,11 @@ impl<T: RealField + Copy, const N: usize> Mpc<T, N> {
     ///
     /// # Errors
     /// A setting out of range ([`MpcSettings::validate`]), a QP solver setting out of range
-    /// ([`MpcError::Solver`]), an axis whose weights are all zero
-    /// ([`MpcError::HessianNotPositiveDefinite`]): all rejected before anything is
+    /// ([`MpcSettingsError::Solver`]), an axis whose weights are all zero
+    /// ([`MpcSettingsError::HessianNotPositiveDefinite`]): all rejected before anything is
     /// written, the MPC keeps its previous problem. A failed factorization (a Hessian
-    /// block that is not numerically positive definite, [`MpcError::HessianNotPositiveDefinite`],
-    /// or a failed QP factorization, [`MpcError::Solver`]) leaves it without one: every
+    /// block that is not numerically positive definite, [`MpcSettingsError::HessianNotPositiveDefinite`],
+    /// or a failed QP factorization, [`MpcSettingsError::Solver`]) leaves it without one: every
     /// [`Mpc::step`] then returns a fault with [`Mpc::safe_acceleration`] until a `reinit`
     /// succeeds.
     // Out of line: keeps its temporaries (or its by-value result) out of the
@@ -238,9 +238,11 @@ impl<T: RealField + Copy, const N: usize> Mpc<T, N> {
         &mut self,
         settings: MpcSettings<T>,
         solver_settings: FallbackSettings<T>,
-    ) -> Result<(), MpcError> {
+    ) -> Result<(), MpcSettingsError> {
         Condensing::<T, N>::checked_weights(&settings)?;
-        solver_settings.validate().map_err(MpcError::Solver)?;
+        solver_settings
+            .validate()
+            .map_err(MpcSettingsError::Solver)?;
         // Unfactorized until every axis is rebuilt: a failure on a later axis must not
         // leave an MPC that answers with a mix of old and new blocks.
         self.factorized = false;
@@ -248,7 +250,7 @@ impl<T: RealField + Copy, const N: usize> Mpc<T, N> {
         self.condensing.reinit(&settings)?;
         for (axis, qp) in Axis::ALL.into_iter().zip(self.axes.iter_mut()) {
             qp.reinit(&self.condensing, axis, solver_settings)
-                .map_err(MpcError::Solver)?;
+                .map_err(MpcSettingsError::Solver)?;
         }
         let [min_x, min_y, min_z] = settings.acceleration_min;
         let [max_x, max_y, max_z] = settings.acceleration_max;
@@ -293,8 +295,12 @@ impl<T: RealField + Copy, const N: usize> Mpc<T, N> {
     /// it.
     ///
     /// # Errors
-    /// [`MpcError::InvalidAccelerationLimits`]: nothing changes.
-    pub fn set_acceleration_limits(&mut self, min: [T; 3], max: [T; 3]) -> Result<(), MpcError> {
+    /// [`MpcSettingsError::InvalidAccelerationLimits`]: nothing changes.
+    pub fn set_acceleration_limits(
+        &mut self,
+        min: [T; 3],
+        max: [T; 3],
+    ) -> Result<(), MpcSettingsError> {
         validate_acceleration_limits(&min, &max)?;
         self.settings.acceleration_min = min;
         self.settings.acceleration_max = max;
@@ -306,8 +312,8 @@ impl<T: RealField + Copy, const N: usize> Mpc<T, N> {
     /// Changes the acceleration-rate limit (m/s³) without rebuilding.
     ///
     /// # Errors
-    /// [`MpcError::InvalidRateLimit`]: nothing changes.
-    pub fn set_jerk_limits(&mut self, jerk_max: [T; 3]) -> Result<(), MpcError> {
+    /// [`MpcSettingsError::InvalidRateLimit`]: nothing changes.
+    pub fn set_jerk_limits(&mut self, jerk_max: [T; 3]) -> Result<(), MpcSettingsError> {
         validate_jerk_limits(&jerk_max)?;
         self.settings.jerk_max = jerk_max;
         self.increment_limit = self.settings.increment_limit();

@@ -5,7 +5,7 @@ use core::fmt;
 use kestrel_qp::QpError;
 use nalgebra::Vector3;
 
-/// A weight of eq. (10), named by [`MpcError::InvalidWeight`].
+/// A weight of eq. (10), named by [`MpcSettingsError::InvalidWeight`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[non_exhaustive]
 pub enum Weight {
@@ -32,53 +32,35 @@ impl Weight {
     }
 }
 
-/// Why an MPC could not be built or a tick could not be computed.
-///
-/// Construction errors name the offending setting ([`MpcError::field`]); tick errors name
-/// the offending input.
+/// Why MPC settings were rejected: by construction ([`Mpc::new`](crate::Mpc::new),
+/// [`Mpc::reinit`](crate::Mpc::reinit)) or by a change in flight
+/// ([`Mpc::set_acceleration_limits`](crate::Mpc::set_acceleration_limits),
+/// [`Mpc::set_jerk_limits`](crate::Mpc::set_jerk_limits)). Each names the offending
+/// setting ([`MpcSettingsError::field`]); the faults of a tick are [`MpcError`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[non_exhaustive]
-#[repr(u8)]
-pub enum MpcError {
+pub enum MpcSettingsError {
     /// `sample_time` is not finite and positive.
-    InvalidSampleTime = 1,
+    InvalidSampleTime,
     /// A weight of eq. (10) is negative or not finite.
     InvalidWeight(Weight),
     /// An acceleration box has `min > max` or a non-finite bound.
     InvalidAccelerationLimits,
     /// An acceleration-rate limit is not finite and positive.
     InvalidRateLimit,
+    /// `iteration_budget` is zero.
+    InvalidIterationBudget,
     /// The condensed Hessian of one axis is not positive definite (all weights of the axis
     /// are zero, or they are so small that the factorization fails).
     HessianNotPositiveDefinite,
     /// The QP solver could not be built (its settings or the condensed data were rejected).
     Solver(QpError),
-    /// The measured position or velocity is not finite.
-    NonFiniteState,
-    /// The reference preview holds a non-finite position or velocity.
-    NonFiniteReference,
-    /// The last applied acceleration is not finite.
-    NonFiniteLastAcceleration,
-    /// The inputs are finite but so large that the QP data overflowed.
-    InputOverflow,
-    /// The QP solver failed and its fallback gave no usable (finite) answer.
-    SolverFailure,
-    /// `iteration_budget` is zero (construction only).
-    InvalidIterationBudget,
-    /// The tick's work budget ([`MpcSettings::iteration_budget`](
-    /// crate::MpcSettings::iteration_budget)) ran out before the QP was solved: the first
-    /// input of the unfinished plan was applied, within the box and the first rate row.
-    /// A warning: the command is the MPC's, not the safe acceleration.
-    BudgetExhausted,
-    /// The controller holds no settings yet (a `const` placeholder before its first
-    /// successful `reinit`): nothing was computed, the command is zero.
-    NotConfigured,
 }
 
-impl MpcError {
-    /// The [`MpcSettings`](crate::MpcSettings) field a construction error is about, as in a
-    /// settings file (an acceleration box is named by its upper end); `None` for the other
-    /// errors.
+impl MpcSettingsError {
+    /// The [`MpcSettings`](crate::MpcSettings) field the error is about, as in a settings
+    /// file (an acceleration box is named by its upper end); `None` for a Hessian or
+    /// solver failure.
     pub const fn field(&self) -> Option<&'static str> {
         match self {
             Self::InvalidSampleTime => Some("sample_time"),
@@ -86,12 +68,12 @@ impl MpcError {
             Self::InvalidAccelerationLimits => Some("acceleration_max"),
             Self::InvalidRateLimit => Some("jerk_max"),
             Self::InvalidIterationBudget => Some("iteration_budget"),
-            _ => None,
+            Self::HessianNotPositiveDefinite | Self::Solver(_) => None,
         }
     }
 }
 
-impl fmt::Display for MpcError {
+impl fmt::Display for MpcSettingsError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let text = match self {
             Self::InvalidSampleTime => "MPC sample_time must be finite and positive",
@@ -103,22 +85,61 @@ impl fmt::Display for MpcError {
                  every axis"
             }
             Self::InvalidRateLimit => "MPC jerk_max must be finite and positive",
+            Self::InvalidIterationBudget => "MPC iteration_budget must be at least 1",
             Self::HessianNotPositiveDefinite => {
                 "condensed MPC Hessian is not positive definite (an axis has no positive weight)"
             }
             Self::Solver(e) => return write!(f, "QP solver could not be built: {e}"),
+        };
+        f.write_str(text)
+    }
+}
+
+impl core::error::Error for MpcSettingsError {}
+
+/// What went wrong on one MPC tick (the fault of [`MpcFault`], or a warning in the
+/// cascade's `Faults`): each names the input or the solve; settings errors are
+/// [`MpcSettingsError`].
+///
+/// The discriminants start at 1, leaving 0 free: `None` of an `Option` of it is then zero
+/// bytes, so the `const` placeholder of a controller holding one stays in `.bss`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum MpcError {
+    /// The measured position or velocity is not finite.
+    NonFiniteState = 1,
+    /// The reference preview holds a non-finite position or velocity.
+    NonFiniteReference,
+    /// The last applied acceleration is not finite.
+    NonFiniteLastAcceleration,
+    /// The inputs are finite but so large that the QP data overflowed.
+    InputOverflow,
+    /// The QP solver failed and its fallback gave no usable (finite) answer, or the MPC
+    /// holds no factorized QP (before a successful [`Mpc::reinit`](crate::Mpc::reinit)).
+    SolverFailure,
+    /// The tick's work budget ([`MpcSettings::iteration_budget`](
+    /// crate::MpcSettings::iteration_budget)) ran out before the QP was solved: the first
+    /// input of the unfinished plan was applied, within the box and the first rate row.
+    /// A warning: the command is the MPC's, not the safe acceleration.
+    BudgetExhausted,
+    /// The controller holds no settings yet (a `const` placeholder before its first
+    /// successful `reinit`): nothing was computed, the command is zero.
+    NotConfigured,
+}
+
+impl fmt::Display for MpcError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
             Self::NonFiniteState => "measured position or velocity is not finite",
             Self::NonFiniteReference => "reference preview is not finite",
             Self::NonFiniteLastAcceleration => "last applied acceleration is not finite",
             Self::InputOverflow => "MPC inputs are so large that the QP data overflowed",
             Self::SolverFailure => "QP solver and its fallback gave no usable answer",
-            Self::NotConfigured => "controller not configured yet: zero command",
-            Self::InvalidIterationBudget => "MPC iteration_budget must be at least 1",
             Self::BudgetExhausted => {
                 "MPC work budget ran out: the unfinished plan's first input was applied"
             }
-        };
-        f.write_str(text)
+            Self::NotConfigured => "controller not configured yet: zero command",
+        })
     }
 }
 

@@ -112,7 +112,7 @@ pub use controller::{
     shifted_working_set,
 };
 pub use dense::{CondensedQp, DenseQp};
-pub use error::{FlatnessError, MpcError, MpcFault, Weight};
+pub use error::{FlatnessError, MpcError, MpcFault, MpcSettingsError, Weight};
 pub use estimator::{DisturbanceEstimator, EstimatorError, EstimatorField, EstimatorSettings};
 pub use flatness::{
     AttitudeReference, Flatness, FlatnessFault, FlatnessSettings, Saturation,

@@ -2,7 +2,7 @@
 
 use nalgebra::{RealField, Vector3};
 
-use crate::error::{MpcError, Weight};
+use crate::error::{MpcSettingsError, Weight};
 
 /// Weights and limits of the MPC of eq. (8)–(10). Every per-axis quantity is `[x, y, z]`.
 ///
@@ -73,11 +73,11 @@ impl<T: RealField + Copy> Default for MpcSettings<T> {
 }
 
 impl<T: RealField + Copy> MpcSettings<T> {
-    /// Checks every field; see [`MpcError`] for the rules. Positive definiteness of the
+    /// Checks every field; see [`MpcSettingsError`] for the rules. Positive definiteness of the
     /// condensed Hessian (some weight of each axis positive) is checked at construction.
-    pub fn validate(&self) -> Result<(), MpcError> {
+    pub fn validate(&self) -> Result<(), MpcSettingsError> {
         if !(self.sample_time.is_finite() && self.sample_time > T::zero()) {
-            return Err(MpcError::InvalidSampleTime);
+            return Err(MpcSettingsError::InvalidSampleTime);
         }
         let weights = [
             (&self.position_weight, Weight::Position),
@@ -90,13 +90,13 @@ impl<T: RealField + Copy> MpcSettings<T> {
         ];
         for (values, which) in weights {
             if !values.iter().all(|w| w.is_finite() && *w >= T::zero()) {
-                return Err(MpcError::InvalidWeight(which));
+                return Err(MpcSettingsError::InvalidWeight(which));
             }
         }
         validate_acceleration_limits(&self.acceleration_min, &self.acceleration_max)?;
         validate_jerk_limits(&self.jerk_max)?;
         if self.iteration_budget == Some(0) {
-            return Err(MpcError::InvalidIterationBudget);
+            return Err(MpcSettingsError::InvalidIterationBudget);
         }
         Ok(())
     }
@@ -111,19 +111,21 @@ impl<T: RealField + Copy> MpcSettings<T> {
 pub(crate) fn validate_acceleration_limits<T: RealField + Copy>(
     min: &[T; 3],
     max: &[T; 3],
-) -> Result<(), MpcError> {
+) -> Result<(), MpcSettingsError> {
     for (lo, hi) in min.iter().zip(max) {
         if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
-            return Err(MpcError::InvalidAccelerationLimits);
+            return Err(MpcSettingsError::InvalidAccelerationLimits);
         }
     }
     Ok(())
 }
 
-pub(crate) fn validate_jerk_limits<T: RealField + Copy>(jerk: &[T; 3]) -> Result<(), MpcError> {
+pub(crate) fn validate_jerk_limits<T: RealField + Copy>(
+    jerk: &[T; 3],
+) -> Result<(), MpcSettingsError> {
     for j in jerk {
         if !(j.is_finite() && *j > T::zero()) {
-            return Err(MpcError::InvalidRateLimit);
+            return Err(MpcSettingsError::InvalidRateLimit);
         }
     }
     Ok(())

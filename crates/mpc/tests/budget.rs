@@ -7,7 +7,7 @@
 mod common;
 
 use common::with_large_stack;
-use kestrel_mpc::{MpcError, MpcSettings, PaperMpc, ReferencePreview, TranslationalState};
+use kestrel_mpc::{MpcSettings, MpcSettingsError, PaperMpc, ReferencePreview, TranslationalState};
 use nalgebra::Vector3;
 
 const N: usize = 20;
@@ -95,6 +95,6 @@ fn a_zero_budget_is_rejected_with_the_field_named() {
         ..MpcSettings::default()
     };
     let error = settings.validate().unwrap_err();
-    assert_eq!(error, MpcError::InvalidIterationBudget);
+    assert_eq!(error, MpcSettingsError::InvalidIterationBudget);
     assert_eq!(error.field(), Some("iteration_budget"));
 }

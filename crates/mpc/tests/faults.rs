@@ -5,7 +5,9 @@
 mod common;
 
 use common::with_large_stack;
-use kestrel_mpc::{MpcError, MpcSettings, PaperMpc, ReferencePreview, Status, TranslationalState};
+use kestrel_mpc::{
+    MpcError, MpcSettings, MpcSettingsError, PaperMpc, ReferencePreview, Status, TranslationalState,
+};
 use nalgebra::Vector3;
 
 fn hover_point() -> Vector3<f64> {
@@ -87,7 +89,7 @@ fn mpc_box_shrunk_away_from_the_last_command_stays_feasible() {
         // Inverted limits are refused and the old ones kept.
         assert_eq!(
             mpc.set_acceleration_limits([1.0, 0.0, 0.0], [0.0, 1.0, 1.0]),
-            Err(MpcError::InvalidAccelerationLimits)
+            Err(MpcSettingsError::InvalidAccelerationLimits)
         );
         assert_eq!(mpc.settings().acceleration_min, [1.0; 3]);
     });

@@ -9,8 +9,9 @@ mod lifecycle;
 
 use common::{eq10_cost, input_at, simulate, unconstrained_optimum, with_large_stack};
 use kestrel_mpc::{
-    CondensedQp, FallbackSettings, Mpc, MpcError, MpcSettings, PaperMpc, ReferencePreview,
-    SolverKind, Status, TranslationalState, WarmStart, Weight, default_qp_settings,
+    CondensedQp, FallbackSettings, Mpc, MpcError, MpcSettings, MpcSettingsError, PaperMpc,
+    ReferencePreview, SolverKind, Status, TranslationalState, WarmStart, Weight,
+    default_qp_settings,
 };
 use kestrel_oracle::{reference_settings, seeded};
 use nalgebra::{SMatrix, SVector, Vector3};
@@ -275,7 +276,7 @@ fn last_acceleration_outside_the_box_stays_solvable_and_the_box_wins() {
 
         assert_eq!(
             mpc.set_acceleration_limits([1.0, 0.0, 0.0], [0.0, 0.0, 0.0]),
-            Err(MpcError::InvalidAccelerationLimits)
+            Err(MpcSettingsError::InvalidAccelerationLimits)
         );
     });
 }

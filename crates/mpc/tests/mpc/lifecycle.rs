@@ -13,63 +13,63 @@ fn rejects_each_invalid_setting() {
                     sample_time: 0.0,
                     ..ok
                 },
-                MpcError::InvalidSampleTime,
+                MpcSettingsError::InvalidSampleTime,
             ),
             (
                 MpcSettings {
                     sample_time: f64::NAN,
                     ..ok
                 },
-                MpcError::InvalidSampleTime,
+                MpcSettingsError::InvalidSampleTime,
             ),
             (
                 MpcSettings {
                     position_weight: [-1.0, 1.0, 1.0],
                     ..ok
                 },
-                MpcError::InvalidWeight(Weight::Position),
+                MpcSettingsError::InvalidWeight(Weight::Position),
             ),
             (
                 MpcSettings {
                     velocity_weight: [1.0, f64::INFINITY, 1.0],
                     ..ok
                 },
-                MpcError::InvalidWeight(Weight::Velocity),
+                MpcSettingsError::InvalidWeight(Weight::Velocity),
             ),
             (
                 MpcSettings {
                     acceleration_weight: [0.0, 0.0, -0.1],
                     ..ok
                 },
-                MpcError::InvalidWeight(Weight::Acceleration),
+                MpcSettingsError::InvalidWeight(Weight::Acceleration),
             ),
             (
                 MpcSettings {
                     acceleration_increment_weight: [f64::NAN, 0.0, 0.0],
                     ..ok
                 },
-                MpcError::InvalidWeight(Weight::AccelerationIncrement),
+                MpcSettingsError::InvalidWeight(Weight::AccelerationIncrement),
             ),
             (
                 MpcSettings {
                     acceleration_min: [5.0, -4.0, -4.0],
                     ..ok
                 },
-                MpcError::InvalidAccelerationLimits,
+                MpcSettingsError::InvalidAccelerationLimits,
             ),
             (
                 MpcSettings {
                     acceleration_max: [4.0, f64::NAN, 4.0],
                     ..ok
                 },
-                MpcError::InvalidAccelerationLimits,
+                MpcSettingsError::InvalidAccelerationLimits,
             ),
             (
                 MpcSettings {
                     jerk_max: [40.0, 0.0, 40.0],
                     ..ok
                 },
-                MpcError::InvalidRateLimit,
+                MpcSettingsError::InvalidRateLimit,
             ),
             (
                 MpcSettings {
@@ -79,7 +79,7 @@ fn rejects_each_invalid_setting() {
                     acceleration_increment_weight: [0.01, 0.0, 0.01],
                     ..ok
                 },
-                MpcError::HessianNotPositiveDefinite,
+                MpcSettingsError::HessianNotPositiveDefinite,
             ),
         ];
         for (settings, error) in cases {
@@ -88,7 +88,7 @@ fn rejects_each_invalid_setting() {
         let mut mpc = PaperMpc::<f64>::new(ok).unwrap();
         assert_eq!(
             mpc.set_jerk_limits([1.0, -1.0, 1.0]),
-            Err(MpcError::InvalidRateLimit)
+            Err(MpcSettingsError::InvalidRateLimit)
         );
     });
 }
@@ -194,7 +194,7 @@ fn reinit_with_rejected_settings_keeps_the_previous_problem() {
         assert_eq!(
             mpc.reinit(invalid, FallbackSettings::default())
                 .unwrap_err(),
-            MpcError::InvalidSampleTime
+            MpcSettingsError::InvalidSampleTime
         );
         let mut singular = MpcSettings::default();
         singular.position_weight[1] = 0.0;
@@ -204,7 +204,7 @@ fn reinit_with_rejected_settings_keeps_the_previous_problem() {
         assert_eq!(
             mpc.reinit(singular, FallbackSettings::default())
                 .unwrap_err(),
-            MpcError::HessianNotPositiveDefinite
+            MpcSettingsError::HessianNotPositiveDefinite
         );
         assert_eq!(*mpc.settings(), MpcSettings::default());
         assert_eq!(tick_bits(&mut mpc), expected);
