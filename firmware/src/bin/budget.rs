@@ -283,10 +283,12 @@ fn cascade(
             (miss * 1000.0) as i32
         ))
     }
-    let name = |n: &str| -> heapless::String<64> {
+    // A figure name that did not fit would be reported under a truncated name.
+    let name = |n: &str| -> heapless::String<96> {
         let mut s = heapless::String::new();
-        let _ = s.push_str(p);
-        let _ = s.push_str(n);
+        if s.push_str(p).is_err() || s.push_str(n).is_err() {
+            fail(format_args!("figure name {p}{n} is too long"))
+        }
         s
     };
     inner.report(&name("inner_tick"));
