@@ -1,65 +1,33 @@
-//! Bad input and faults: the cascade fed NaN, infinities, huge values, frozen and jumping
-//! references, attitudes near the Euler singularity, and QPs that cannot be solved.
+//! Bad input and faults: the cascade fed NaN, infinities and huge values in each measured
+//! field and in the reference, a NaN attitude with an overflowing gyroscopic term, and
+//! arbitrary bit patterns.
 //!
 //! Every case checks the same contract (`kestrel::FlightController::step`): no panic, a
 //! finite command on every tick, the fault reported in `Faults`, and recovery once the input
-//! is good again (no faults, a sensible command, tracking resumes). `one_field_case` states
-//! it exactly for one perturbed field of an otherwise valid input (at, just inside and just
-//! outside each `InputBounds` limit, far beyond it, non-finite); the arbitrary-bit
-//! properties at the end only check for a finite command. Recovery that needs
-//! dynamics is checked in closed loop against `kestrel_plant::Quadrotor`.
-//! Closed-loop recovery is in `tests/flight_faults.rs`; the MPC's and the QP solvers' own
+//! is good again (no faults, a sensible command, tracking resumes). The arbitrary-bit
+//! properties at the end only check for a finite command.
+//! One perturbed field of an otherwise valid input (`one_field_case`: at, just inside and
+//! just outside each `InputBounds` limit, far beyond it, non-finite) is in
+//! `tests/faults_bounds.rs`; QP iteration caps and contradictory settings are in
+//! `tests/faults_settings.rs`. Recovery that needs dynamics (frozen and jumping references,
+//! attitudes near the Euler singularity) is checked in closed loop against
+//! `kestrel_plant::Quadrotor` in `tests/flight_faults.rs`; the MPC's and the QP solvers' own
 //! cases are in their crates (`crates/mpc/tests/faults.rs`, `crates/qp/tests/faults.rs`).
+
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use kestrel::kestrel_asmc::{Adaptation, AsmcError, Setting};
-use kestrel::kestrel_mpc::{FlatnessError, MpcError, MpcSettingsError, Weight};
-use kestrel::kestrel_qp::Status;
+use kestrel::kestrel_asmc::AsmcError;
+use kestrel::kestrel_mpc::{FlatnessError, MpcError};
 use kestrel::{
-    CascadeError, CascadeSettings, ControllerKind, PaperFlightController, Reference,
-    ReferencePreview, State,
+    CascadeSettings, ControllerKind, PaperFlightController, Reference, ReferencePreview, State,
 };
 use nalgebra::{RealField, Vector3};
 use proptest::prelude::*;
 
 mod common;
 
+use common::faults::*;
 use common::*;
-
-/// One corrupted field of the measured state.
-#[derive(Clone, Copy, Debug)]
-enum Field {
-    Position(usize),
-    Velocity(usize),
-    Attitude(usize),
-    BodyRate(usize),
-}
-
-impl Field {
-    const ALL: [Field; 12] = [
-        Field::Position(0),
-        Field::Position(1),
-        Field::Position(2),
-        Field::Velocity(0),
-        Field::Velocity(1),
-        Field::Velocity(2),
-        Field::Attitude(0),
-        Field::Attitude(1),
-        Field::Attitude(2),
-        Field::BodyRate(0),
-        Field::BodyRate(1),
-        Field::BodyRate(2),
-    ];
-
-    fn set<T: Copy>(self, state: &mut State<T>, value: T) {
-        match self {
-            Field::Position(i) => state.position[i] = value,
-            Field::Velocity(i) => state.velocity[i] = value,
-            Field::Attitude(i) => state.attitude[i] = value,
-            Field::BodyRate(i) => state.body_rate[i] = value,
-        }
-    }
-}
 
 /// Feeds `value` in `field` for one outer period (20 inner ticks), starting on an outer
 /// tick after one nominal outer period, and checks finiteness and the reported fault on
@@ -166,39 +134,6 @@ fn nan_measurement_in_f32_is_reported_and_recovered() {
     });
 }
 
-/// Where a corrupted reference value goes.
-#[derive(Clone, Copy, Debug)]
-enum RefField {
-    /// `preview.position[i][axis]`.
-    Position(usize, usize),
-    /// `preview.velocity[i][axis]`.
-    Velocity(usize, usize),
-    Yaw,
-    YawRate,
-}
-
-impl RefField {
-    const ALL: [RefField; 8] = [
-        RefField::Position(0, 0),
-        RefField::Position(19, 2),
-        RefField::Velocity(0, 1),
-        RefField::Velocity(10, 0),
-        RefField::Position(5, 1),
-        RefField::Velocity(19, 2),
-        RefField::Yaw,
-        RefField::YawRate,
-    ];
-
-    fn set(self, reference: &mut Ref64, value: f64) {
-        match self {
-            RefField::Position(i, a) => reference.preview.position[i][a] = value,
-            RefField::Velocity(i, a) => reference.preview.velocity[i][a] = value,
-            RefField::Yaw => reference.yaw = value,
-            RefField::YawRate => reference.yaw_rate = value,
-        }
-    }
-}
-
 fn non_finite_reference_case(value: f64) {
     for kind in [ControllerKind::Asmc, ControllerKind::Smc] {
         for field in RefField::ALL {
@@ -245,18 +180,6 @@ fn infinite_reference_is_reported_and_recovered() {
         non_finite_reference_case(f64::INFINITY);
         non_finite_reference_case(f64::NEG_INFINITY);
     });
-}
-
-/// The paper preset of `kind`.
-fn paper(kind: ControllerKind) -> CascadeSettings<f64> {
-    CascadeSettings::paper(kind)
-}
-
-/// MPC–ASMC with the flight safeguards of the adaptation (leakage and projection bound).
-fn flight_asmc() -> CascadeSettings<f64> {
-    let mut s = CascadeSettings::paper(ControllerKind::Asmc);
-    s.attitude.adaptation = Adaptation::flight();
-    s
 }
 
 /// Huge but finite values in one measured field for one outer period.
@@ -500,146 +423,6 @@ fn implausible_attitude_does_not_mask_an_implausible_position() {
     });
 }
 
-#[test]
-fn qp_iteration_caps_of_the_cascade_settings_bound_the_solve() {
-    with_large_stack(|| {
-        // A 2 m step needs 26 active-set iterations on the x axis; cap them at 3 per axis
-        // and the ADMM fallback at 20: the tick stops at the caps and applies a command in
-        // the box (the fallback's answer, reported), instead of iterating on.
-        let mut settings = paper(ControllerKind::Asmc);
-        settings.qp.active_set.max_iterations = 3;
-        settings.qp.admm.max_iterations = 20;
-        let mut c = PaperFlightController::<f64>::new(&settings).unwrap();
-        let hover = hover_point::<f64>();
-        let out = c.step(
-            &State::hover_at(hover),
-            &Ref64::hold(hover + Vector3::new(2.0, 0.0, 0.0), 0.0),
-        );
-        let mpc = out
-            .outer
-            .mpc
-            .expect("the capped solve is an answer, not a fault");
-        assert_eq!(mpc.active_set_outcome.0, Status::MaxIterations);
-        assert!(mpc.active_set_outcome.1 <= 3 * 3, "{mpc:?}");
-        assert_eq!(mpc.solver, kestrel::kestrel_qp::SolverKind::Admm);
-        assert!(mpc.iterations <= 3 * 20, "{mpc:?}");
-        assert!(out.outer.acceleration.x > 0.0 && out.outer.acceleration.amax() <= 4.0 + 1e-9);
-        assert!(out.faults.is_empty(), "{:?}", out.faults);
-
-        // A cap of zero is rejected when the cascade is built.
-        let mut zero = paper(ControllerKind::Asmc);
-        zero.qp.active_set.max_iterations = 0;
-        assert!(matches!(
-            PaperFlightController::<f64>::new(&zero),
-            Err(CascadeError::Mpc(MpcSettingsError::Solver(_)))
-        ));
-    });
-}
-
-#[test]
-fn contradictory_cascade_settings_are_rejected_at_construction() {
-    with_large_stack(|| {
-        let base = CascadeSettings::<f64>::paper(ControllerKind::Asmc);
-        let build = |edit: &dyn Fn(&mut CascadeSettings<f64>)| {
-            let mut s = base;
-            edit(&mut s);
-            PaperFlightController::<f64>::new(&s).err()
-        };
-        assert_eq!(
-            build(&|s| s.inner_ticks_per_outer = 0),
-            Some(CascadeError::ZeroInnerTicks)
-        );
-        assert_eq!(
-            build(&|s| s.mpc.acceleration_min = [5.0, -4.0, -4.0]),
-            Some(CascadeError::Mpc(
-                MpcSettingsError::InvalidAccelerationLimits
-            ))
-        );
-        assert_eq!(
-            build(&|s| s.mpc.acceleration_max[2] = f64::NAN),
-            Some(CascadeError::Mpc(
-                MpcSettingsError::InvalidAccelerationLimits
-            ))
-        );
-        assert_eq!(
-            build(&|s| s.mpc.jerk_max = [0.0; 3]),
-            Some(CascadeError::Mpc(MpcSettingsError::InvalidRateLimit))
-        );
-        assert_eq!(
-            build(&|s| s.mpc.sample_time = -0.02),
-            Some(CascadeError::Mpc(MpcSettingsError::InvalidSampleTime))
-        );
-        assert_eq!(
-            build(&|s| s.mpc.position_weight[1] = -1.0),
-            Some(CascadeError::Mpc(MpcSettingsError::InvalidWeight(
-                Weight::Position
-            )))
-        );
-        assert_eq!(
-            build(&|s| {
-                s.mpc.position_weight[0] = 0.0;
-                s.mpc.velocity_weight[0] = 0.0;
-                s.mpc.acceleration_weight[0] = 0.0;
-                s.mpc.acceleration_increment_weight[0] = 0.0;
-            }),
-            Some(CascadeError::Mpc(
-                MpcSettingsError::HessianNotPositiveDefinite
-            ))
-        );
-        assert_eq!(
-            build(&|s| {
-                s.flatness.min_thrust = 20.0;
-                s.flatness.max_thrust = 10.0;
-            }),
-            Some(CascadeError::Flatness(FlatnessError::InvalidThrustLimits))
-        );
-        assert_eq!(
-            build(&|s| s.flatness.max_tilt = 2.0),
-            Some(CascadeError::Flatness(FlatnessError::InvalidTiltLimit))
-        );
-        assert_eq!(
-            build(&|s| s.vehicle.mass = -1.0),
-            Some(CascadeError::Flatness(FlatnessError::InvalidMass))
-        );
-        assert_eq!(
-            build(&|s| s.vehicle.inertia.y = 0.0),
-            Some(CascadeError::Attitude(AsmcError::InvalidInertia))
-        );
-        assert_eq!(
-            build(&|s| s.attitude.boundary_layer.x = 0.0),
-            Some(CascadeError::Attitude(AsmcError::InvalidSetting(
-                Setting::BoundaryLayer
-            )))
-        );
-        assert_eq!(
-            build(&|s| s.attitude.singularity_margin = 2.0),
-            Some(CascadeError::Attitude(AsmcError::InvalidSetting(
-                Setting::SingularityMargin
-            )))
-        );
-        // Each error names its stage.
-        let text = build(&|s| s.inner_ticks_per_outer = 0).unwrap().to_string();
-        assert!(text.contains("inner_ticks_per_outer"), "{text}");
-    });
-}
-
-#[test]
-fn mpc_box_that_the_thrust_range_cannot_fly_is_rejected() {
-    with_large_stack(|| {
-        // A vertical acceleration box entirely above what the thrust range can produce
-        // (a_z ≥ 12 m/s² needs U_T ≥ m (g + 12) = 32.8 N > U_max = 2 m g = 29.5 N): every
-        // command the MPC may give is then saturated by the flatness mapping, and the MPC's
-        // rate limits and predictions are fiction. The two stages' settings contradict.
-        let mut s = CascadeSettings::<f64>::paper(ControllerKind::Asmc);
-        s.mpc.acceleration_min = [-4.0, -4.0, 12.0];
-        s.mpc.acceleration_max = [4.0, 4.0, 14.0];
-        assert!(
-            PaperFlightController::<f64>::new(&s).is_err(),
-            "an MPC box beyond the thrust range is accepted"
-        );
-    });
-}
-
 // ---------------------------------------------------------------------------------------
 // Arbitrary bit patterns.
 
@@ -774,308 +557,6 @@ proptest! {
                 let out = c.step(&measured, &r);
                 assert!(finite(&out), "{:?}", out.command);
             }
-        });
-    }
-}
-
-// ---------------------------------------------------------------------------------------
-// One bad field in an otherwise valid input, and the `InputBounds` limits.
-
-/// Any one field of the cascade's input: a measured state component or a reference value.
-#[derive(Clone, Copy, Debug)]
-enum Input {
-    State(Field),
-    Reference(RefField),
-}
-
-impl Input {
-    /// The `InputBounds` limit of this field (the paper preset uses the defaults).
-    fn limit(self) -> f64 {
-        let b = kestrel::InputBounds::<f64>::default();
-        match self {
-            Input::State(Field::Position(_)) | Input::Reference(RefField::Position(..)) => {
-                b.position
-            }
-            Input::State(Field::Velocity(_)) | Input::Reference(RefField::Velocity(..)) => {
-                b.velocity
-            }
-            Input::State(Field::Attitude(2)) | Input::Reference(RefField::Yaw) => b.yaw,
-            Input::State(Field::Attitude(_)) => b.angle,
-            Input::State(Field::BodyRate(_)) | Input::Reference(RefField::YawRate) => b.rate,
-        }
-    }
-
-    /// The input fault a finite value beyond the limit must raise.
-    fn beyond_fault(self) -> kestrel::InputFault {
-        match self {
-            Input::State(Field::Position(_)) => kestrel::InputFault::Position,
-            Input::State(Field::Velocity(_)) => kestrel::InputFault::Velocity,
-            Input::State(Field::Attitude(_)) => kestrel::InputFault::Attitude,
-            Input::State(Field::BodyRate(_)) => kestrel::InputFault::BodyRate,
-            Input::Reference(_) => kestrel::InputFault::Reference,
-        }
-    }
-
-    /// Whether a fault of this field stops the outer loop (the safe acceleration, zero) or
-    /// the attitude loop (zero torque).
-    fn is_translational(self) -> bool {
-        !matches!(self, Input::State(Field::Attitude(_) | Field::BodyRate(_)))
-    }
-
-    fn set(self, state: &mut State<f64>, reference: &mut Ref64, value: f64) {
-        match self {
-            Input::State(f) => f.set(state, value),
-            Input::Reference(f) => f.set(reference, value),
-        }
-    }
-}
-
-/// What a perturbation does to the field.
-#[derive(Clone, Copy, Debug)]
-enum Perturbation {
-    /// Exactly at the limit (allowed).
-    At(f64),
-    /// The next value towards zero (allowed).
-    JustInside(f64),
-    /// The next value away from zero (an input fault).
-    JustOutside(f64),
-    /// A finite value further beyond, up to `f64::MAX` (an input fault).
-    Beyond(f64),
-    /// NaN or an infinity (the stage's own non-finite fault).
-    NonFinite(f64),
-}
-
-impl Perturbation {
-    /// The value for a field with limit `limit`, with the sign of `sign`.
-    fn value(self, limit: f64) -> f64 {
-        match self {
-            Perturbation::At(sign) => sign * limit,
-            Perturbation::JustInside(sign) => sign * limit.next_down(),
-            Perturbation::JustOutside(sign) => sign * limit.next_up(),
-            Perturbation::Beyond(factor) => (factor * limit).clamp(-f64::MAX, f64::MAX),
-            Perturbation::NonFinite(v) => v,
-        }
-    }
-}
-
-/// The contract of one outer period with `field` perturbed in an otherwise valid input, then
-/// recovery at rest:
-/// - every tick: a finite command, the thrust inside the flatness range, the acceleration
-///   inside the MPC box;
-/// - an allowed value (at or inside the limit): no input fault, and the core ran on it
-///   (the MPC's diagnostics are there, the flatness mapping and the attitude law saw it);
-/// - a finite value beyond the limit: exactly that field's `InputFault`, and the stage it
-///   feeds gives its safe output (zero acceleration or zero torque);
-/// - a non-finite value: exactly the typed fault of the stage that reads the field;
-/// - then, on good input at rest, nominal again after three outer periods
-///   (`assert_recovers_at_rest`).
-fn one_field_case(
-    settings: &CascadeSettings<f64>,
-    state: State<f64>,
-    reference: Ref64,
-    field: Input,
-    perturbation: Perturbation,
-) {
-    let mut c = PaperFlightController::new(settings).unwrap();
-    let value = perturbation.value(field.limit());
-    let (mut bad_state, mut bad_reference) = (state, reference);
-    field.set(&mut bad_state, &mut bad_reference, value);
-    let what = format!(
-        "{:?} {field:?} = {value:e} ({perturbation:?})",
-        settings.kind()
-    );
-    let box_max = settings.mpc.acceleration_max;
-    let box_min = settings.mpc.acceleration_min;
-    let m_g = settings.vehicle.mass * 9.81;
-    let thrust_range = (
-        settings.flatness.min_thrust - m_g,
-        settings.flatness.max_thrust - m_g,
-    );
-    for k in 0..TICKS_PER_OUTER {
-        let out = c.step(&bad_state, &bad_reference);
-        let what = format!("{what}, tick {k}");
-        assert_finite(&out, &what);
-        let a = out.outer.acceleration;
-        assert!(
-            (0..3).all(|i| a[i] >= box_min[i] - 1e-9 && a[i] <= box_max[i] + 1e-9),
-            "{what}: a_c = {a}"
-        );
-        let u = out.command.thrust;
-        assert!(
-            u >= thrust_range.0 - 1e-9 && u <= thrust_range.1 + 1e-9,
-            "{what}: U_z = {u}"
-        );
-        let f = out.faults;
-        match perturbation {
-            Perturbation::At(_) | Perturbation::JustInside(_) => {
-                assert_eq!(f.input, None, "{what}: {f:?}");
-                assert_eq!(f.mpc, None, "{what}: {f:?}");
-                assert_eq!(f.flatness, None, "{what}: {f:?}");
-                let mpc = out.outer.mpc.expect("the MPC ran on the allowed value");
-                assert_eq!(mpc.status, Status::Optimal, "{what}: {mpc:?}");
-            }
-            Perturbation::JustOutside(_) | Perturbation::Beyond(_) => {
-                assert_eq!(f.input, Some(field.beyond_fault()), "{what}: {f:?}");
-                if field.is_translational() {
-                    assert_eq!(out.outer.mpc, None, "{what}: the QP ran");
-                    assert_eq!(a, Vector3::zeros(), "{what}");
-                    assert_eq!(f.attitude, None, "{what}: {f:?}");
-                } else {
-                    assert_eq!(f.attitude, Some(AsmcError::RejectedInput), "{what}: {f:?}");
-                    assert_eq!(out.command.torque, Vector3::zeros(), "{what}");
-                    assert_eq!(f.mpc, None, "{what}: {f:?}");
-                }
-            }
-            Perturbation::NonFinite(_) => {
-                assert_eq!(f.input, None, "{what}: {f:?}");
-                match field {
-                    Input::State(Field::Position(_) | Field::Velocity(_)) => {
-                        assert_eq!(f.mpc, Some(MpcError::NonFiniteState), "{what}: {f:?}");
-                        assert_eq!(a, Vector3::zeros(), "{what}");
-                    }
-                    Input::State(Field::Attitude(_)) => {
-                        let e = Some(AsmcError::NonFiniteAttitude);
-                        assert_eq!(f.attitude, e, "{what}: {f:?}");
-                    }
-                    Input::State(Field::BodyRate(_)) => {
-                        let e = Some(AsmcError::NonFiniteBodyRate);
-                        assert_eq!(f.attitude, e, "{what}: {f:?}");
-                    }
-                    Input::Reference(RefField::Position(..) | RefField::Velocity(..)) => {
-                        let e = Some(MpcError::NonFiniteReference);
-                        assert_eq!(f.mpc, e, "{what}: {f:?}");
-                    }
-                    Input::Reference(RefField::Yaw | RefField::YawRate) => {
-                        let e = Some(FlatnessError::NonFiniteInput);
-                        assert_eq!(f.flatness, e, "{what}: {f:?}");
-                    }
-                }
-            }
-        }
-    }
-    // Three outer periods to settle (the rate-limited MPC brings a saturated acceleration
-    // back, and a paper ASMC whose gain rose on a body rate at the 100 rad/s limit needs
-    // two: measured at most 40 ticks over the default seed's cases), then nominal at rest.
-    let rest = State::hover_at(hover_point());
-    let hold = Ref64::hold(hover_point(), 0.0);
-    for _ in 0..3 * TICKS_PER_OUTER {
-        assert_finite(&c.step(&rest, &hold), &format!("{what}, settling"));
-    }
-    assert_recovers_at_rest(&mut c, 2 * TICKS_PER_OUTER, &what);
-}
-
-/// Fields at the edge of each limit: the four `InputBounds` fields, measured and referenced.
-const BOUNDARY_FIELDS: [Input; 10] = [
-    Input::State(Field::Position(0)),
-    Input::State(Field::Position(2)),
-    Input::State(Field::Velocity(1)),
-    Input::State(Field::Attitude(2)),
-    Input::State(Field::BodyRate(0)),
-    Input::Reference(RefField::Position(19, 2)),
-    Input::Reference(RefField::Velocity(0, 1)),
-    Input::Reference(RefField::Velocity(10, 0)),
-    Input::Reference(RefField::Yaw),
-    Input::Reference(RefField::YawRate),
-];
-
-#[test]
-fn values_at_just_inside_and_just_outside_each_input_bound() {
-    with_large_stack(|| {
-        let state = State::hover_at(hover_point());
-        let reference = Ref64::hold(hover_point(), 0.0);
-        let presets = [
-            paper(ControllerKind::Asmc),
-            paper(ControllerKind::Smc),
-            flight_asmc(),
-        ];
-        for settings in &presets {
-            for field in BOUNDARY_FIELDS {
-                for sign in [1.0, -1.0] {
-                    for perturbation in [
-                        Perturbation::At(sign),
-                        Perturbation::JustInside(sign),
-                        Perturbation::JustOutside(sign),
-                    ] {
-                        one_field_case(settings, state, reference, field, perturbation);
-                    }
-                }
-            }
-        }
-    });
-}
-
-/// A valid input near hover: every field well inside its limit.
-fn valid_input() -> impl Strategy<Value = (State<f64>, Ref64)> {
-    let v3 = |r: f64| prop::array::uniform3(-r..r).prop_map(Vector3::from);
-    (
-        (v3(2.0), v3(1.0), v3(0.2), v3(0.5)),
-        (v3(2.0), v3(1.0), -3.0..3.0_f64, -0.5..0.5_f64),
-    )
-        .prop_map(|((p, v, att, rate), (rp, rv, yaw, yaw_rate))| {
-            let hover = hover_point::<f64>();
-            let state = State {
-                position: hover + p,
-                velocity: v,
-                attitude: att,
-                body_rate: rate,
-            };
-            let ts = 0.02;
-            let reference = Ref64 {
-                preview: ReferencePreview::from_fn(|i| {
-                    (hover + rp + rv * (ts * (i + 1) as f64), rv)
-                }),
-                yaw,
-                yaw_rate,
-            };
-            (state, reference)
-        })
-}
-
-/// Any one of the 12 measured and 122 reference fields.
-fn any_field() -> impl Strategy<Value = Input> {
-    let n = kestrel::PAPER_HORIZON;
-    prop_oneof![
-        (0..12usize).prop_map(|i| Input::State(Field::ALL[i])),
-        (0..n, 0..3usize).prop_map(|(i, a)| Input::Reference(RefField::Position(i, a))),
-        (0..n, 0..3usize).prop_map(|(i, a)| Input::Reference(RefField::Velocity(i, a))),
-        Just(Input::Reference(RefField::Yaw)),
-        Just(Input::Reference(RefField::YawRate)),
-    ]
-}
-
-fn any_perturbation() -> impl Strategy<Value = Perturbation> {
-    let sign = prop::sample::select(vec![1.0, -1.0]);
-    prop_oneof![
-        sign.clone().prop_map(Perturbation::At),
-        sign.clone().prop_map(Perturbation::JustInside),
-        sign.clone().prop_map(Perturbation::JustOutside),
-        (sign, 0.0..300.0_f64).prop_map(|(s, e)| Perturbation::Beyond(
-            s * (1.0 + 1e-9) * 10f64.powf(e).min(f64::MAX)
-        )),
-        prop::sample::select(vec![f64::NAN, f64::INFINITY, f64::NEG_INFINITY])
-            .prop_map(Perturbation::NonFinite),
-    ]
-}
-
-proptest! {
-    #![proptest_config(kestrel_oracle::seeded::config(48))]
-
-    /// A valid input with one field perturbed (at, just inside, just outside or far beyond
-    /// its limit, or non-finite): the contract of `one_field_case`.
-    #[test]
-    fn one_bad_field_in_a_valid_input_gives_its_exact_fault_and_recovers(
-        (state, reference) in valid_input(),
-        field in any_field(),
-        perturbation in any_perturbation(),
-        preset in 0..3usize,
-    ) {
-        with_large_stack(move || {
-            let settings = match preset {
-                0 => paper(ControllerKind::Asmc),
-                1 => paper(ControllerKind::Smc),
-                _ => flight_asmc(),
-            };
-            one_field_case(&settings, state, reference, field, perturbation);
         });
     }
 }

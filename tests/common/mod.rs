@@ -1,6 +1,10 @@
-//! Helpers shared by the cascade's fault tests (`tests/faults.rs`, `tests/flight_faults.rs`).
+//! Helpers shared by the cascade's fault tests (`tests/faults.rs`, `tests/faults_bounds.rs`,
+//! `tests/faults_settings.rs`, `tests/flight_faults.rs`); [`faults`]: those of the bad-input
+//! tests alone.
 // Each test crate uses part of the helpers.
 #![allow(dead_code)]
+
+pub(crate) mod faults;
 
 use kestrel::{
     CascadeSettings, ControllerKind, PaperFlightController, Reference, State, TickOutput,
