@@ -29,7 +29,8 @@ cargo xtask firmware --record-golden
 
 Builds the firmware images (firmware/, thumbv7em-none-eabihf), runs them in QEMU
 (qemu-system-arm, machine mps2-an386, -icount shift=6) and checks every figure against
-firmware/snapshot.toml: it fails when a figure grew by more than 10 %, when a figure is
+firmware/snapshot.toml: it fails when a figure grew or shrank by more than 10 % (a count
+of measured ticks, `…_ticks`, must match exactly), when a figure is
 missing from the snapshot or the snapshot names one no image reports, and when any image
 exits with a non-zero status (a golden-vector mismatch, a failed calibration, a panic).
 It also compares the figures with the budgets (the firmware's goals) and marks those over
@@ -334,8 +335,16 @@ fn check(options: &Options) -> Result<()> {
         }
         match snapshot.get(name) {
             None => failures.push(format!("{name} = {value} is not in {SNAPSHOT}")),
+            Some(&old) if name.ends_with("_ticks") && old != *value => failures.push(format!(
+                "{name} changed: {old} -> {value} (a count of measured ticks must match: \
+                 fewer would hide inputs that are no longer measured)"
+            )),
             Some(&old) if grew_too_much(old, *value) => failures.push(format!(
                 "{name} grew by more than {MAX_GROWTH_PERCENT} %: {old} -> {value}"
+            )),
+            Some(&old) if grew_too_much(*value, old) => failures.push(format!(
+                "{name} shrank by more than {MAX_GROWTH_PERCENT} %: {old} -> {value} (the \
+                 snapshot must state the current figure)"
             )),
             Some(_) => {}
         }
@@ -515,7 +524,7 @@ fn render_snapshot(figures: &Figures) -> String {
     let mut s = String::from(
         "# Firmware figures measured by `cargo xtask firmware` (QEMU mps2-an386, Cortex-M4F,\n\
          # -icount shift=6; instruction counts are exact and deterministic).\n\
-         # The check fails when a figure exceeds its value here by more than 10 %.\n\
+         # The check fails when a figure is more than 10 % above or below its value here.\n\
          # After an intended change: `cargo xtask firmware --update`, then commit this file.\n\
          [figures]\n",
     );
