@@ -192,14 +192,7 @@ fn try_main() -> Result<(), String> {
     let committed = out
         .commit()
         .map_err(|e| format!("cannot put the run into {}: {e}", out_path.display()))?;
-    if !committed.cleared.is_empty() {
-        console::line(&format!(
-            "removed from the earlier run in {}: {}",
-            out_path.display(),
-            committed.cleared.join(", ")
-        ));
-    }
-    console::line(&format!("outputs in {}", out_path.display()));
+    committed.announce("run", &out_path);
     Ok(())
 }
 

@@ -46,6 +46,21 @@ pub struct Committed {
     pub cleared: Vec<String>,
 }
 
+impl Committed {
+    /// Tells the user what left `target` with the earlier `what` (a run, a sweep) and
+    /// where the outputs are.
+    pub fn announce(&self, what: &str, target: &std::path::Path) {
+        if !self.cleared.is_empty() {
+            crate::console::line(&format!(
+                "removed from the earlier {what} in {}: {}",
+                target.display(),
+                self.cleared.join(", ")
+            ));
+        }
+        crate::console::line(&format!("outputs in {}", target.display()));
+    }
+}
+
 /// An output folder being written: the files go into a staging folder until
 /// [`OutputDir::commit`].
 #[derive(Debug)]

@@ -401,14 +401,7 @@ fn write_sweep(
             settings.bisection_resolution()
         ));
     }
-    if !committed.cleared.is_empty() {
-        console::line(&format!(
-            "removed from the earlier sweep in {}: {}",
-            target.display(),
-            committed.cleared.join(", ")
-        ));
-    }
-    console::line(&format!("outputs in {}", target.display()));
+    committed.announce("sweep", &target);
     Ok(())
 }
 

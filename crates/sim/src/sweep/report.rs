@@ -25,21 +25,27 @@ pub fn grid_csv(result: &SweepResult) -> String {
     for g in &result.grid {
         let _ = write!(out, "{:.4},{}", g.scale, g.actuator);
         for o in &g.outcomes {
-            let _ = write!(
-                out,
-                ",{},{:.6},{:.6},{:.6},{:.6},{:.3},{}",
-                o.in_control,
-                o.position_rmse,
-                o.position_mae,
-                o.position_max,
-                o.roll_pitch_rmse_deg,
-                o.max_tilt_deg,
-                o.saturated_steps
-            );
+            outcome_columns(&mut out, o);
         }
         out.push('\n');
     }
     out
+}
+
+/// The metric columns of one outcome that `grid.csv` and `runs.csv` share, each with a
+/// leading comma.
+fn outcome_columns(out: &mut String, o: &Outcome) {
+    let _ = write!(
+        out,
+        ",{},{:.6},{:.6},{:.6},{:.6},{:.3},{}",
+        o.in_control,
+        o.position_rmse,
+        o.position_mae,
+        o.position_max,
+        o.roll_pitch_rmse_deg,
+        o.max_tilt_deg,
+        o.saturated_steps
+    );
 }
 
 /// Flights a sweep with `settings` and this result flies.
@@ -172,19 +178,8 @@ pub fn runs_csv(result: &SweepResult) -> String {
             let _ = write!(out, ",{},{:.6},{:.6}", q.sign, q.onset_shift, q.duration);
         }
         for o in &r.outcomes {
-            let _ = write!(
-                out,
-                ",{},{:.6},{:.6},{:.6},{:.6},{:.3},{},{},{}",
-                o.in_control,
-                o.position_rmse,
-                o.position_mae,
-                o.position_max,
-                o.roll_pitch_rmse_deg,
-                o.max_tilt_deg,
-                o.saturated_steps,
-                o.fault_ticks,
-                o.max_qp_iterations
-            );
+            outcome_columns(&mut out, o);
+            let _ = write!(out, ",{},{}", o.fault_ticks, o.max_qp_iterations);
         }
         out.push('\n');
     }
