@@ -13,6 +13,7 @@
 use kestrel_asmc::{AsmcDiagnostics, AttitudeController};
 use kestrel_mpc::{
     DisturbanceEstimator, Flatness, Mpc, MpcDiagnostics, MpcError, TranslationalState, WarmStart,
+    thrust_effectiveness,
 };
 use kestrel_qp::{KktResiduals, SolverKind, Status};
 use nalgebra::{RealField, Vector3};
@@ -361,7 +362,22 @@ impl<T: RealField + Copy, const HORIZON: usize> OuterLoop<T, HORIZON> {
             (acceleration, diagnostics, reference.yaw, reference.yaw_rate)
         };
         self.last_acceleration = acceleration;
+        // The thrust effectiveness k̂ (kestrel_mpc::estimator module docs): 1 unless the
+        // estimator reads d̂_z as a mass error.
+        let gravity = self.flatness.settings().gravity;
+        let effectiveness = match disturbance {
+            Some(d) if self.estimator.settings().thrust_scaling => {
+                thrust_effectiveness(gravity, d.z)
+            }
+            _ => T::one(),
+        };
         let command = match disturbance {
+            // a_T = (a_c + g e₃ − d̂_xy) / k̂, as the acceleration eq. (11) adds g e₃ to.
+            Some(d) if effectiveness != T::one() => {
+                let mut command = (acceleration - d) / effectiveness;
+                command.z = (acceleration.z + gravity) / effectiveness - gravity;
+                command
+            }
             Some(d) => acceleration - d,
             None => acceleration,
         };
@@ -372,7 +388,11 @@ impl<T: RealField + Copy, const HORIZON: usize> OuterLoop<T, HORIZON> {
                 fault.safe_reference
             }
         };
+        // What the vehicle is asked to do: k̂ times the thrust vector horizontally; the
+        // vertical part keeps the hover bias in d̂_z.
         self.applied = thrust_attitude.achieved_acceleration;
+        self.applied.x *= effectiveness;
+        self.applied.y *= effectiveness;
         self.decision = OuterDiagnostics {
             acceleration,
             reference: thrust_attitude,

@@ -104,3 +104,77 @@ fn a_thirty_percent_mass_error_leaves_no_steady_error_with_the_estimator() {
         }
     });
 }
+
+/// The x positions of a 1 m step in x, taken after 4 s of hover (the estimator has
+/// settled), every inner tick for 4 s. The controller believes the mass is `mass_scale`
+/// times the real one.
+fn horizontal_step(thrust_scaling: bool, mass_scale: f64) -> Vec<f64> {
+    let plant = Quadrotor::qdrone2();
+    let mut settings = CascadeSettings::<f64>::paper(ControllerKind::Asmc);
+    settings.vehicle = Vehicle {
+        mass: plant.vehicle().mass * mass_scale,
+        ..settings.vehicle
+    };
+    settings.flatness.mass = settings.vehicle.mass;
+    settings.estimator = EstimatorSettings {
+        enabled: true,
+        disturbance_rate_std: 0.5,
+        thrust_scaling,
+        ..EstimatorSettings::default()
+    };
+    let mut controller = PaperFlightController::new(&settings).unwrap();
+    let dt = controller.inner_period();
+    let mut state = State::hover_at(hover_point());
+    let hover_offset = (settings.vehicle.mass - plant.vehicle().mass) * settings.vehicle.gravity;
+    let (settle, duration) = (4.0, 8.0);
+    let mut xs = Vec::new();
+    for k in 0..(duration / dt).round() as usize {
+        let t = k as f64 * dt;
+        let target = if t < settle {
+            hover_point()
+        } else {
+            hover_point() + Vector3::new(1.0, 0.0, 0.0)
+        };
+        let out = controller.step(&state, &Ref64::hold(target, 0.0));
+        assert_finite(&out, &format!("t = {t:.3}"));
+        let mut applied = out.command;
+        applied.thrust += hover_offset;
+        plant
+            .step_with(&mut state, &applied, &Disturbance::default(), dt)
+            .unwrap();
+        if t >= settle {
+            xs.push(state.position.x - hover_point::<f64>().x);
+        }
+    }
+    xs
+}
+
+/// Largest pointwise distance between two runs, m.
+fn largest_gap(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn thrust_scaling_gives_a_light_vehicle_the_nominal_horizontal_response() {
+    with_large_stack(|| {
+        let nominal = horizontal_step(true, 1.0);
+        // No mass error: d̂_z stays near zero (a few mm/s² while the step tilts the
+        // thrust), and so does the change.
+        let unscaled = largest_gap(&horizontal_step(false, 1.0), &nominal);
+        assert!(unscaled < 5e-3, "no mass error: {unscaled} m");
+        // The controller believes 1/0.7 times the mass: the vehicle is 30 % lighter.
+        let scaled = largest_gap(&horizontal_step(true, 1.0 / 0.7), &nominal);
+        let additive = largest_gap(&horizontal_step(false, 1.0 / 0.7), &nominal);
+        eprintln!(
+            "light vehicle, gap to the nominal step: scaled {scaled:.4} m, additive {additive:.4} m, nominal unscaled {unscaled:.2e} m"
+        );
+        assert!(
+            scaled < 0.25 * additive,
+            "scaled {scaled} m, additive {additive} m"
+        );
+        assert!(scaled < 0.02, "scaled {scaled} m from the nominal step");
+    });
+}

@@ -27,6 +27,27 @@
 //! steady error. Because `u` is the achieved (saturated) acceleration, a tilt or thrust
 //! limit does not wind `d̂` up; `d̂` is also clamped to `±disturbance_limit`.
 //!
+//! # Thrust effectiveness (a mass error read from the z channel)
+//!
+//! A mass error is not an additive force: the thrust the flatness mapping sizes for the
+//! controller's mass `m_c` accelerates a vehicle of mass `m` by `k = m_c/m` times what was
+//! asked, on every axis. The additive `d̂_z` removes the hover bias, but the horizontal
+//! loop gain stays `k` times the MPC's design (a 30 % lighter vehicle: 1.43×), which with
+//! motor lag and latency is what makes a light vehicle oscillate. With
+//! [`EstimatorSettings::thrust_scaling`] on, the cascade reads the hover part of `d̂_z` as
+//! that mass error: in hover `k (g − d̂_z) = g`, so
+//!
+//! ```text
+//! k̂ = g / (g − d̂_z),  clamped to [1/2, 2]   (thrust_effectiveness)
+//! ```
+//!
+//! and the thrust vector of eq. (11) becomes `a_T = (a_c + g e₃ − d̂_xy) / k̂`: its
+//! magnitude is unchanged to first order (`(g + a_z)/k̂ = g + a_z − d̂_z − a_z d̂_z/g`),
+//! its horizontal part is what the lighter or heavier vehicle needs. The acceleration
+//! the estimator is told was applied is then `k̂ a_T,sat,xy` horizontally (what the
+//! vehicle does) and `a_T,sat,z − g` vertically, so `d̂_z` keeps carrying the hover bias
+//! and `d̂_xy` only the external force.
+//!
 //! # Latency
 //!
 //! With a measurement latency `τ`, the filtered state is that of `τ` ago;
@@ -72,6 +93,10 @@ pub struct EstimatorSettings<T> {
     pub disturbance_rate_std: T,
     /// Largest disturbance estimate magnitude per axis, m/s², > 0. Default 5.
     pub disturbance_limit: T,
+    /// Read the hover part of `d̂_z` as a mass error and scale the thrust vector by the
+    /// estimated thrust effectiveness ([`thrust_effectiveness`], module docs), so the
+    /// horizontal loop gain stays the MPC's whatever the vehicle's mass. Default `false`.
+    pub thrust_scaling: bool,
 }
 
 impl<T: RealField + Copy> Default for EstimatorSettings<T> {
@@ -84,7 +109,27 @@ impl<T: RealField + Copy> Default for EstimatorSettings<T> {
             acceleration_std: c(0.5),
             disturbance_rate_std: c(2.0),
             disturbance_limit: c(5.0),
+            thrust_scaling: false,
         }
+    }
+}
+
+/// The thrust effectiveness `k̂ = g / (g − d̂_z)` of the module docs: how many times the
+/// acceleration asked for the vehicle actually gets, if the vertical disturbance `d̂_z`
+/// (m/s²) is a mass error. Clamped to `[1/2, 2]` (a vehicle twice or half the controller's
+/// mass); 1 for a non-finite input.
+pub fn thrust_effectiveness<T: RealField + Copy>(gravity: T, vertical_disturbance: T) -> T {
+    let two = T::one() + T::one();
+    let lift = gravity - vertical_disturbance;
+    if lift > gravity / two {
+        // lift = +∞ gives 0, clamped to 1/2.
+        (gravity / lift).clamp(T::one() / two, two)
+    } else if lift <= gravity / two {
+        // Includes g − d̂_z ≤ 0 (the vehicle lifts with no thrust asked): as light as allowed.
+        two
+    } else {
+        // NaN fails both comparisons.
+        T::one()
     }
 }
 
@@ -197,6 +242,7 @@ impl<T: RealField + Copy> DisturbanceEstimator<T> {
                 acceleration_std: zero,
                 disturbance_rate_std: zero,
                 disturbance_limit: zero,
+                thrust_scaling: false,
             },
             sample_time: zero,
             gain: kestrel_qp::const_zeros(zero),
@@ -366,6 +412,24 @@ mod tests {
             enabled: true,
             ..EstimatorSettings::default()
         }
+    }
+
+    #[test]
+    fn thrust_effectiveness_reads_the_hover_bias_as_a_mass_ratio_within_its_clamp() {
+        let g = 9.81_f64;
+        assert_eq!(thrust_effectiveness(g, 0.0), 1.0);
+        // A vehicle 0.7 times the controller's mass: the hover bias is g (1 − 0.7).
+        let light = thrust_effectiveness(g, g * 0.3);
+        assert!((light - 1.0 / 0.7).abs() < 1e-12, "{light}");
+        let heavy = thrust_effectiveness(g, g * (1.0 - 1.0 / 0.7));
+        assert!((heavy - 0.7).abs() < 1e-12, "{heavy}");
+        assert_eq!(thrust_effectiveness(g, 0.9 * g), 2.0);
+        assert_eq!(thrust_effectiveness(g, g), 2.0);
+        assert_eq!(thrust_effectiveness(g, 3.0 * g), 2.0);
+        assert_eq!(thrust_effectiveness(g, -5.0 * g), 0.5);
+        assert_eq!(thrust_effectiveness(g, f64::NAN), 1.0);
+        assert_eq!(thrust_effectiveness(g, f64::NEG_INFINITY), 0.5);
+        assert_eq!(thrust_effectiveness(9.81_f32, 0.0), 1.0);
     }
 
     #[test]

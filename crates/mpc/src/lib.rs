@@ -113,7 +113,9 @@ pub use controller::{
 };
 pub use dense::{CondensedQp, DenseQp};
 pub use error::{FlatnessError, MpcError, MpcFault, MpcSettingsError, Weight};
-pub use estimator::{DisturbanceEstimator, EstimatorError, EstimatorField, EstimatorSettings};
+pub use estimator::{
+    DisturbanceEstimator, EstimatorError, EstimatorField, EstimatorSettings, thrust_effectiveness,
+};
 pub use flatness::{
     AttitudeReference, Flatness, FlatnessFault, FlatnessSettings, Saturation,
     saturated_thrust_acceleration,

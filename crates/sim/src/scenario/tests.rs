@@ -371,6 +371,7 @@ fn non_default_settings() -> (CascadeSettings<f64>, InputBounds<f64>, [f64; 3]) 
             acceleration_std: 0.6,
             disturbance_rate_std: 1.5,
             disturbance_limit: 4.0,
+            thrust_scaling: true,
         },
         rotors: RotorAllocation {
             enabled: true,
