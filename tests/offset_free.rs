@@ -175,6 +175,6 @@ fn thrust_scaling_gives_a_light_vehicle_the_nominal_horizontal_response() {
             scaled < 0.25 * additive,
             "scaled {scaled} m, additive {additive} m"
         );
-        assert!(scaled < 0.02, "scaled {scaled} m from the nominal step");
+        assert!(scaled < 1e-3, "scaled {scaled} m from the nominal step");
     });
 }

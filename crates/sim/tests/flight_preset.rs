@@ -1,0 +1,108 @@
+//! Closed-loop regression of the flight preset (`scenarios/flight.toml`) on vehicles it was
+//! not tuned for: motor lag and latency at the top of the sweep's ranges (40 ms, 20 ms,
+//! both beyond what the controller predicts), a plant 30 % off in mass or inertia, twice
+//! the sensor noise, and Table II pulses at 1.5×. Each case is one a previous tuning lost;
+//! both controllers must keep control, with bounded error and tilt.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::path::Path;
+
+use kestrel_sim::run::{self, ControllerKind};
+use kestrel_sim::scenario::Scenario;
+
+/// A vehicle the preset does not know.
+struct Case {
+    name: &'static str,
+    mass_scale: f64,
+    inertia_scale: f64,
+    noise: f64,
+    pulse_scale: f64,
+}
+
+fn flight() -> Scenario {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/flight.toml");
+    Scenario::load(&path).unwrap()
+}
+
+fn scenario(case: &Case) -> Scenario {
+    let mut s = flight();
+    // Through the three Table II pulses (25, 30 and 40 s, 1.5 s each).
+    s.duration = 43.0;
+    s.plant.mass_scale = case.mass_scale;
+    s.plant.inertia_scale = [case.inertia_scale, case.inertia_scale, 1.0];
+    let n = &mut s.sensor_noise;
+    n.position_std *= case.noise;
+    n.velocity_std *= case.noise;
+    n.attitude_std_deg *= case.noise;
+    n.rate_std_deg *= case.noise;
+    n.latency = 0.02;
+    s.actuator.motor_time_constant = 0.04;
+    for d in &mut s.disturbances {
+        d.amplitude *= case.pulse_scale;
+    }
+    s
+}
+
+#[test]
+fn the_flight_preset_keeps_control_of_vehicles_it_was_not_tuned_for() {
+    let preset = flight();
+    assert!(preset.estimator.enabled && preset.estimator.thrust_scaling);
+    assert!(preset.actuator.enabled && preset.sensor_noise.enabled);
+    let cases = [
+        Case {
+            name: "30 % lighter, twice the noise",
+            mass_scale: 0.7,
+            inertia_scale: 1.0,
+            noise: 2.0,
+            pulse_scale: 1.0,
+        },
+        Case {
+            name: "30 % more roll-pitch inertia",
+            mass_scale: 1.0,
+            inertia_scale: 1.3,
+            noise: 1.0,
+            pulse_scale: 1.0,
+        },
+        Case {
+            name: "30 % heavier, 30 % less inertia, twice the noise, pulses 1.5x",
+            mass_scale: 1.3,
+            inertia_scale: 0.7,
+            noise: 2.0,
+            pulse_scale: 1.5,
+        },
+    ];
+    // Six flights of 43 s each, side by side (each runs on its own thread).
+    let results: Vec<_> = std::thread::scope(|scope| {
+        let handles: Vec<_> = cases
+            .iter()
+            .flat_map(|case| {
+                [ControllerKind::Smc, ControllerKind::Asmc].map(|controller| {
+                    let s = scenario(case);
+                    (
+                        case.name,
+                        controller,
+                        scope.spawn(move || run::run(&s, controller)),
+                    )
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|(name, controller, h)| (name, controller, h.join().unwrap().unwrap()))
+            .collect()
+    });
+    for (name, controller, r) in &results {
+        let what = format!("{name} ({controller:?}): {}", r.summary.verdict);
+        assert!(r.summary.in_control, "{what}");
+        assert!(
+            r.summary.max_position_error < 0.25,
+            "{what}: max error {} m",
+            r.summary.max_position_error
+        );
+        assert!(
+            r.summary.max_tilt_deg < 15.0,
+            "{what}: max tilt {}°",
+            r.summary.max_tilt_deg
+        );
+    }
+}
