@@ -15,8 +15,10 @@
 //!    it is off);
 //! 3. the Table II pulses are added at the plant input, eq. (33):
 //!    `GF_plant = GF_ctrl + dGF(t)`;
-//! 4. the plant advances by one RK4 step with `GF_plant` held over the step (not after the
-//!    last step of the run).
+//! 4. the `[[wind]]` forces of the scenario at `t` give the inertial force `d_p` of
+//!    eq. (4) (zero without wind);
+//! 5. the plant advances by one RK4 step with `GF_plant` and `d_p` held over the step (not
+//!    after the last step of the run).
 //!
 //! The law is any `FnMut(&ControlInput) -> GeneralizedInput<f64>`: the simulator passes the
 //! flight controller, tests pass simple laws.
@@ -24,7 +26,8 @@
 use std::collections::VecDeque;
 
 use kestrel_plant::{
-    Actuators, DisturbanceSchedule, GeneralizedInput, Quadrotor, SaturationFlags, State,
+    Actuators, Disturbance, DisturbanceSchedule, GeneralizedInput, Quadrotor, SaturationFlags,
+    State,
 };
 use nalgebra::Vector3;
 use rand_chacha::ChaCha8Rng;
@@ -32,7 +35,7 @@ use rand_chacha::rand_core::{Rng, SeedableRng};
 
 use crate::bezier::{BezierTrajectory, ReferenceSample};
 use crate::run::SimError;
-use crate::scenario::{MAX_PULSES, RatesConfig, Scenario, SensorNoiseConfig};
+use crate::scenario::{ConstantForce, MAX_PULSES, RatesConfig, Scenario, SensorNoiseConfig};
 
 /// Samples of the reference preview the engine hands to the control law (the paper's
 /// horizon N).
@@ -106,6 +109,8 @@ pub struct StepRecord {
     pub applied: GeneralizedInput<f64>,
     /// Rotor saturation of the actuator model over the step (empty when it is off).
     pub saturation: SaturationFlags,
+    /// Inertial force `d_p` of the `[[wind]]` forces over the step, N (zero without wind).
+    pub wind: Vector3<f64>,
 }
 
 /// How the step ended the run, if it did.
@@ -208,6 +213,7 @@ pub struct Engine<R: ReferenceSource = BezierTrajectory> {
     plant: Quadrotor<f64>,
     actuators: Actuators<f64>,
     schedule: DisturbanceSchedule<f64, MAX_PULSES>,
+    wind: Vec<ConstantForce>,
     sensor: Sensor,
     hover_offset: GeneralizedInput<f64>,
     rates: RatesConfig,
@@ -268,6 +274,7 @@ impl<R: ReferenceSource> Engine<R> {
             plant,
             actuators,
             schedule,
+            wind: scenario.wind.clone(),
             hover_offset,
             rates,
             steps,
@@ -290,6 +297,28 @@ impl<R: ReferenceSource> Engine<R> {
     /// Plant steps of the whole run.
     pub fn steps(&self) -> usize {
         self.steps
+    }
+
+    /// The sum of the `[[wind]]` forces at time `t`, N, inertial frame.
+    pub fn wind_at(&self, t: f64) -> Vector3<f64> {
+        self.wind
+            .iter()
+            .fold(Vector3::zeros(), |sum, w| sum + Vector3::from(w.at(t)))
+    }
+
+    /// The plant's translational acceleration `p̈` at the start of the step `record`
+    /// describes (eq. (4) with what reached the plant: `applied` and `wind`), m/s²; `None`
+    /// when the plant cannot evaluate it (non-finite data, Euler singularity).
+    pub fn acceleration(&self, record: &StepRecord) -> Option<Vector3<f64>> {
+        let input = record.applied + self.hover_offset;
+        let disturbance = Disturbance {
+            force: record.wind,
+            torque: Vector3::zeros(),
+        };
+        self.plant
+            .derivative(&record.state, &input, &disturbance)
+            .ok()
+            .map(|d| d.acceleration)
     }
 
     /// The run has ended (its last step was taken).
@@ -331,6 +360,7 @@ impl<R: ReferenceSource> Engine<R> {
             reason: format!("actuators at t = {t:.3} s: {e}"),
         })?;
         let applied = actuated.applied + disturbance;
+        let wind = self.wind_at(t);
         let record = StepRecord {
             time: t,
             state: self.state,
@@ -338,13 +368,18 @@ impl<R: ReferenceSource> Engine<R> {
             disturbance,
             applied: applied - self.hover_offset,
             saturation: actuated.saturation,
+            wind,
         };
         self.k += 1;
         let end = if k >= self.steps {
             Some(End::Completed)
         } else {
+            let force = Disturbance {
+                force: wind,
+                torque: Vector3::zeros(),
+            };
             self.plant
-                .step(&mut self.state, &applied, dt)
+                .step_with(&mut self.state, &applied, &force, dt)
                 .err()
                 .map(|e| End::Failed(format!("plant at t = {t:.3} s: {e}")))
         };

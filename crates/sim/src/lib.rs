@@ -17,14 +17,17 @@
 //!   one deterministic closed-loop run of the flight controller, no I/O (reusable by
 //!   sweeps).
 //! - [`metrics`]: eq. (34)–(36) and the paper's Table III values.
-//! - [`output`]: CSV log, `results.json`, `report.md`; [`plots`]: Fig. 1–4 as PNG;
+//! - [`output`]: CSV log, `results.json`, `report.md`; [`plots`]: Fig. 1–4 as PNG (and
+//!   Fig. 5, the disturbance estimate against the true disturbance, with the estimator on);
+//!   [`wind_response`]: the report's peak and settled error under `[[wind]]`;
 //!   [`outdir`]: output folders replaced as a whole, so they hold one complete run;
 //!   [`json_float`]: NaN and ±∞ in JSON; [`console`]: output lines that survive a closed
 //!   pipe, and progress without a terminal.
 //! - [`sweep`]: Monte Carlo robustness sweeps (disturbance scale and sign, pulse timing,
 //!   mass/inertia mismatch, sensor noise and latency, rotor model, inner rate), in parallel;
 //!   [`long_flight`]: an hour of flight with sensor noise, plain vs safeguarded adaptation;
-//!   [`robustness_plots`]: their figures. Binary `kestrel-sweep` (`cargo xtask sweep`).
+//!   [`robustness_plots`]: their figures (the survival curve against the rotors' torque
+//!   authority among them). Binary `kestrel-sweep` (`cargo xtask sweep`).
 //!
 //! The binary `kestrel-sim` (also `cargo xtask sim`) ties them together.
 //!
@@ -75,3 +78,4 @@ pub mod robustness_plots;
 pub mod run;
 pub mod scenario;
 pub mod sweep;
+pub mod wind_response;

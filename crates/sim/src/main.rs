@@ -19,7 +19,8 @@ use kestrel_sim::scenario::{Scalar, Scenario};
 ///
 /// Prints the Table III metrics of each run and the folder the outputs went to: one CSV
 /// log per controller (every signal), results.json, report.md (Table III beside the
-/// paper's), scenario.toml (the scenario as run) and fig1..fig4 PNGs.
+/// paper's), scenario.toml (the scenario as run) and fig1..fig4 PNGs (and fig5, the
+/// disturbance estimate against the true disturbance, when the estimator is on).
 #[derive(Debug, Parser)]
 #[command(name = "kestrel-sim", version)]
 struct Cli {
@@ -184,7 +185,7 @@ fn try_main() -> Result<(), String> {
     let figures = if cli.no_plots {
         Vec::new()
     } else {
-        write_figures(out.staging(), &runs).map_err(|e| format!("figures: {e}"))?
+        write_figures(out.staging(), &scenario, &runs).map_err(|e| format!("figures: {e}"))?
     };
     let command = reproduce_command();
     write_reports(&out, &scenario, &runs, &wall_times, &command, &figures)

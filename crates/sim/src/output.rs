@@ -4,175 +4,18 @@
 //! [`write_outputs`] puts everything into a folder, replacing what it held as a whole.
 
 use std::fmt::Write as _;
-use std::io::{self, Write};
+use std::io;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
 use crate::metrics::{Metrics, PAPER_ASMC, PAPER_SMC, PaperMetrics};
 use crate::outdir::OutputDir;
-use crate::run::{ControllerKind, RunResult, RunSummary, Sample};
+use crate::run::{ControllerKind, RunResult, RunSummary};
 use crate::scenario::{Channel, Scalar, Scenario};
 
-/// Column names of the CSV log, in order. Units are in the names (`_rad`, `_n`, `_nm`, ...).
-///
-/// `*_cmd` is the controller's output (held between its ticks), `*_dist` the eq. (33)
-/// disturbance and `*_plant` what reaches the rigid body (actuator output plus disturbance).
-pub const CSV_COLUMNS: [&str; 56] = [
-    "t_s",
-    "x_m",
-    "y_m",
-    "z_m",
-    "vx_mps",
-    "vy_mps",
-    "vz_mps",
-    "roll_rad",
-    "pitch_rad",
-    "yaw_rad",
-    "p_radps",
-    "q_radps",
-    "r_radps",
-    "x_ref_m",
-    "y_ref_m",
-    "z_ref_m",
-    "vx_ref_mps",
-    "vy_ref_mps",
-    "vz_ref_mps",
-    "ax_cmd_mps2",
-    "ay_cmd_mps2",
-    "az_cmd_mps2",
-    "roll_ref_rad",
-    "pitch_ref_rad",
-    "yaw_ref_rad",
-    "roll_rate_ref_radps",
-    "pitch_rate_ref_radps",
-    "yaw_rate_ref_radps",
-    "uz_cmd_n",
-    "tau_roll_cmd_nm",
-    "tau_pitch_cmd_nm",
-    "tau_yaw_cmd_nm",
-    "uz_dist_n",
-    "tau_roll_dist_nm",
-    "tau_pitch_dist_nm",
-    "tau_yaw_dist_nm",
-    "uz_plant_n",
-    "tau_roll_plant_nm",
-    "tau_pitch_plant_nm",
-    "tau_yaw_plant_nm",
-    "s_roll_radps",
-    "s_pitch_radps",
-    "s_yaw_radps",
-    "k_eff_roll_radps2",
-    "k_eff_pitch_radps2",
-    "k_eff_yaw_radps2",
-    "qp_status",
-    "qp_iterations",
-    "solver",
-    "fault",
-    "rotor_saturation",
-    "position_error_m",
-    "roll_error_rad",
-    "pitch_error_rad",
-    "tilt_deg",
-    "roll_pitch_torque_nm",
-];
-
-/// Writes the CSV log: a header of [`CSV_COLUMNS`] and one row per sample. Floats are
-/// written in Rust's shortest round-trip form, so values read back are bit-identical.
-pub fn write_csv<W: Write>(w: W, samples: &[Sample]) -> io::Result<()> {
-    let mut log = CsvLog::new(w)?;
-    for s in samples {
-        log.row(s)?;
-    }
-    log.finish().map(drop)
-}
-
-/// The CSV log written one row at a time ([`write_csv`] in pieces), for runs streamed to
-/// disk ([`crate::run::run_streaming`]).
-#[derive(Debug)]
-pub struct CsvLog<W: Write> {
-    w: W,
-    line: String,
-}
-
-impl<W: Write> CsvLog<W> {
-    /// Writes the header.
-    ///
-    /// # Errors
-    /// The writer's.
-    pub fn new(mut w: W) -> io::Result<Self> {
-        writeln!(w, "{}", CSV_COLUMNS.join(","))?;
-        Ok(Self {
-            w,
-            line: String::with_capacity(1024),
-        })
-    }
-
-    /// Writes the row of `s`.
-    ///
-    /// # Errors
-    /// The writer's.
-    pub fn row(&mut self, s: &Sample) -> io::Result<()> {
-        let line = &mut self.line;
-        line.clear();
-        let c = &s.control;
-        let m = s.metric_sample();
-        let position_error = (0..3)
-            .map(|i| (m.position[i] - m.position_ref[i]).powi(2))
-            .sum::<f64>()
-            .sqrt();
-        let tilt = (s.attitude[0].cos() * s.attitude[1].cos())
-            .clamp(-1.0, 1.0)
-            .acos()
-            .to_degrees();
-        let floats = std::iter::once(s.time)
-            .chain(s.position)
-            .chain(s.velocity)
-            .chain(s.attitude)
-            .chain(s.body_rate)
-            .chain(s.position_ref)
-            .chain(s.velocity_ref)
-            .chain(c.acceleration_cmd)
-            .chain(c.attitude_ref)
-            .chain(c.attitude_rate_ref)
-            .chain(c.gf)
-            .chain(s.disturbance)
-            .chain(s.applied)
-            .chain(c.sliding_surface)
-            .chain(c.switching_gain);
-        for (i, v) in floats.enumerate() {
-            if i > 0 {
-                line.push(',');
-            }
-            let _ = write!(line, "{v}");
-        }
-        let _ = write!(
-            line,
-            ",{},{},{},{},{},{},{},{},{},{}",
-            c.qp_status,
-            c.qp_iterations,
-            c.solver,
-            c.fault,
-            s.rotor_saturation,
-            position_error,
-            m.roll_pitch[0] - m.roll_pitch_ref[0],
-            m.roll_pitch[1] - m.roll_pitch_ref[1],
-            tilt,
-            c.gf[1].hypot(c.gf[2]),
-        );
-        line.push('\n');
-        self.w.write_all(line.as_bytes())
-    }
-
-    /// Flushes and returns the writer.
-    ///
-    /// # Errors
-    /// The writer's.
-    pub fn finish(mut self) -> io::Result<W> {
-        self.w.flush()?;
-        Ok(self.w)
-    }
-}
+mod csv;
+pub use csv::{CSV_COLUMNS, CsvLog, write_csv};
 
 /// The content of `results.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -356,6 +199,16 @@ pub fn report_markdown(
             pulses.join("; ")
         }
     );
+    for (i, w) in scenario.wind.iter().enumerate() {
+        let until = w
+            .end
+            .map_or(String::new(), |e| format!(", falling from {e} s"));
+        let _ = writeln!(
+            md,
+            "| wind {i} (eq. 4 d_p, inertial) | {:?} N from {} s, ramp {} s{until} |",
+            w.force, w.onset, w.ramp
+        );
+    }
     let _ = writeln!(
         md,
         "| actuator model | {} |",
@@ -462,6 +315,7 @@ pub fn report_markdown(
     }
     let _ = writeln!(md);
 
+    md.push_str(&crate::wind_response::wind_markdown(scenario, runs));
     let _ = writeln!(md, "## Runs\n");
     let _ = writeln!(
         md,
@@ -652,7 +506,22 @@ mod tests {
                 s.disturbance[0]
             );
             assert_eq!(row[col("solver")], "pd");
+            let d = s.true_disturbance();
+            for (i, axis) in ["x", "y", "z"].iter().enumerate() {
+                let f = |name: String| row[col(&name)].parse::<f64>().unwrap();
+                assert_eq!(f(format!("wind_{axis}_n")), s.wind[i]);
+                assert_eq!(f(format!("a{axis}_mps2")), s.acceleration[i]);
+                assert_eq!(
+                    f(format!("dhat_{axis}_mps2")),
+                    s.control.disturbance_estimate[i]
+                );
+                assert_eq!(f(format!("d_{axis}_mps2")), d[i]);
+            }
         }
+        // The columns of earlier versions keep their places; the new ones come last.
+        assert_eq!(col("roll_pitch_torque_nm"), 55);
+        assert_eq!(col("wind_x_n"), 56);
+        assert_eq!(*CSV_COLUMNS.last().unwrap(), "d_z_mps2");
         // Metrics recomputed from the CSV text equal the run's.
         let samples = rows.iter().map(|r| {
             let f = |name: &str| r[col(name)].parse::<f64>().unwrap();

@@ -7,7 +7,10 @@
 //! - `fig2_attitude.png`: roll and pitch against their references, and their errors;
 //! - `fig3_torque.png`: roll and pitch torque commands and the effort ‖[τ_φ τ_θ]‖;
 //! - `fig4_adaptive.png`: effective switching gains K_eff and sliding surfaces s, roll and
-//!   pitch.
+//!   pitch;
+//! - `fig5_disturbance.png` (only when the scenario's offset-free estimator is on): the
+//!   estimate d̂ against the true disturbance d = p̈ − a_f ([`Sample::true_disturbance`]),
+//!   per axis.
 
 use std::path::Path;
 
@@ -21,6 +24,7 @@ use crate::chart::{
 #[cfg(test)]
 use crate::run::ControllerKind;
 use crate::run::{RunResult, Sample};
+use crate::scenario::Scenario;
 
 /// One curve of a panel.
 struct Curve {
@@ -185,6 +189,13 @@ pub const FIGURES: [(&str, &str); 4] = [
         "Fig. 4: effective switching gains K_eff = K_2 + γ̂ and sliding surfaces s, roll and pitch",
     ),
 ];
+
+/// The figure drawn when the estimator is on: file name and caption.
+pub const DISTURBANCE_FIGURE: (&str, &str) = (
+    "fig5_disturbance.png",
+    "Fig. 5: disturbance estimate d̂ of the offset-free estimator (solid) against the true \
+     disturbance d = p̈ − a_f (dashed), per axis",
+);
 
 const AXES: [&str; 3] = ["x", "y", "z"];
 
@@ -437,14 +448,55 @@ fn fig4(path: &Path, runs: &[RunResult]) -> PlotResult {
     Ok(())
 }
 
-/// Draws the four figures into `dir`; returns their file names and captions.
-pub fn write_figures(dir: &Path, runs: &[RunResult]) -> PlotResult<Vec<(String, String)>> {
+fn fig5(path: &Path, runs: &[RunResult]) -> PlotResult {
+    let root = canvas(path, (1600, 1300))?;
+    let p = root.split_evenly((3, 1));
+    for (axis, area) in p.iter().enumerate() {
+        let mut curves = Vec::new();
+        for r in runs {
+            curves.push(Curve {
+                label: format!("{} true d", r.controller.label()),
+                color: color(r.controller).mix(0.55).to_rgba().into_rgb(),
+                dashed: true,
+                points: series(r, |s| s.true_disturbance()[axis]),
+            });
+            curves.push(Curve {
+                label: format!("{} estimate d̂", r.controller.label()),
+                color: color(r.controller),
+                dashed: false,
+                points: series(r, |s| s.control.disturbance_estimate[axis]),
+            });
+        }
+        panel(
+            area,
+            &format!("({}) {} disturbance", ["a", "b", "c"][axis], AXES[axis]),
+            "t [s]",
+            &format!("d_{} [m/s²]", AXES[axis]),
+            &curves,
+        )?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// Draws the four figures into `dir`, and [`DISTURBANCE_FIGURE`] when `scenario`'s
+/// estimator is on; returns their file names and captions.
+pub fn write_figures(
+    dir: &Path,
+    scenario: &Scenario,
+    runs: &[RunResult],
+) -> PlotResult<Vec<(String, String)>> {
     ensure_font()?;
     std::fs::create_dir_all(dir)?;
     let draw: [fn(&Path, &[RunResult]) -> PlotResult; 4] = [fig1, fig2, fig3, fig4];
     let mut out = Vec::new();
     for ((name, caption), f) in FIGURES.iter().zip(draw) {
         f(&dir.join(name), runs)?;
+        out.push((name.to_string(), caption.to_string()));
+    }
+    if scenario.estimator.enabled {
+        let (name, caption) = DISTURBANCE_FIGURE;
+        fig5(&dir.join(name), runs)?;
         out.push((name.to_string(), caption.to_string()));
     }
     Ok(out)
@@ -485,13 +537,22 @@ mod tests {
             || std::env::temp_dir().join(format!("kestrel-sim-figs-{}", std::process::id())),
             std::path::PathBuf::from,
         );
-        let written = write_figures(&dir, &runs).unwrap();
+        let written = write_figures(&dir, &s, &runs).unwrap();
         assert_eq!(written.len(), 4);
         for (name, _) in &written {
             let bytes = std::fs::read(dir.join(name)).unwrap();
             assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{name}");
             assert!(bytes.len() > 20_000, "{name} is suspiciously small");
         }
+        assert!(!dir.join(DISTURBANCE_FIGURE.0).exists());
+        // With the estimator on, the disturbance figure is drawn as well.
+        s.estimator.enabled = true;
+        let written = write_figures(&dir, &s, &runs).unwrap();
+        assert_eq!(written.len(), 5);
+        assert_eq!(written[4].0, DISTURBANCE_FIGURE.0);
+        let bytes = std::fs::read(dir.join(DISTURBANCE_FIGURE.0)).unwrap();
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+        assert!(bytes.len() > 20_000, "fig5 is suspiciously small");
         if keep.is_none() {
             std::fs::remove_dir_all(&dir).unwrap();
         }

@@ -36,6 +36,11 @@ pub struct Sample {
     pub applied: [f64; 4],
     /// Rotor saturation bitmask of the actuator model (0 when off).
     pub rotor_saturation: u8,
+    /// Inertial force of the `[[wind]]` forces on the plant, N.
+    pub wind: [f64; 3],
+    /// The plant's true translational acceleration `p̈`, eq. (4) with what reached the plant,
+    /// m/s² (NaN when the plant could not evaluate it).
+    pub acceleration: [f64; 3],
 }
 
 /// What the cascade produces in one inner tick, as the simulator records it.
@@ -61,6 +66,12 @@ pub struct ControlOutput {
     pub solver: &'static str,
     /// Fault reported this tick (`none` when healthy).
     pub fault: &'static str,
+    /// The outer loop's disturbance estimate `d̂`, m/s² (zero without the estimator; held
+    /// between outer ticks).
+    pub disturbance_estimate: [f64; 3],
+    /// The acceleration the flatness output asks for after its limits, `a_f` (the
+    /// estimator's model is `p̈ = a_f + d`), m/s² (held between outer ticks).
+    pub flatness_acceleration: [f64; 3],
 }
 
 impl Default for ControlOutput {
@@ -76,6 +87,8 @@ impl Default for ControlOutput {
             qp_iterations: 0,
             solver: "none",
             fault: "none",
+            disturbance_estimate: [0.0; 3],
+            flatness_acceleration: [0.0; 3],
         }
     }
 }
@@ -194,10 +207,25 @@ pub(crate) fn control_output<T: RealField + Copy>(out: &TickOutput<T>) -> Contro
         qp_iterations,
         solver,
         fault,
+        disturbance_estimate: f3(&out.outer.disturbance),
+        flatness_acceleration: f3(&r.achieved_acceleration),
     }
 }
 
 impl Sample {
+    /// The true disturbance in the estimator's units and model, m/s²: `d = p̈ − a_f`, what
+    /// the plant's acceleration differs by from the acceleration the flatness output asked
+    /// for (the wind, the eq. (33) pulses through the attitude and thrust they cause, the
+    /// mass and inertia mismatch, the motor lag and the attitude loop's tracking error).
+    pub fn true_disturbance(&self) -> [f64; 3] {
+        let a = self.control.flatness_acceleration;
+        [
+            self.acceleration[0] - a[0],
+            self.acceleration[1] - a[1],
+            self.acceleration[2] - a[2],
+        ]
+    }
+
     /// The part of the sample the metrics use: roll/pitch against the attitude reference
     /// φ_d, θ_d the flatness mapping produced (what the inner loop tracks, Fig. 2).
     pub fn metric_sample(&self) -> MetricSample {

@@ -165,6 +165,9 @@ where
         }
 
         if let Some(reference) = reference {
+            let acceleration = engine
+                .acceleration(record)
+                .map_or([f64::NAN; 3], Into::into);
             let sample = Sample {
                 time: t,
                 position: state.position.into(),
@@ -177,6 +180,8 @@ where
                 disturbance: record.disturbance.to_array(),
                 applied: record.applied.to_array(),
                 rotor_saturation: record.saturation.bits(),
+                wind: record.wind.into(),
+                acceleration,
             };
             metrics.push(&sample.metric_sample());
             log(&sample).map_err(|e| SimError::Output(e.to_string()))?;

@@ -22,7 +22,8 @@
 //! | `[actuator]` | [`kestrel_plant::ActuatorSettings`] | the plant's rotor model |
 //!
 //! The rest is the simulator's own: `[plant]` (model mismatch), `[rates]`, `[reference]`,
-//! `[[disturbances]]`, `[sensor_noise]`, `[metrics]`. Every section lists only what it
+//! `[[disturbances]]`, `[[wind]]` (inertial forces on the plant), `[sensor_noise]`,
+//! `[metrics]`. Every section lists only what it
 //! changes: an absent field takes its type's default. Units are SI throughout the
 //! controller sections (angles in rad, thrust in N); the simulator's own sections say so
 //! where they use degrees (`_deg`).
@@ -62,13 +63,13 @@ mod tests;
 mod validate;
 
 pub use sections::{
-    Channel, DisturbancePulse, MetricWindow, PlantConfig, RatesConfig, ReferenceConfig, Scalar,
-    SensorNoiseConfig, SmcConfig,
+    Channel, ConstantForce, DisturbancePulse, MetricWindow, PlantConfig, RatesConfig,
+    ReferenceConfig, Scalar, SensorNoiseConfig, SmcConfig,
 };
 use validate::invalid;
 pub use validate::{
     MAX_DURATION, MAX_GAIN, MAX_LATENCY, MAX_LATENCY_TICKS, MAX_MAGNITUDE, MAX_PLANT_STEPS,
-    MAX_YAW_DEG,
+    MAX_WIND, MAX_WIND_FORCE, MAX_YAW_DEG,
 };
 
 /// The paper's Section IV scenario as shipped in `scenarios/paper.toml`.
@@ -127,6 +128,10 @@ pub struct Scenario {
     /// Half-sine pulses added to the generalized input at the plant, eq. (33).
     /// Default: Table II. An explicit empty list (`disturbances = []`) means none.
     pub disturbances: Vec<DisturbancePulse>,
+    /// Forces on the rigid body in the inertial frame (wind), `d_p` of eq. (4), summed.
+    /// Default: none.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub wind: Vec<ConstantForce>,
     /// Rotor-level actuator model of the plant (off by default: GF reaches the plant
     /// unchanged).
     pub actuator: ActuatorSettings<f64>,
@@ -161,6 +166,7 @@ impl Default for Scenario {
             delays: Delays::default(),
             reference: ReferenceConfig::default(),
             disturbances: DisturbancePulse::table2(),
+            wind: Vec::new(),
             actuator: ActuatorSettings::default(),
             sensor_noise: SensorNoiseConfig::default(),
             metrics: MetricWindow::default(),

@@ -1,5 +1,6 @@
 //! The simulator's own scenario sections: `[plant]`, `[rates]`, `[smc]`, `[reference]`,
-//! `[[disturbances]]`, `[sensor_noise]`, `[metrics]`, and the scalar type of the cascade.
+//! `[[disturbances]]`, `[[wind]]`, `[sensor_noise]`, `[metrics]`, and the scalar type of the
+//! cascade.
 
 use std::fmt;
 
@@ -241,6 +242,60 @@ impl DisturbancePulse {
             duration: self.duration,
             amplitude: self.amplitude,
         }
+    }
+}
+
+/// A force on the rigid body in the inertial frame (z up), N: a constant wind. It is the
+/// `d_p` of eq. (4), not a generalized input of eq. (33): it pushes the centre of mass
+/// whatever the attitude.
+///
+/// Zero before `onset`; from `onset` it rises linearly to `force` over `ramp` seconds (a
+/// step when `ramp = 0`) and is then held; with `end` it falls linearly from `end` over the
+/// same `ramp` (a step back to zero when `ramp = 0`). The engine holds the force of the start
+/// of each plant step over the step, as it holds the generalized input.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConstantForce {
+    /// Force [F_x, F_y, F_z] once fully on, N, inertial frame.
+    pub force: [f64; 3],
+    /// Time it starts to act, s.
+    pub onset: f64,
+    /// Rise (and fall) time, s, ≥ 0. Default 0: a step.
+    #[serde(default)]
+    pub ramp: f64,
+    /// Time it starts to fall back to zero, s, ≥ `onset + ramp`; absent: held to the end of
+    /// the run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub end: Option<f64>,
+}
+
+impl ConstantForce {
+    /// Share of `force` acting at time `t`, in [0, 1].
+    pub fn share(&self, t: f64) -> f64 {
+        let rise = if t < self.onset {
+            0.0
+        } else if self.ramp > 0.0 {
+            ((t - self.onset) / self.ramp).min(1.0)
+        } else {
+            1.0
+        };
+        let fall = match self.end {
+            Some(end) if t >= end => {
+                if self.ramp > 0.0 {
+                    (1.0 - (t - end) / self.ramp).max(0.0)
+                } else {
+                    0.0
+                }
+            }
+            _ => 1.0,
+        };
+        rise.min(fall)
+    }
+
+    /// The force at time `t`, N.
+    pub fn at(&self, t: f64) -> [f64; 3] {
+        let k = self.share(t);
+        self.force.map(|f| k * f)
     }
 }
 

@@ -580,3 +580,142 @@ fn whole_ratio_checks() {
     assert_eq!(whole_ratio(0.0005, 0.001), None);
     assert_eq!(whole_ratio(-1.0, 0.001), None);
 }
+
+const WIND: &str = "[[wind]]\nforce = [4.0, 0.0, 0.0]\nonset = 10.0\n";
+
+#[test]
+fn wind_parses_and_round_trips_through_toml() {
+    let text = "[[wind]]\nforce = [4.0, -1.0, 0.5]\nonset = 10.0\nramp = 2.0\nend = 30.0\n\
+                [[wind]]\nforce = [0.0, 1.0, 0.0]\nonset = 5.0\n";
+    let s = Scenario::from_toml_str(text).unwrap();
+    assert_eq!(
+        s.wind,
+        [
+            ConstantForce {
+                force: [4.0, -1.0, 0.5],
+                onset: 10.0,
+                ramp: 2.0,
+                end: Some(30.0),
+            },
+            ConstantForce {
+                force: [0.0, 1.0, 0.0],
+                onset: 5.0,
+                ramp: 0.0,
+                end: None,
+            },
+        ]
+    );
+    let back = Scenario::from_toml_str(&s.to_toml_string().unwrap()).unwrap();
+    assert_eq!(back, s);
+    // No wind: nothing written, so the scenario files of runs without it are unchanged.
+    assert!(
+        !Scenario::default()
+            .to_toml_string()
+            .unwrap()
+            .contains("wind")
+    );
+}
+
+#[test]
+fn wind_rises_holds_and_falls_as_stated() {
+    let w = ConstantForce {
+        force: [4.0, 0.0, -2.0],
+        onset: 10.0,
+        ramp: 2.0,
+        end: Some(20.0),
+    };
+    let share: Vec<f64> = [9.99, 10.0, 11.0, 12.0, 15.0, 20.0, 21.0, 22.0, 30.0]
+        .iter()
+        .map(|&t| w.share(t))
+        .collect();
+    assert_eq!(share, [0.0, 0.0, 0.5, 1.0, 1.0, 1.0, 0.5, 0.0, 0.0]);
+    assert_eq!(w.at(11.0), [2.0, 0.0, -1.0]);
+    let step = ConstantForce {
+        ramp: 0.0,
+        end: None,
+        ..w
+    };
+    assert_eq!((step.share(9.999), step.share(10.0)), (0.0, 1.0));
+    assert_eq!(step.share(1e6), 1.0);
+}
+
+#[test]
+fn bad_wind_is_named_with_its_index() {
+    let second = |body: &str| format!("{WIND}[[wind]]\n{body}\n");
+    expect_invalid(
+        &second("force = [nan, 0.0, 0.0]\nonset = 1.0"),
+        "wind[1].force[0]",
+    );
+    expect_invalid(
+        &second("force = [0.0, inf, 0.0]\nonset = 1.0"),
+        "wind[1].force[1]",
+    );
+    expect_invalid(
+        &second("force = [80.0, 80.0, 0.0]\nonset = 1.0"),
+        "wind[1].force",
+    );
+    expect_invalid(
+        &second("force = [1.0, 0.0, 0.0]\nonset = -1.0"),
+        "wind[1].onset",
+    );
+    expect_invalid(
+        &second("force = [1.0, 0.0, 0.0]\nonset = 1.0\nramp = -0.5"),
+        "wind[1].ramp",
+    );
+    expect_invalid(
+        &second("force = [1.0, 0.0, 0.0]\nonset = 1.0\nramp = 2.0\nend = 2.5"),
+        "wind[1].end",
+    );
+    let many: String = (0..=MAX_WIND).map(|_| WIND).collect();
+    expect_invalid(&many, "wind");
+    // A missing force or onset is a parse error naming the field.
+    let msg = Scenario::from_toml_str("[[wind]]\nonset = 1.0\n")
+        .unwrap_err()
+        .to_string();
+    assert!(msg.contains("force"), "{msg}");
+    // The bound is on the magnitude: 99 N along one axis is accepted.
+    Scenario::from_toml_str("[[wind]]\nforce = [0.0, 99.0, 0.0]\nonset = 0.0\n").unwrap();
+}
+
+#[test]
+fn wind_scenario_is_the_flight_preset_in_hover_with_a_constant_force() {
+    let flight =
+        Scenario::from_toml_str(include_str!("../../../../scenarios/flight.toml")).unwrap();
+    let wind = Scenario::from_toml_str(include_str!("../../../../scenarios/wind.toml")).unwrap();
+    assert_eq!(wind.name, "wind");
+    // The same vehicle, controller, plant and sensing as the flight preset.
+    assert_eq!(wind.vehicle, flight.vehicle);
+    assert_eq!(wind.mpc, flight.mpc);
+    assert_eq!(wind.asmc, flight.asmc);
+    assert_eq!(wind.smc, flight.smc);
+    assert_eq!(wind.estimator, flight.estimator);
+    assert_eq!(wind.delays, flight.delays);
+    assert_eq!(wind.rotors, flight.rotors);
+    assert_eq!(wind.actuator, flight.actuator);
+    assert_eq!(wind.sensor_noise, flight.sensor_noise);
+    assert_eq!(wind.plant, flight.plant);
+    assert_eq!(wind.rates, flight.rates);
+    // Hover (the trajectory starts when the run ends), no pulses, 4 N along x from 10 s.
+    assert!(wind.reference.start_time >= wind.duration);
+    assert!(wind.disturbances.is_empty());
+    assert_eq!(
+        wind.wind,
+        [ConstantForce {
+            force: [4.0, 0.0, 0.0],
+            onset: 10.0,
+            ramp: 0.0,
+            end: None,
+        }]
+    );
+    // The variant without noise differs in the name, description and noise switch only.
+    let quiet =
+        Scenario::from_toml_str(include_str!("../../../../scenarios/wind-no-noise.toml")).unwrap();
+    assert!(!quiet.sensor_noise.enabled);
+    let same = Scenario {
+        name: wind.name.clone(),
+        description: wind.description.clone(),
+        sensor_noise: wind.sensor_noise,
+        ..quiet
+    };
+    assert_eq!(same, wind);
+}

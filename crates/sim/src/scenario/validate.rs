@@ -23,6 +23,11 @@ pub const MAX_LATENCY: f64 = 1.0;
 pub const MAX_LATENCY_TICKS: f64 = 1e5;
 /// Largest |ψ_d| of `reference.yaw_deg`, deg: one turn either way.
 pub const MAX_YAW_DEG: f64 = 360.0;
+/// Most `[[wind]]` entries of a scenario.
+pub const MAX_WIND: usize = 8;
+/// Largest magnitude ‖F‖ of one `[[wind]]` force, N (about seven times the QDrone2's
+/// weight: more than any rotor set of this size can hold against).
+pub const MAX_WIND_FORCE: f64 = 100.0;
 /// Largest controller gain (`[mpc]` weights, `[asmc]` Λ, K₁, K₂, ρ, `[smc]` K₂).
 pub const MAX_GAIN: f64 = 1e6;
 /// Largest magnitude of any number in a scenario.
@@ -295,6 +300,8 @@ impl Scenario {
             finite(&format!("disturbances[{i}].amplitude"), d.amplitude)?;
         }
 
+        self.validate_wind()?;
+
         self.actuator
             .validate()
             .map_err(|e| plant_setting("actuator", e))?;
@@ -340,6 +347,42 @@ impl Scenario {
             ));
         }
         self.validate_magnitudes()
+    }
+
+    /// The `[[wind]]` forces: few enough, finite, bounded, with a consistent timing.
+    fn validate_wind(&self) -> Result<(), ScenarioError> {
+        if self.wind.len() > MAX_WIND {
+            return Err(invalid(
+                "wind",
+                format!("at most {MAX_WIND} forces, got {}", self.wind.len()),
+            ));
+        }
+        for (i, w) in self.wind.iter().enumerate() {
+            each(&format!("wind[{i}].force"), &w.force, finite)?;
+            let norm = w.force.iter().map(|f| f * f).sum::<f64>().sqrt();
+            if norm > MAX_WIND_FORCE {
+                return Err(invalid(
+                    format!("wind[{i}].force"),
+                    format!("magnitude at most {MAX_WIND_FORCE} N, got {norm} N"),
+                ));
+            }
+            non_negative(&format!("wind[{i}].onset"), w.onset)?;
+            non_negative(&format!("wind[{i}].ramp"), w.ramp)?;
+            if let Some(end) = w.end {
+                finite(&format!("wind[{i}].end"), end)?;
+                if end < w.onset + w.ramp {
+                    return Err(invalid(
+                        format!("wind[{i}].end"),
+                        format!(
+                            "must be at least onset + ramp = {} s (the force falls only \
+                             once fully on), got {end} s",
+                            w.onset + w.ramp
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Every number finite and within [`MAX_MAGNITUDE`], the gains within [`MAX_GAIN`].
