@@ -1,5 +1,6 @@
 //! PNG figures of the robustness campaign: position RMSE against the disturbance scale,
-//! success rate by scale, and the adaptive estimates over a long flight.
+//! success rate by scale, the survival curve against the rotors' torque authority, and the
+//! adaptive estimates over a long flight.
 //!
 //! Drawn with the shared chart setup of the paper figures (`chart`): the embedded font,
 //! the same colours per controller, the same axis and legend styles.
@@ -7,11 +8,15 @@
 use std::path::Path;
 
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use crate::chart::{PlotResult, builder, canvas, color, line_legend, style_legend, style_mesh};
+use crate::chart::{
+    FONT, PlotResult, builder, canvas, color, line_legend, style_legend, style_mesh,
+};
 use crate::long_flight::{Law, LongFlight};
 use crate::run::ControllerKind;
-use crate::sweep::{SweepResult, slot};
+use crate::scenario::Scenario;
+use crate::sweep::{SweepResult, authority_crossings, channel_name, slot, survival_bins};
 
 /// `rmse_vs_scale.png`: Monte Carlo position RMSE of the runs in control (dots) and the
 /// scale grid of the base scenario (lines, drawn while in control), both controllers, log
@@ -132,6 +137,98 @@ pub fn success_vs_scale(path: &Path, result: &SweepResult, max_scale: f64) -> Pl
             .label(c.label())
             .legend(line_legend(col, 3));
         chart.draw_series(points.into_iter().map(|p| Circle::new(p, 4, col.filled())))?;
+    }
+    let mut legend = chart.configure_series_labels();
+    style_legend(&mut legend, SeriesLabelPosition::LowerLeft);
+    legend.draw()?;
+    root.present()?;
+    Ok(())
+}
+
+/// `survival_vs_scale.png`: share of the Monte Carlo draws in control per scale bin (solid,
+/// dots at the bin centres), the nominal-plant grid in control (dashed, 100 % or 0 % per
+/// grid point, the rotor-model half), and a vertical line at the scale where each torque
+/// pulse of `base` exceeds the rotors' torque authority at hover thrust.
+pub fn survival_vs_scale(
+    path: &Path,
+    base: &Scenario,
+    result: &SweepResult,
+    max_scale: f64,
+) -> PlotResult {
+    let root = canvas(path, (1000, 560))?;
+    let mut chart = builder(
+        &root,
+        "In control vs disturbance scale, and the rotors' torque authority",
+        22,
+    )
+    .build_cartesian_2d(0.0..max_scale, 0.0..110.0)?;
+    let mut mesh = chart.configure_mesh();
+    style_mesh(
+        &mut mesh,
+        "disturbance scale (× Table II)",
+        "in control [%]",
+    );
+    mesh.draw()?;
+    let bins = survival_bins(result, max_scale);
+    for c in ControllerKind::BOTH {
+        let col = color(c);
+        let points: Vec<(f64, f64)> = bins
+            .iter()
+            .filter(|b| b.draws > 0)
+            .map(|b| {
+                let ok = b.in_control[slot(c)] as f64;
+                (0.5 * (b.range.0 + b.range.1), 100.0 * ok / b.draws as f64)
+            })
+            .collect();
+        chart
+            .draw_series(LineSeries::new(points.clone(), col.stroke_width(3)))?
+            .label(format!("{} Monte Carlo draws", c.label()))
+            .legend(line_legend(col, 3));
+        chart.draw_series(points.into_iter().map(|p| Circle::new(p, 4, col.filled())))?;
+        let mut grid: Vec<(f64, f64)> = result
+            .grid
+            .iter()
+            .filter(|g| g.actuator)
+            .map(|g| {
+                let ok = g.outcomes[slot(c)].in_control;
+                (g.scale, if ok { 100.0 } else { 0.0 })
+            })
+            .collect();
+        grid.sort_by(|a, b| a.0.total_cmp(&b.0));
+        // Offset by a pixel's worth so the two controllers' grid lines stay apart.
+        let lift = if c == ControllerKind::Smc { 1.5 } else { -1.5 };
+        let grid: Vec<(f64, f64)> = grid.into_iter().map(|(x, y)| (x, y + lift)).collect();
+        chart
+            .draw_series(DashedLineSeries::new(grid, 9, 6, col.stroke_width(2)))?
+            .label(format!("{} nominal plant (grid)", c.label()))
+            .legend(move |(x, y)| {
+                EmptyElement::at((x, y))
+                    + PathElement::new(vec![(0, 0), (8, 0)], col.stroke_width(2))
+                    + PathElement::new(vec![(13, 0), (21, 0)], col.stroke_width(2))
+            });
+    }
+    let marker = RGBColor(90, 90, 90);
+    for (i, x) in authority_crossings(base).iter().enumerate() {
+        if !(x.scale.is_finite() && x.scale <= max_scale) {
+            continue;
+        }
+        chart.draw_series(DashedLineSeries::new(
+            [(x.scale, 0.0), (x.scale, 110.0)],
+            5,
+            4,
+            marker.stroke_width(2),
+        ))?;
+        // Left of the line, near the top, right-aligned.
+        let text = format!("{} > τ_max from {:.2}", channel_name(x.channel), x.scale);
+        let style = (FONT, 15)
+            .into_font()
+            .color(&marker)
+            .pos(Pos::new(HPos::Right, VPos::Top));
+        chart.draw_series(std::iter::once(Text::new(
+            text,
+            (x.scale - 0.01 * max_scale, 108.0 - 7.0 * i as f64),
+            style,
+        )))?;
     }
     let mut legend = chart.configure_series_labels();
     style_legend(&mut legend, SeriesLabelPosition::LowerLeft);

@@ -66,7 +66,7 @@ pub fn wind_response(scenario: &Scenario, run: &RunResult) -> Option<WindRespons
             if s.time >= onset + SETTLING_DELAY {
                 r.settled = max(r.settled, e);
             }
-            if !(e <= SETTLING_BAND) {
+            if e.is_nan() || e > SETTLING_BAND {
                 r.last_outside_band = Some(s.time);
             }
         } else if s.time >= onset - SETTLING_DELAY {
@@ -203,8 +203,8 @@ mod tests {
             let k = s.wind[0].share(sample.time);
             assert_eq!(sample.wind, [3.0 * k, -1.5 * k, 0.0]);
             let expected = [3.0 * k / m, -1.5 * k / m, 0.0];
-            for i in 0..3 {
-                assert!((sample.acceleration[i] - expected[i]).abs() < 1e-12);
+            for (i, want) in expected.iter().enumerate() {
+                assert!((sample.acceleration[i] - want).abs() < 1e-12);
                 // Nothing asked for (a_f = 0): the true disturbance is all of it.
                 assert_eq!(sample.true_disturbance()[i], sample.acceleration[i]);
             }

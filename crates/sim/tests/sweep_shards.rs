@@ -106,6 +106,7 @@ fn three_shards_merged_equal_the_whole_sweep() {
         "sweep.json",
         "rmse_vs_scale.png",
         "success_vs_scale.png",
+        "survival_vs_scale.png",
     ] {
         let (w, s) = (
             std::fs::read(whole.join(name)).unwrap(),
@@ -120,6 +121,16 @@ fn three_shards_merged_equal_the_whole_sweep() {
     assert!(summary.contains("## Monte Carlo: 7 draws"), "{summary}");
     assert!(summary.contains("--scenario "), "{summary}");
     assert!(summary.contains("known to 2.000"), "{summary}");
+    assert!(
+        summary.contains("## Survival against the rotors' torque authority"),
+        "{summary}"
+    );
+    let survival = std::fs::read(merged.join("survival_vs_scale.png")).unwrap();
+    assert_eq!(&survival[..8], b"\x89PNG\r\n\x1a\n");
+    assert!(
+        survival.len() > 10_000,
+        "survival_vs_scale.png is suspiciously small"
+    );
 
     // A missing shard, or one given twice, is an error naming it.
     let o = sweep(&[

@@ -24,7 +24,8 @@ use kestrel_sim::sweep::{
 /// motor lag 5–50 ms and rotor limits 6–9 N in three draws of four, inner rate 100–1000 Hz),
 /// each flown by MPC–SMC and MPC–ASMC; a scale grid of the base scenario with and without
 /// the rotor model; and a bisection for the largest survivable scale. Writes runs.csv,
-/// grid.csv, summary.md, sweep.json and the figures to OUT.
+/// grid.csv, summary.md, sweep.json and the figures (RMSE, success and survival against the
+/// rotors' torque authority, by scale) to OUT.
 ///
 /// With --long-flight: DURATION seconds (default one hour) of the base trajectory flown
 /// back and forth with sensor noise, by MPC–ASMC with the plain adaptation law and with
@@ -138,6 +139,7 @@ fn is_sweep_output(name: &str) -> bool {
             | "summary.md"
             | "rmse_vs_scale.png"
             | "success_vs_scale.png"
+            | "survival_vs_scale.png"
     )
 }
 
@@ -365,6 +367,13 @@ fn write_sweep(
             settings.max_scale,
         )
         .map_err(|e| format!("success_vs_scale.png: {e}"))?;
+        robustness_plots::survival_vs_scale(
+            &out.path("survival_vs_scale.png"),
+            base,
+            result,
+            settings.max_scale,
+        )
+        .map_err(|e| format!("survival_vs_scale.png: {e}"))?;
     }
     out.write(
         "summary.md",

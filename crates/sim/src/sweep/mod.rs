@@ -19,7 +19,8 @@
 //! Here: the outcomes and results, [`fly`], [`sweep`] and the statistics. The settings are in
 //! `settings.rs`, the draws in `draws.rs`, the ablation and single-factor scenarios in
 //! `ablation.rs`, the jobs and bisections in `jobs.rs`, sharding and merging in `shard.rs`,
-//! the CSV and Markdown reports in `report.rs`.
+//! the CSV and Markdown reports in `report.rs`, the survival curve against the rotors'
+//! torque authority in `survival.rs`.
 
 use std::fmt;
 
@@ -34,6 +35,7 @@ mod jobs;
 mod report;
 mod settings;
 mod shard;
+mod survival;
 pub use ablation::{ABLATION_FACTORS, AblationRun, single_factor_scenarios};
 pub use draws::{DrawRanges, Perturbation, PulsePerturbation};
 pub(crate) use jobs::{Job, bisect, fly_job, job, job_count, searches};
@@ -44,6 +46,10 @@ pub use settings::{
     SweepSettings,
 };
 pub use shard::{PARTIAL_FORMAT, Shard, SweepPartial, merge, sweep_shard};
+pub use survival::{
+    AuthorityCrossing, SURVIVAL_BIN, SurvivalBin, authority_crossings, channel_name, survival_bins,
+    survival_markdown, torque_authority,
+};
 
 /// The outcome of one run, flat for the CSV.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

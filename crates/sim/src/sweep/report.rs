@@ -127,6 +127,7 @@ pub fn summary_file(
         sweep_command(scenario_arg, settings)
     );
     md.push_str(&summary_markdown(result, settings));
+    md.push_str(&super::survival_markdown(base, result, settings));
     md
 }
 
