@@ -10,7 +10,7 @@
 //!   pitch;
 //! - `fig5_disturbance.png` (only when the scenario's offset-free estimator is on): the
 //!   estimate d̂ against the true disturbance d = p̈ − a_f ([`Sample::true_disturbance`]),
-//!   per axis.
+//!   per axis, and the `[[wind]]` force over the plant's mass when there is wind.
 
 use std::path::Path;
 
@@ -448,11 +448,23 @@ fn fig4(path: &Path, runs: &[RunResult]) -> PlotResult {
     Ok(())
 }
 
-fn fig5(path: &Path, runs: &[RunResult]) -> PlotResult {
+fn fig5(path: &Path, scenario: &Scenario, runs: &[RunResult]) -> PlotResult {
     let root = canvas(path, (1600, 1300))?;
     let p = root.split_evenly((3, 1));
+    let mass = scenario.plant_vehicle().mass;
     for (axis, area) in p.iter().enumerate() {
         let mut curves = Vec::new();
+        // The wind's own share of d, F/m on the plant's mass, where the scenario has wind.
+        if !scenario.wind.is_empty()
+            && let Some(r) = runs.first()
+        {
+            curves.push(Curve {
+                label: "wind F/m".into(),
+                color: REFERENCE,
+                dashed: false,
+                points: series(r, |s| s.wind[axis] / mass),
+            });
+        }
         for r in runs {
             curves.push(Curve {
                 label: format!("{} true d", r.controller.label()),
@@ -496,7 +508,7 @@ pub fn write_figures(
     }
     if scenario.estimator.enabled {
         let (name, caption) = DISTURBANCE_FIGURE;
-        fig5(&dir.join(name), runs)?;
+        fig5(&dir.join(name), scenario, runs)?;
         out.push((name.to_string(), caption.to_string()));
     }
     Ok(out)
@@ -545,8 +557,15 @@ mod tests {
             assert!(bytes.len() > 20_000, "{name} is suspiciously small");
         }
         assert!(!dir.join(DISTURBANCE_FIGURE.0).exists());
-        // With the estimator on, the disturbance figure is drawn as well.
+        // With the estimator on, the disturbance figure is drawn as well (here with the
+        // wind curve of a scenario that has wind).
         s.estimator.enabled = true;
+        s.wind = vec![crate::scenario::ConstantForce {
+            force: [1.0, 0.0, 0.0],
+            onset: 1.0,
+            ramp: 0.0,
+            end: None,
+        }];
         let written = write_figures(&dir, &s, &runs).unwrap();
         assert_eq!(written.len(), 5);
         assert_eq!(written[4].0, DISTURBANCE_FIGURE.0);
