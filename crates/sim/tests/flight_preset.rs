@@ -106,3 +106,40 @@ fn the_flight_preset_keeps_control_of_vehicles_it_was_not_tuned_for() {
         );
     }
 }
+
+/// The wind cases fly the flight preset's vehicle and controller: every section but the
+/// scenario's own (name, duration, reference, pulses, wind, metrics, noise switch) must
+/// match `scenarios/flight.toml`, so a retuned preset cannot leave them behind.
+#[test]
+fn the_wind_scenarios_fly_the_flight_preset() {
+    let preset = flight();
+    for file in ["wind.toml", "wind-no-noise.toml"] {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../scenarios")
+            .join(file);
+        let s = Scenario::load(&path).unwrap();
+        assert_eq!(s.vehicle, preset.vehicle, "{file}: [vehicle]");
+        assert_eq!(s.plant, preset.plant, "{file}: [plant]");
+        assert_eq!(s.rates, preset.rates, "{file}: [rates]");
+        assert_eq!(s.mpc, preset.mpc, "{file}: [mpc]");
+        assert_eq!(s.flatness, preset.flatness, "{file}: [flatness]");
+        assert_eq!(s.asmc, preset.asmc, "{file}: [asmc]");
+        assert_eq!(s.smc, preset.smc, "{file}: [smc]");
+        assert_eq!(s.qp, preset.qp, "{file}: [qp]");
+        assert_eq!(
+            s.input_bounds, preset.input_bounds,
+            "{file}: [input_bounds]"
+        );
+        assert_eq!(s.estimator, preset.estimator, "{file}: [estimator]");
+        assert_eq!(s.rotors, preset.rotors, "{file}: [rotors]");
+        assert_eq!(s.delays, preset.delays, "{file}: [delays]");
+        assert_eq!(s.actuator, preset.actuator, "{file}: [actuator]");
+        let (mut noise, mut expected) = (s.sensor_noise, preset.sensor_noise);
+        noise.enabled = true;
+        expected.enabled = true;
+        assert_eq!(
+            noise, expected,
+            "{file}: [sensor_noise] apart from `enabled`"
+        );
+    }
+}
