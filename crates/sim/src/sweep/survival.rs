@@ -268,6 +268,100 @@ pub fn survival_markdown(
             lost(ControllerKind::Asmc)
         );
     }
+    md.push_str(&draws_against_authority(base, result));
+    md
+}
+
+/// The largest torque pulse of a drawn scenario over its own rotors' [`torque_authority`]
+/// (its mass and rotor limit, the drawn amplitudes): above 1 the draw asks a rotor for more
+/// than it can give at hover thrust. 0 for a draw without torque pulses.
+pub(crate) fn authority_ratio(drawn: &Scenario) -> f64 {
+    let authority = torque_authority(drawn);
+    drawn
+        .disturbances
+        .iter()
+        .filter_map(|d| {
+            let axis = match d.channel {
+                Channel::Thrust => return None,
+                Channel::Roll => 0,
+                Channel::Pitch => 1,
+                Channel::Yaw => 2,
+            };
+            let peak = d.amplitude.abs();
+            Some(if peak == 0.0 {
+                0.0
+            } else {
+                peak / authority[axis]
+            })
+        })
+        .fold(0.0, f64::max)
+}
+
+/// The Monte Carlo draws split by [`authority_ratio`], with the draws each controller lost.
+fn draws_against_authority(base: &Scenario, result: &SweepResult) -> String {
+    let mut md = String::new();
+    let ratios: Vec<f64> = result
+        .runs
+        .iter()
+        .map(|r| authority_ratio(&r.perturbation.apply(base)))
+        .collect();
+    let _ = writeln!(
+        md,
+        "\n### Monte Carlo draws against their own torque authority\n\n\
+         Each draw's largest torque pulse over τ_max of its own plant (its mass and rotor \
+         limit, the formula above): above 1 no allocation keeps every rotor within its \
+         limits through the pulse at hover thrust.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| draws | count | MPC–SMC in control | MPC–ASMC in control |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|");
+    for (label, beyond) in [
+        ("within τ_max (ratio ≤ 1)", false),
+        ("beyond τ_max (ratio > 1)", true),
+    ] {
+        let runs: Vec<_> = result
+            .runs
+            .iter()
+            .zip(&ratios)
+            .filter(|(_, k)| (**k > 1.0) == beyond)
+            .map(|(r, _)| r)
+            .collect();
+        let ok = |c: ControllerKind| {
+            runs.iter()
+                .filter(|r| r.outcomes[slot(c)].in_control)
+                .count()
+        };
+        let _ = writeln!(
+            md,
+            "| {label} | {} | {} | {} |",
+            runs.len(),
+            ok(ControllerKind::Smc),
+            ok(ControllerKind::Asmc)
+        );
+    }
+    for c in [ControllerKind::Smc, ControllerKind::Asmc] {
+        let lost: Vec<String> = result
+            .runs
+            .iter()
+            .zip(&ratios)
+            .filter(|(r, _)| !r.outcomes[slot(c)].in_control)
+            .map(|(r, k)| format!("{} ({k:.2})", r.perturbation.index))
+            .collect();
+        let _ = writeln!(
+            md,
+            "
+{} lost {} draws, by index (ratio): {}",
+            c.label(),
+            lost.len(),
+            if lost.is_empty() {
+                "none".to_string()
+            } else {
+                lost.join(", ")
+            }
+        );
+    }
     md
 }
 
@@ -383,6 +477,33 @@ mod tests {
         );
         assert!(md.contains("| 1.00–1.25 | 0 | – | – | – |"), "{md}");
         assert!(md.contains("| on | in control to 2.50 | 2.00 |"), "{md}");
+        // Nominal plant, 0–9 N rotors: the pitch pulse passes τ_max from 2.306 on, so
+        // only the draw at 2.4 is beyond it.
+        assert!(
+            md.contains("| within τ_max (ratio ≤ 1) | 3 | 1 | 3 |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| beyond τ_max (ratio > 1) | 1 | 0 | 0 |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("MPC–ASMC lost 1 draws, by index (ratio): 0 (1.04)"),
+            "{md}"
+        );
+    }
+
+    #[test]
+    fn the_authority_ratio_is_the_largest_torque_pulse_over_its_axis_authority() {
+        let mut s = Scenario::paper().unwrap();
+        s.actuator.rotor_thrust_min = 0.0;
+        s.actuator.rotor_thrust_max = 9.0;
+        let f_h = 1.504 * 9.81 / 4.0;
+        // Table II: 1.3 N m on roll and pitch; pitch has the shorter arm.
+        let pitch = 1.3 / (4.0 * 0.2032 * f_h);
+        assert!((authority_ratio(&s) - pitch).abs() < 1e-12);
+        s.disturbances.retain(|d| d.channel == Channel::Thrust);
+        assert_eq!(authority_ratio(&s), 0.0);
     }
 
     #[test]
