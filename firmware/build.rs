@@ -1,4 +1,6 @@
-//! Puts `memory.x` on the linker search path for cortex-m-rt's `link.x`.
+//! Puts `memory.x` on the linker search path for cortex-m-rt's `link.x`, and links with
+//! `link.x` (here rather than in `.cargo/config.toml`, whose `rustflags` would also apply,
+//! joined with their own, to the crates in the folders below, such as `rtic-flight/`).
 
 use std::env;
 use std::fs;
@@ -11,6 +13,7 @@ fn main() {
         return;
     }
     println!("cargo::rustc-link-search={}", out.display());
+    println!("cargo::rustc-link-arg=-Tlink.x");
     println!("cargo::rerun-if-changed=memory.x");
     println!("cargo::rerun-if-changed=build.rs");
 }
