@@ -18,6 +18,7 @@ use super::{Result, project_root};
 
 mod deadline;
 mod elf;
+mod rtic;
 mod trace;
 
 use elf::elf_sizes;
@@ -287,12 +288,16 @@ fn check(options: &Options) -> Result<()> {
     ) {
         figures.insert("controller_flash_bytes".into(), all.saturating_sub(*base));
     }
+    // The RTIC flight template (firmware/rtic-flight/), its own crate.
+    let rtic_built = rtic::build(profile)?;
+    figures.extend(rtic_built.clone());
 
     let ran = if qemu_available() {
         for image in IMAGES {
             figures.extend(run_image(image, profile)?);
         }
         figures.extend(trace_calls(TRACE_IMAGE, profile)?);
+        figures.extend(rtic::run(profile, &rtic_built)?);
         true
     } else if env::var("KESTREL_REQUIRE_QEMU").is_ok_and(|v| v == "1") {
         return Err(format!(
@@ -364,7 +369,7 @@ fn check(options: &Options) -> Result<()> {
 
     println!("\nbudgets:");
     let mut over = Vec::new();
-    for b in BUDGETS {
+    for b in BUDGETS.iter().chain(rtic::BUDGETS) {
         match figures.get(b.figure) {
             Some(&v) if v <= b.limit => {
                 println!(

@@ -67,12 +67,12 @@ pub struct Outcome {
     pub stale_missed: u32,
     /// Age of the setpoint when the fault was first raised, µs.
     pub first_stale_age_us: Option<u64>,
-    /// Distance to the goal when the setpoint stopped, mm.
-    pub miss_at_stop_mm: u32,
-    /// Drift from the position at the stop to the end, mm.
-    pub drift_after_stop_mm: u32,
-    /// Largest |roll|, |pitch| at the end, mrad.
-    pub tilt_at_end_mrad: u32,
+    /// Distance to the goal when the setpoint stopped, µm.
+    pub miss_at_stop_um: u32,
+    /// Drift from the position at the stop to the end, µm.
+    pub drift_after_stop_um: u32,
+    /// Largest |roll|, |pitch| at the end, µrad.
+    pub tilt_at_end_urad: u32,
     /// Position at the stop.
     pub stop_position: [f32; 3],
 }
@@ -116,23 +116,23 @@ impl Outcome {
     /// Records the state at the stop of the publication.
     pub fn at_stop(&mut self, state: &State<f32>) {
         let miss = (state.position - Vector3::from(GOAL)).norm();
-        self.miss_at_stop_mm = to_milli(miss);
+        self.miss_at_stop_um = to_micro(miss);
         self.stop_position = state.position.into();
     }
 
     /// Records the state at the end.
     pub fn at_end(&mut self, state: &State<f32>) {
         let drift = (state.position - Vector3::from(self.stop_position)).norm();
-        self.drift_after_stop_mm = to_milli(drift);
+        self.drift_after_stop_um = to_micro(drift);
         let tilt = state.attitude.x.abs().max(state.attitude.y.abs());
-        self.tilt_at_end_mrad = to_milli(tilt);
+        self.tilt_at_end_urad = to_micro(tilt);
     }
 }
 
-/// `x` × 1000, saturated (NaN gives `u32::MAX`: a check on it fails).
-fn to_milli(x: f32) -> u32 {
+/// `x` × 10⁶, saturated (NaN gives `u32::MAX`: a check on it fails).
+fn to_micro(x: f32) -> u32 {
     if x.is_finite() {
-        (x * 1000.0).clamp(0.0, u32::MAX as f32) as u32
+        (x * 1.0e6).clamp(0.0, u32::MAX as f32) as u32
     } else {
         u32::MAX
     }

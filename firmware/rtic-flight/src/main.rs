@@ -388,12 +388,12 @@ mod app {
         let stale_age = i.outcome.first_stale_age_us.unwrap_or(0);
         instrument::figure("stale_setpoint_detect_age_us", stale_age);
         instrument::figure("stale_setpoint_ticks", u64::from(i.outcome.stale_ticks));
-        instrument::figure("miss_at_stop_mm", u64::from(i.outcome.miss_at_stop_mm));
+        instrument::figure("miss_at_stop_um", u64::from(i.outcome.miss_at_stop_um));
         instrument::figure(
-            "drift_after_stop_mm",
-            u64::from(i.outcome.drift_after_stop_mm),
+            "drift_after_stop_um",
+            u64::from(i.outcome.drift_after_stop_um),
         );
-        instrument::figure("tilt_at_end_mrad", u64::from(i.outcome.tilt_at_end_mrad));
+        instrument::figure("tilt_at_end_urad", u64::from(i.outcome.tilt_at_end_urad));
         let stack = instrument::stack_high_water();
         instrument::figure("stack_bytes", stack.unwrap_or(0) as u64);
 
@@ -432,10 +432,10 @@ mod app {
             ),
         );
         check(
-            i.outcome.miss_at_stop_mm < 100,
+            i.outcome.miss_at_stop_um < 100_000,
             format_args!(
-                "{} mm from the goal when the setpoint stopped",
-                i.outcome.miss_at_stop_mm
+                "{} um from the goal when the setpoint stopped",
+                i.outcome.miss_at_stop_um
             ),
         );
         if flight::DEMO_STALE_SETPOINT {
@@ -469,17 +469,17 @@ mod app {
                 ),
             );
             check(
-                i.outcome.tilt_at_end_mrad < 10,
+                i.outcome.tilt_at_end_urad < 10_000,
                 format_args!(
-                    "tilt {} mrad at the end: not level",
-                    i.outcome.tilt_at_end_mrad
+                    "tilt {} urad at the end: not level",
+                    i.outcome.tilt_at_end_urad
                 ),
             );
             check(
-                i.outcome.drift_after_stop_mm < 100,
+                i.outcome.drift_after_stop_um < 100_000,
                 format_args!(
-                    "drifted {} mm after the stop",
-                    i.outcome.drift_after_stop_mm
+                    "drifted {} um after the stop",
+                    i.outcome.drift_after_stop_um
                 ),
             );
         }
