@@ -206,9 +206,10 @@ mod app {
         )
     }
 
-    /// Spins: with QEMU's `-icount` and `sleep=off`, a `wfi` would let virtual time jump
-    /// over SysTick periods. (A board may sleep here: `rtic::export::wfi()`.) Reports the
-    /// demo flight once both tasks are done.
+    /// Spins, so that QEMU's virtual time is executed instructions only: under `-icount`
+    /// with QEMU's default `sleep=on`, a `wfi` here lets the clock run on while the core
+    /// sleeps and the attitude task misses periods. (A board may sleep here:
+    /// `cortex_m::asm::wfi()`.) Reports the demo flight once both tasks are done.
     #[idle(shared = [summary])]
     fn idle(mut cx: idle::Context) -> ! {
         loop {
