@@ -52,8 +52,8 @@ pub(super) const BUDGETS: &[Budget] = &[
     // The attitude task has the highest priority: only the SysTick interrupt, RTIC's
     // dispatch and the short critical sections of the lower tasks (copying a setpoint or
     // a state under a lock) can delay it, a few hundred instructions. 1 000 instructions
-    // (8 us, 0.8 % of the period) bounds that with room; an attitude task that waited for
-    // an outer tick (tens of thousands of instructions) would be far above it.
+    // (8 us, 0.8 % of the period) bounds that with room; an attitude task that has to wait
+    // for the MPC task is far above it (docs/firmware.md, "RTIC flight template").
     Budget {
         figure: "rtic_inner_period_jitter_instructions_worst",
         limit: 1_000,
