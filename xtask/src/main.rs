@@ -1,13 +1,15 @@
 //! `cargo xtask`: the commands a Kestrel developer runs, and the ones CI runs.
 //!
-//! Kept free of dependencies: it is compiled on every call. Heavy work is delegated
-//! to workspace binaries (for example `kestrel-sim`) built in release mode.
+//! Kept nearly free of dependencies: it is compiled on every call. The one it has is
+//! cbindgen (generating the C header, `ffi-header`). Heavy work is delegated to workspace
+//! binaries (for example `kestrel-sim`) built in release mode.
 
 use std::env;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
 mod coverage;
+mod ffi;
 mod firmware;
 mod robustness;
 
@@ -18,8 +20,11 @@ cargo xtask <COMMAND> [ARGS...]
 
 Commands:
   test        the full test suite: workspace tests (including the thumbv7em no_std
-              builds), benchmark compilation, and the firmware run in QEMU when
-              qemu-system-arm is installed
+              builds), benchmark compilation, the C ABI's host test (gcc with
+              ASan/UBSan), and the firmware run in QEMU when qemu-system-arm is
+              installed
+  ffi-header  regenerate crates/ffi/include/kestrel.h with cbindgen (`--check`: only
+              compare)
   coverage    line coverage of kestrel-qp, kestrel-mpc, kestrel-asmc and the cascade by
               the tests of those crates (needs cargo-llvm-cov and llvm-tools-preview;
               not part of `test`); arguments go to `cargo llvm-cov`
@@ -75,6 +80,7 @@ fn try_main() -> Result<()> {
         Some("coverage") => coverage::coverage(&rest),
         Some("no-std") => no_std_builds(),
         Some("firmware") => firmware::command(&rest),
+        Some("ffi-header") => ffi::header_command(&rest),
         Some("sim") => sim(&rest),
         Some("fuzz") => robustness::fuzz(&rest),
         Some("sweep") => robustness::sweep(&rest),
@@ -97,6 +103,7 @@ const NO_STD_CRATES: &[&str] = &[
     "kestrel-mpc",
     "kestrel-asmc",
     "kestrel",
+    "kestrel-ffi",
 ];
 
 /// The bare-metal target that proves no_std (Cortex-M4F, single-precision FPU).
@@ -161,6 +168,7 @@ fn test(extra: &[String]) -> Result<()> {
     let mut c = cargo();
     c.args(["bench", "--workspace", "--no-run"]);
     run(c)?;
+    ffi::test_step()?;
     firmware::test_step()?;
     Ok(())
 }
