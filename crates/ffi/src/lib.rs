@@ -453,7 +453,7 @@ pub unsafe extern "C" fn kestrel_reference_hold(
 /// A no_std static library needs a panic handler; the cascade never panics, so this is
 /// never reached. It traps, so that a broken build stops visibly (a HardFault on a
 /// Cortex-M) instead of running on.
-#[cfg(all(target_os = "none", feature = "panic-handler"))]
+#[cfg(all(target_os = "none", not(feature = "external-panic-handler")))]
 #[panic_handler]
 fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
     loop {
