@@ -159,6 +159,7 @@ pub(crate) fn test_step() -> Result<()> {
             "crates/ffi/include",
         ])
         .args(c_sources(&root.join(C_TEST_DIR))?)
+        .args(c_sources(&root.join(C_TEST_DIR).join("guides"))?)
         .arg(&lib)
         .args(["-lpthread", "-ldl", "-lm", "-o"])
         .arg(&exe);

@@ -25,6 +25,7 @@ Commands:
               installed
   ffi-header  regenerate crates/ffi/include/kestrel.h with cbindgen (`--check`: only
               compare)
+  ffi-test    only the C ABI's host test (part of `test`)
   coverage    line coverage of kestrel-qp, kestrel-mpc, kestrel-asmc and the cascade by
               the tests of those crates (needs cargo-llvm-cov and llvm-tools-preview;
               not part of `test`); arguments go to `cargo llvm-cov`
@@ -81,6 +82,7 @@ fn try_main() -> Result<()> {
         Some("no-std") => no_std_builds(),
         Some("firmware") => firmware::command(&rest),
         Some("ffi-header") => ffi::header_command(&rest),
+        Some("ffi-test") => ffi::test_step(),
         Some("sim") => sim(&rest),
         Some("fuzz") => robustness::fuzz(&rest),
         Some("sweep") => robustness::sweep(&rest),
