@@ -7,7 +7,8 @@
 //! - [`test_step`] (part of `cargo xtask test`) builds the host static library, compiles
 //!   the C test of `crates/ffi/tests/c/` with gcc under AddressSanitizer and
 //!   UndefinedBehaviorSanitizer (`-fno-sanitize-recover=all`: the first finding aborts)
-//!   and runs it on the golden vectors of `firmware/golden/`.
+//!   and runs it on the golden vectors of `firmware/golden/`; then the C firmware image of
+//!   `firmware/c` in QEMU against the Rust golden image (`firmware::c_image`).
 
 use std::env;
 use std::fs;
@@ -172,7 +173,8 @@ pub(crate) fn test_step() -> Result<()> {
             "firmware/golden/paper_asmc.bin",
             "firmware/golden/paper_smc.bin",
         ]);
-    super::run(c)
+    super::run(c)?;
+    super::firmware::c_image_test_step()
 }
 
 #[cfg(test)]

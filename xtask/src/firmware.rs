@@ -16,10 +16,12 @@ use std::process::Command;
 
 use super::{Result, project_root};
 
+mod c_image;
 mod deadline;
 mod elf;
 mod trace;
 
+pub(crate) use c_image::test_step as c_image_test_step;
 use elf::elf_sizes;
 use trace::trace_calls;
 

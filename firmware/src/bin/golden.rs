@@ -19,6 +19,10 @@
 //!   roundoff 6e-8) accumulated through the QP solve and the adaptation. The host's own
 //!   f32-vs-f64 difference on these windows is about 2e-6 (printed by the generator).
 //!
+//! It prints the FNV-1a digest of the bit patterns of every `GF` in replay order
+//! (`golden digest: …`); the C image of `firmware/c` prints the same digest of its outputs
+//! through the C ABI, and `cargo xtask test` requires the two to be equal.
+//!
 //! Also measures the paper scenario's ticks: `paper_inner_tick_*`, `paper_outer_tick_*`,
 //! `paper_cascade_stack_bytes`.
 //!
@@ -91,6 +95,20 @@ fn truncated() -> ! {
     fail(format_args!("golden file truncated"))
 }
 
+/// FNV-1a (64 bit) over little-endian words.
+struct Fnv1a(u64);
+
+impl Fnv1a {
+    fn new() -> Self {
+        Self(0xcbf2_9ce4_8422_2325)
+    }
+    fn word(&mut self, w: u32) {
+        for byte in w.to_le_bytes() {
+            self.0 = (self.0 ^ u64::from(byte)).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+}
+
 /// The worst deviation seen, and where.
 #[derive(Clone, Copy, Default)]
 struct Deviation {
@@ -129,6 +147,7 @@ fn main() -> ! {
     let mut not_bit_identical = 0u32;
     let mut ticks_total = 0u32;
     let mut windows_total = 0u32;
+    let mut digest = Fnv1a::new();
     for (file, &data) in GOLDEN.iter().enumerate() {
         let mut r = Reader { data, at: 0 };
         if r.bytes::<4>() != Some(*b"KGV1") {
@@ -237,6 +256,9 @@ fn main() -> ! {
                 ticks_total += 1;
 
                 let gf = out.command.to_array();
+                for x in gf {
+                    digest.word(x.to_bits());
+                }
                 let mut bad = !out.faults.is_empty();
                 not_bit_identical += u32::from(gf != host32);
                 for c in 0..4 {
@@ -292,6 +314,7 @@ fn main() -> ! {
             d.tick
         );
     }
+    cortex_m_semihosting::hprintln!("golden digest: {:016x}", digest.0);
     cortex_m_semihosting::hprintln!(
         "golden: {} ticks in {} windows of {} files, {} not bit-identical to the host f32 run, {} outside tolerance",
         ticks_total,
