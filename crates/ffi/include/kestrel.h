@@ -653,8 +653,8 @@ KestrelStatus kestrel_controller_init(void *storage,
                                       size_t storage_size,
                                       struct KestrelController **controller);
 
-// Validates `*settings` and configures the controller with them (condensing and
-// factorizing the MPC's QPs: about 1.5 M instructions on a Cortex-M4F; run it before
+// Validates `*settings` and configures the controller with them (condensing the MPC's
+// QPs: about 1.6 M instructions and 6.3 KiB of stack on a Cortex-M4F; run it before
 // flight, not in a control interrupt). Not concurrently with a tick.
 //
 // Returns `KESTREL_STATUS_OK`; `KESTREL_STATUS_INVALID_SETTINGS` with the rejected
