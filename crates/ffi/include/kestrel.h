@@ -191,6 +191,9 @@ typedef struct KestrelEstimatorSettings {
     float disturbance_rate_std;
     // Largest disturbance estimate per axis, m/s².
     float disturbance_limit;
+    // 1: read the hover part of the vertical estimate as a mass error and scale the
+    // thrust vector by it (`EstimatorSettings::thrust_scaling`); 0: off.
+    uint8_t thrust_scaling;
 } KestrelEstimatorSettings;
 
 // Rotor allocation inside the cascade (off by default).

@@ -349,6 +349,9 @@ pub struct KestrelEstimatorSettings {
     pub disturbance_rate_std: f32,
     /// Largest disturbance estimate per axis, m/s².
     pub disturbance_limit: f32,
+    /// 1: read the hover part of the vertical estimate as a mass error and scale the
+    /// thrust vector by it (`EstimatorSettings::thrust_scaling`); 0: off.
+    pub thrust_scaling: u8,
 }
 
 /// Rotor allocation inside the cascade (off by default).

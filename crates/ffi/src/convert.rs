@@ -85,6 +85,7 @@ pub(crate) fn default_settings() -> KestrelSettings {
             acceleration_std: s.estimator.acceleration_std,
             disturbance_rate_std: s.estimator.disturbance_rate_std,
             disturbance_limit: s.estimator.disturbance_limit,
+            thrust_scaling: u8::from(s.estimator.thrust_scaling),
         },
         rotors: KestrelRotorSettings {
             enabled: u8::from(s.rotors.enabled),
@@ -176,6 +177,7 @@ pub(crate) fn settings(c: &KestrelSettings) -> Option<(CascadeSettings<f32>, Inp
     s.estimator.acceleration_std = e.acceleration_std;
     s.estimator.disturbance_rate_std = e.disturbance_rate_std;
     s.estimator.disturbance_limit = e.disturbance_limit;
+    s.estimator.thrust_scaling = flag(e.thrust_scaling)?;
     s.rotors.enabled = flag(c.rotors.enabled)?;
     s.rotors.thrust_min = c.rotors.thrust_min;
     s.rotors.thrust_max = c.rotors.thrust_max;

@@ -121,6 +121,9 @@ static void test_settings(KestrelController *c) {
     KestrelSettings bad = s;
     bad.estimator.enabled = 2u;
     CHECK_EQ(kestrel_controller_configure(c, &bad, &error), KESTREL_STATUS_INVALID_FLAG);
+    bad = s;
+    bad.estimator.thrust_scaling = 2u;
+    CHECK_EQ(kestrel_controller_configure(c, &bad, &error), KESTREL_STATUS_INVALID_FLAG);
 
     struct {
         const char *what;
