@@ -20,12 +20,14 @@ struct Hover {
     steady: f64,
 }
 
-/// Hovers at [`HOVER`] for `duration` s; the plant feels `force` (N, inertial frame) from
-/// `onset` on. The controller believes the mass is `mass_scale` times the real one.
-fn hover(estimator: bool, mass_scale: f64, force: Vector3<f64>, onset: f64) -> Hover {
-    let duration = onset + 10.0;
-    let tail = 5.0;
-    let plant = Quadrotor::qdrone2();
+/// The paper's MPC–ASMC believing the mass is `mass_scale` times `plant`'s, with the
+/// estimator (faster than its default) when `estimator`.
+fn settings(
+    plant: &Quadrotor<f64>,
+    mass_scale: f64,
+    estimator: bool,
+    thrust_scaling: bool,
+) -> CascadeSettings<f64> {
     let mut settings = CascadeSettings::<f64>::paper(ControllerKind::Asmc);
     settings.vehicle = Vehicle {
         mass: plant.vehicle().mass * mass_scale,
@@ -35,8 +37,19 @@ fn hover(estimator: bool, mass_scale: f64, force: Vector3<f64>, onset: f64) -> H
     settings.estimator = EstimatorSettings {
         enabled: estimator,
         disturbance_rate_std: 0.5,
+        thrust_scaling,
         ..EstimatorSettings::default()
     };
+    settings
+}
+
+/// Hovers at [`HOVER`] for `duration` s; the plant feels `force` (N, inertial frame) from
+/// `onset` on. The controller believes the mass is `mass_scale` times the real one.
+fn hover(estimator: bool, mass_scale: f64, force: Vector3<f64>, onset: f64) -> Hover {
+    let duration = onset + 10.0;
+    let tail = 5.0;
+    let plant = Quadrotor::qdrone2();
+    let mut settings = settings(&plant, mass_scale, estimator, false);
     settings.rotors = RotorAllocation {
         enabled: true,
         ..RotorAllocation::default()
@@ -110,18 +123,7 @@ fn a_thirty_percent_mass_error_leaves_no_steady_error_with_the_estimator() {
 /// times the real one.
 fn horizontal_step(thrust_scaling: bool, mass_scale: f64) -> Vec<f64> {
     let plant = Quadrotor::qdrone2();
-    let mut settings = CascadeSettings::<f64>::paper(ControllerKind::Asmc);
-    settings.vehicle = Vehicle {
-        mass: plant.vehicle().mass * mass_scale,
-        ..settings.vehicle
-    };
-    settings.flatness.mass = settings.vehicle.mass;
-    settings.estimator = EstimatorSettings {
-        enabled: true,
-        disturbance_rate_std: 0.5,
-        thrust_scaling,
-        ..EstimatorSettings::default()
-    };
+    let settings = settings(&plant, mass_scale, true, thrust_scaling);
     let mut controller = PaperFlightController::new(&settings).unwrap();
     let dt = controller.inner_period();
     let mut state = State::hover_at(hover_point());

@@ -276,23 +276,14 @@ pub fn survival_markdown(
 /// (its mass and rotor limit, the drawn amplitudes): above 1 the draw asks a rotor for more
 /// than it can give at hover thrust. 0 for a draw without torque pulses.
 pub(crate) fn authority_ratio(drawn: &Scenario) -> f64 {
-    let authority = torque_authority(drawn);
-    drawn
-        .disturbances
+    authority_crossings(drawn)
         .iter()
-        .filter_map(|d| {
-            let axis = match d.channel {
-                Channel::Thrust => return None,
-                Channel::Roll => 0,
-                Channel::Pitch => 1,
-                Channel::Yaw => 2,
-            };
-            let peak = d.amplitude.abs();
-            Some(if peak == 0.0 {
+        .map(|c| {
+            if c.peak == 0.0 {
                 0.0
             } else {
-                peak / authority[axis]
-            })
+                c.peak / c.authority
+            }
         })
         .fold(0.0, f64::max)
 }
