@@ -6,7 +6,9 @@
 //! and its digest of all outputs equals the Rust `golden` image's: the C ABI gives the
 //! Rust cascade's outputs bit for bit. It prints the C image's figures next to the Rust
 //! image's (instructions per tick, stack, configuration, `.text`), which are reported, not
-//! snapshotted: `firmware/snapshot.toml` holds the Rust images' figures only.
+//! snapshotted: `firmware/snapshot.toml` holds the Rust images' figures only. The C
+//! image's worst outer and inner tick and its tick stack are held to the Rust images'
+//! budgets for the same figures ([`C_BUDGETED`]).
 
 use std::env;
 use std::fs;
@@ -29,6 +31,13 @@ const CPU_FLAGS: &[&str] = &[
     "-mfpu=fpv4-sp-d16",
 ];
 const SOURCES: &[&str] = &["main.c", "startup.c", "golden.S"];
+/// Budgets of the Rust images (`super::BUDGETS`) the C image is held to, by the Rust
+/// figure's name; the C image reports each with a `c_` prefix.
+const C_BUDGETED: &[&str] = &[
+    "paper_outer_tick_instructions_worst",
+    "paper_inner_tick_instructions_worst",
+    "paper_cascade_stack_bytes",
+];
 
 fn tool_available(tool: &str) -> bool {
     Command::new(tool)
@@ -194,6 +203,24 @@ pub(crate) fn test_step() -> Result<()> {
     let rf = parse_figures(&rust_out)?;
     if get(&cf, "c_golden_ticks")? != get(&rf, "golden_ticks")? {
         return Err("the C and Rust images replayed different tick counts".into());
+    }
+    // The C image meets the Rust image's budgets (the same figure, `c_` prefixed).
+    let mut over = Vec::new();
+    for rust_figure in C_BUDGETED {
+        let limit = super::BUDGETS
+            .iter()
+            .find(|b| b.figure == *rust_figure)
+            .ok_or_else(|| format!("no budget named {rust_figure}"))?
+            .limit;
+        let value = get(&cf, &format!("c_{rust_figure}"))?;
+        let verdict = if value <= limit { "ok" } else { "OVER" };
+        println!("  {verdict:<5} c_{rust_figure:<46} {value:>8} <= {limit:>8}");
+        if value > limit {
+            over.push(format!("c_{rust_figure} = {value} > {limit}"));
+        }
+    }
+    if !over.is_empty() {
+        return Err(format!("the C image is over budget: {}", over.join(", ")));
     }
     let c_text = *elf_sizes(&fs::read(&elf).map_err(|e| format!("cannot read the C ELF: {e}"))?)?
         .get("text_bytes")
