@@ -472,7 +472,7 @@ impl<T: RealField + Copy> Predictor<T> {
         }
         let rate = measured.body_rate + self.torque.component_mul(&self.inverse_inertia) * l;
         let mean = (measured.body_rate + rate) * nalgebra::convert::<f64, T>(0.5);
-        let Ok(map) = kestrel_core::euler_rate_map(&measured.attitude) else {
+        let Ok(map) = kestrel_core::euler_rate_map_fast(&measured.attitude) else {
             return *measured;
         };
         let attitude = measured.attitude + map * mean * l;

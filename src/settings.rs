@@ -3,15 +3,29 @@
 
 use core::fmt;
 
-use kestrel_asmc::{AsmcError, AsmcSettings};
+use kestrel_asmc::{AdaptiveEstimates, AsmcError, AsmcSettings, Safeguard};
 use kestrel_mpc::{
     EstimatorError, EstimatorSettings, FlatnessError, FlatnessSettings, MpcSettings,
     MpcSettingsError,
 };
 use kestrel_qp::FallbackSettings;
-use nalgebra::RealField;
+use nalgebra::{RealField, Vector3};
 
 use crate::{InputBound, Vehicle};
+
+/// `[x, y, z]` converted to `T` (rounded to nearest).
+fn v3<T: RealField + Copy>(x: f64, y: f64, z: f64) -> Vector3<T> {
+    Vector3::new(
+        nalgebra::convert(x),
+        nalgebra::convert(y),
+        nalgebra::convert(z),
+    )
+}
+
+/// `[x, y, z]` converted to `T` (rounded to nearest), as an array.
+fn a3<T: RealField + Copy>(x: f64, y: f64, z: f64) -> [T; 3] {
+    v3(x, y, z).into()
+}
 
 /// Which inner loop the cascade runs. In a scenario file: `"asmc"` or `"smc"`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -227,6 +241,65 @@ impl<T: RealField + Copy> CascadeSettings<T> {
             rotors: RotorAllocation::default(),
             delays: Delays::default(),
         }
+    }
+
+    /// The flight preset (`scenarios/flight.toml`, tuned in `docs/tuning.md`): the paper's
+    /// cascade with the parts meant for a real vehicle switched on, for a vehicle with
+    /// rotors of 0–9 N, about 30 ms of motor lag and 10 ms of measurement latency.
+    ///
+    /// - MPC, eq. (10): `Q_p` 50, `Q_v` 5, horizontal `R_Δ` 1 (vertical 0.1) for delay
+    ///   margin, and a budget of 4 QP iterations per outer tick.
+    /// - Attitude loop, eq. (15)–(21): `λ` = (10, 10, 6) 1/s, `K₁` = (30, 30, 18) 1/s,
+    ///   boundary layer `φ` = (1, 1, 0.3) rad/s; adaptation (MPC–ASMC only) with
+    ///   `ρ₀` = (100, 100, 2.15), the dead zone + leakage safeguard and the bound
+    ///   `a₀` ≤ (10, 10, 20), `a₁` ≤ 200, `a₂` ≤ 20.
+    /// - The offset-free estimator with thrust scaling, the latency and motor-lag
+    ///   prediction, and rotor allocation inside the cascade.
+    ///
+    /// The simulator's test `flight_preset` checks that this equals what
+    /// `scenarios/flight.toml` builds for both inner loops (in f32 up to the last bit of the
+    /// flatness limits derived from the vehicle).
+    pub fn flight(kind: ControllerKind) -> Self {
+        let mut s = Self::paper(kind);
+        s.mpc.position_weight = a3(50.0, 50.0, 50.0);
+        s.mpc.velocity_weight = a3(5.0, 5.0, 5.0);
+        s.mpc.acceleration_increment_weight = a3(1.0, 1.0, 0.1);
+        s.mpc.iteration_budget = Some(4);
+        s.attitude.lambda = v3(10.0, 10.0, 6.0);
+        s.attitude.k1 = v3(30.0, 30.0, 18.0);
+        s.attitude.boundary_layer = v3(1.0, 1.0, 0.3);
+        // The MPC–SMC keeps the same adaptation settings, switched off (as a scenario
+        // file's `[asmc.adaptation]` applies to both inner loops).
+        let adaptation = &mut s.attitude.adaptation;
+        adaptation.rho0 = v3(100.0, 100.0, 2.15);
+        adaptation.safeguard = Safeguard::DeadZoneLeakage {
+            width: v3(0.15, 0.15, 0.1),
+            sigma: v3(1.0, 1.0, 0.2),
+        };
+        adaptation.upper_bound = Some(AdaptiveEstimates {
+            a0: v3(10.0, 10.0, 20.0),
+            a1: v3(200.0, 200.0, 200.0),
+            a2: v3(20.0, 20.0, 20.0),
+        });
+        s.estimator = EstimatorSettings {
+            enabled: true,
+            position_std: nalgebra::convert(0.005),
+            velocity_std: nalgebra::convert(0.01),
+            acceleration_std: nalgebra::convert(0.5),
+            disturbance_rate_std: nalgebra::convert(0.1),
+            disturbance_limit: nalgebra::convert(5.0),
+            thrust_scaling: true,
+        };
+        s.delays = Delays {
+            latency: nalgebra::convert(0.01),
+            motor_time_constant: nalgebra::convert(0.03),
+        };
+        s.rotors = RotorAllocation {
+            enabled: true,
+            thrust_min: T::zero(),
+            thrust_max: nalgebra::convert(9.0),
+        };
+        s
     }
 
     /// Which inner loop these settings select.

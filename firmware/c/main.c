@@ -17,6 +17,8 @@
 #include "kestrel.h"
 
 extern const uint8_t golden_asmc[], golden_asmc_end[], golden_smc[], golden_smc_end[];
+extern const uint8_t golden_flight_asmc[], golden_flight_asmc_end[], golden_flight_smc[],
+    golden_flight_smc_end[];
 extern uint32_t _stack_bottom;
 
 #define TICK_BYTES (12 * 4 + 4 * 4 + 4 * 8)
@@ -131,7 +133,13 @@ typedef struct {
     size_t n;
 } Stats;
 
-static Stats inner_stats, outer_stats;
+/* The tick figures of one preset (paper or flight). */
+typedef struct {
+    Stats inner, outer;
+    size_t stack_peak;
+} PresetTicks;
+
+static PresetTicks paper_ticks, flight_ticks;
 
 static int by_value(const void *a, const void *b) {
     uint32_t x = *(const uint32_t *)a, y = *(const uint32_t *)b;
@@ -183,7 +191,7 @@ static void digest_word(uint32_t w) {
 }
 
 static uint32_t ticks_total, mismatches, not_bit_identical;
-static size_t stack_peak, configure_stack;
+static size_t configure_stack;
 static uint32_t configure_instructions;
 
 static void replay(const uint8_t *data, const uint8_t *end) {
@@ -191,11 +199,19 @@ static void replay(const uint8_t *data, const uint8_t *end) {
     if (len < 24 || memcmp(data, "KGV1", 4) != 0) fail("golden file: bad header");
     const uint32_t horizon = rd_u32(data + 4), per_outer = rd_u32(data + 8),
                    windows = rd_u32(data + 12), kind = rd_u32(data + 20);
-    if (horizon != KESTREL_HORIZON || kind > 1u) fail("golden file for another cascade");
+    /* 0, 1: MPC-ASMC, MPC-SMC with the paper preset; 2, 3: the same with the flight preset. */
+    if (horizon != KESTREL_HORIZON || kind > 3u) fail("golden file for another cascade");
     size_t at = 24;
     KestrelSettings s;
-    kestrel_settings_default(&s);
-    s.attitude.adaptation_enabled = kind == 0u ? 1u : 0u;
+    PresetTicks *figures;
+    if (kind < 2u) {
+        kestrel_settings_default(&s);
+        figures = &paper_ticks;
+    } else {
+        kestrel_settings_flight(&s);
+        figures = &flight_ticks;
+    }
+    s.attitude.adaptation_enabled = kind % 2u == 0u ? 1u : 0u;
     if (per_outer != s.inner_ticks_per_outer) fail("golden file: other inner rate");
     for (uint32_t w = 0; w < windows; w++) {
         if (at + 8 > len) fail("golden file truncated");
@@ -248,8 +264,8 @@ static void replay(const uint8_t *data, const uint8_t *end) {
             KestrelStatus si = kestrel_inner_tick(c, &state, &setpoint, &timing, &out);
             uint32_t n = clock_counts(start);
             size_t used_tick = stack_used();
-            stack_peak = used_tick > stack_peak ? used_tick : stack_peak;
-            record(outer_due ? &outer_stats : &inner_stats, instructions(n));
+            if (used_tick > figures->stack_peak) figures->stack_peak = used_tick;
+            record(outer_due ? &figures->outer : &figures->inner, instructions(n));
 
             bool bad = so != KESTREL_STATUS_OK || si != KESTREL_STATUS_OK ||
                        out.faults.input || out.faults.attitude ||
@@ -280,6 +296,8 @@ int main(void) {
     clock_start();
     replay(golden_asmc, golden_asmc_end);
     replay(golden_smc, golden_smc_end);
+    replay(golden_flight_asmc, golden_flight_asmc_end);
+    replay(golden_flight_smc, golden_flight_smc_end);
     put("golden digest: ");
     put_hex(digest);
     end_line();
@@ -292,9 +310,12 @@ int main(void) {
     put(" outside tolerance");
     end_line();
     figure("c_golden_ticks", ticks_total);
-    report(&inner_stats, "c_paper_inner_tick");
-    report(&outer_stats, "c_paper_outer_tick");
-    figure("c_paper_cascade_stack_bytes", stack_peak);
+    report(&paper_ticks.inner, "c_paper_inner_tick");
+    report(&paper_ticks.outer, "c_paper_outer_tick");
+    figure("c_paper_cascade_stack_bytes", paper_ticks.stack_peak);
+    report(&flight_ticks.inner, "c_flight_inner_tick");
+    report(&flight_ticks.outer, "c_flight_outer_tick");
+    figure("c_flight_cascade_stack_bytes", flight_ticks.stack_peak);
     figure("c_construction_instructions", configure_instructions);
     figure("c_construction_stack_bytes", configure_stack);
     figure("c_controller_storage_bytes", sizeof storage);

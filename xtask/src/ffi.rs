@@ -172,6 +172,8 @@ pub(crate) fn test_step() -> Result<()> {
         .args([
             "firmware/golden/paper_asmc.bin",
             "firmware/golden/paper_smc.bin",
+            "firmware/golden/flight_asmc.bin",
+            "firmware/golden/flight_smc.bin",
         ]);
     super::run(c)?;
     super::firmware::c_image_test_step()

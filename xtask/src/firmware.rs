@@ -44,9 +44,10 @@ budget.
   --profile NAME      build and measure with another cargo profile of firmware/Cargo.toml
                       (e.g. `size`); its figures are printed and compared with the
                       budgets, not with the snapshot (which holds `release` figures)
-  --record-golden     only rewrite firmware/golden/paper_{asmc,smc}.bin: run the paper
-                      scenario with each controller in the host simulator and replay its
-                      windows through the host f32 and f64 cascades (firmware/golden-gen);
+  --record-golden     only rewrite firmware/golden/{paper,flight}_{asmc,smc}.bin: run the
+                      paper scenario and scenarios/flight.toml with each controller in the
+                      host simulator and replay their windows through the host f32 and f64
+                      cascades of the paper and flight presets (firmware/golden-gen);
                       commit the files afterwards
 
 Without qemu-system-arm the images are still built and their section sizes checked; the
@@ -132,6 +133,21 @@ const BUDGETS: &[Budget] = &[
         what: "peak stack of a full tick, paper scenario windows, bytes",
     },
     Budget {
+        figure: "flight_outer_tick_instructions_worst",
+        limit: 150_000,
+        what: "worst outer tick, flight preset windows, instructions",
+    },
+    Budget {
+        figure: "flight_inner_tick_instructions_worst",
+        limit: 5_000,
+        what: "worst inner tick, flight preset windows, instructions",
+    },
+    Budget {
+        figure: "flight_cascade_stack_bytes",
+        limit: 16 * 1024,
+        what: "peak stack of a full tick, flight preset windows, bytes",
+    },
+    Budget {
         figure: "asmc_tick_instructions_worst",
         limit: 5_000,
         what: "worst ASMC attitude step alone, instructions",
@@ -208,15 +224,17 @@ pub(crate) fn test_step() -> Result<()> {
 
 /// Golden vectors the `golden` image embeds, relative to the project root.
 /// The golden files and the controller each is recorded for.
-const GOLDEN_FILES: [(&str, &str); 2] = [
-    ("firmware/golden/paper_asmc.bin", "asmc"),
-    ("firmware/golden/paper_smc.bin", "smc"),
+const GOLDEN_FILES: [(&str, &str, &str); 4] = [
+    ("firmware/golden/paper_asmc.bin", "asmc", "paper"),
+    ("firmware/golden/paper_smc.bin", "smc", "paper"),
+    ("firmware/golden/flight_asmc.bin", "asmc", "flight"),
+    ("firmware/golden/flight_smc.bin", "smc", "flight"),
 ];
 
 /// Runs the host-side generator (its own workspace under `firmware/golden-gen`), from the
 /// project root so that `firmware/.cargo/config.toml` (a thumbv7em target) does not apply.
 fn record_golden() -> Result<()> {
-    for (file, kind) in GOLDEN_FILES {
+    for (file, kind, preset) in GOLDEN_FILES {
         let mut c = super::cargo();
         c.args([
             "run",
@@ -228,6 +246,7 @@ fn record_golden() -> Result<()> {
             "--",
             file,
             kind,
+            preset,
         ]);
         super::run(c)?;
         println!("wrote {file}");

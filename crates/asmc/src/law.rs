@@ -4,7 +4,7 @@
 use nalgebra::{RealField, Vector3};
 
 use crate::settings::{Adaptation, AdaptiveEstimates, Safeguard};
-use crate::trig::sin_cos;
+use kestrel_core::trig::sin_cos;
 
 /// Desired body rate ω_d = [p_d q_d r_d] from the Euler-rate reference, eq. (14):
 ///

@@ -69,7 +69,6 @@ mod controller;
 mod error;
 mod law;
 mod settings;
-mod trig;
 
 #[cfg(test)]
 mod tests;

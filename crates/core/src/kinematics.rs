@@ -81,6 +81,38 @@ pub fn euler_rate_map<T: RealField + Copy>(
     ))
 }
 
+/// [`euler_rate_map`] with the polynomial sine and cosine of [`crate::trig`] instead of the
+/// math library's: no libm call (on a Cortex-M4F libm's `sinf`/`cosf` run in software double
+/// precision), for code on every inner tick. Agrees with [`euler_rate_map`] to a few units
+/// in the last place of `T`.
+///
+/// # Errors
+/// As [`euler_rate_map`]: non-finite angles or `cos θ < EULER_SINGULARITY_COS`.
+pub fn euler_rate_map_fast<T: RealField + Copy>(
+    attitude: &Vector3<T>,
+) -> Result<Matrix3<T>, PlantError> {
+    if !attitude.iter().all(|a| a.is_finite()) {
+        return Err(PlantError::NonFiniteState);
+    }
+    let (sf, cf) = crate::trig::sin_cos(attitude.x);
+    let (st, ct) = crate::trig::sin_cos(attitude.y);
+    if ct < lit(EULER_SINGULARITY_COS) {
+        return Err(PlantError::EulerSingularity);
+    }
+    let tt = st / ct;
+    Ok(Matrix3::new(
+        T::one(),
+        sf * tt,
+        cf * tt,
+        T::zero(),
+        cf,
+        -sf,
+        T::zero(),
+        sf / ct,
+        cf / ct,
+    ))
+}
+
 /// Z-Y-X Euler attitude `η = [φ θ ψ]ᵀ` of the body-to-inertial rotation given as a unit
 /// quaternion `q = w + x i + y j + z k` (Hamilton, scalar first), in the frames of
 /// [`crate::State`] (inertial z up, body z along the thrust): the inverse of [`rotation`].
@@ -108,6 +140,50 @@ pub fn euler_from_quaternion<T: RealField + Copy>(q: [T; 4]) -> Result<Vector3<T
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_fast_euler_rate_map_agrees_with_the_math_library_one() {
+        use nalgebra::Vector3;
+        for &(roll, pitch) in &[
+            (0.0, 0.0),
+            (0.3, -0.2),
+            (-1.2, 1.4),
+            (2.5, -1.55),
+            (-3.1, 0.9),
+        ] {
+            let eta = Vector3::new(roll, pitch, 0.7_f64);
+            let (fast, exact) = (
+                super::euler_rate_map_fast(&eta).unwrap(),
+                super::euler_rate_map(&eta).unwrap(),
+            );
+            // Entries reach 1/cos θ ≈ 48 at θ = 1.55: compare relative to that scale.
+            let scale = exact.abs().max();
+            assert!(
+                (fast - exact).abs().max() <= 4.0 * f64::EPSILON * scale,
+                "{eta:?}"
+            );
+            let eta32 = eta.map(|x| x as f32);
+            let (fast, exact) = (
+                super::euler_rate_map_fast(&eta32).unwrap(),
+                super::euler_rate_map(&eta32).unwrap(),
+            );
+            let scale = exact.abs().max();
+            assert!(
+                (fast - exact).abs().max() <= 8.0 * f32::EPSILON * scale,
+                "{eta32:?}"
+            );
+        }
+        let singular = nalgebra::Vector3::new(0.0, core::f64::consts::FRAC_PI_2, 0.0);
+        assert_eq!(
+            super::euler_rate_map_fast(&singular),
+            Err(crate::PlantError::EulerSingularity)
+        );
+        let nan = nalgebra::Vector3::new(f64::NAN, 0.0, 0.0);
+        assert_eq!(
+            super::euler_rate_map_fast(&nan),
+            Err(crate::PlantError::NonFiniteState)
+        );
+    }
+
     #[test]
     fn the_quaternion_of_a_rotation_gives_back_its_euler_angles() {
         for &(roll, pitch, yaw) in &[

@@ -55,13 +55,14 @@ mod input;
 mod kinematics;
 mod mixer;
 mod state;
+pub mod trig;
 mod vehicle;
 
 pub use error::{Parameter, PlantError};
 pub use input::GeneralizedInput;
 pub use kinematics::{
-    EULER_SINGULARITY_COS, check_attitude, euler_from_quaternion, euler_rate_map, rotation,
-    thrust_direction,
+    EULER_SINGULARITY_COS, check_attitude, euler_from_quaternion, euler_rate_map,
+    euler_rate_map_fast, rotation, thrust_direction,
 };
 pub use mixer::{Allocation, AllocationLimits, Mixer, ROTOR_COUNT, SaturationFlags};
 pub use state::State;

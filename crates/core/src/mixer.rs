@@ -91,15 +91,13 @@ impl<T: RealField + Copy> Mixer<T> {
 
     /// The generalized input (hover-relative `U_z`) produced by rotor thrusts `f_0..f_3` (N).
     pub fn generalized_input(&self, thrusts: &Vector4<T>) -> GeneralizedInput<T> {
-        let mut total = [T::zero(); 4];
-        for ((row, out), scale) in SIGNS.iter().zip(total.iter_mut()).zip(self.scale.iter()) {
-            let mut sum = T::zero();
-            for (sign, f) in row.iter().zip(thrusts.iter()) {
-                sum += if *sign > 0 { *f } else { -*f };
-            }
-            *out = sum * *scale;
-        }
-        let [collective, roll, pitch, yaw] = total;
+        // The rows of `SIGNS`, written out (summed left to right, as a loop over them
+        // would): a few instructions on the inner tick instead of a loop of sign tests.
+        let (f0, f1, f2, f3) = (thrusts.x, thrusts.y, thrusts.z, thrusts.w);
+        let collective = (((f0 + f1) + f2) + f3) * self.scale.x;
+        let roll = (((f0 - f1) - f2) + f3) * self.scale.y;
+        let pitch = (((-f0 - f1) + f2) + f3) * self.scale.z;
+        let yaw = (((-f0 + f1) - f2) + f3) * self.scale.w;
         GeneralizedInput::from_array([collective - self.hover_thrust, roll, pitch, yaw])
     }
 
@@ -137,12 +135,13 @@ impl<T: RealField + Copy> Mixer<T> {
         }
         // Per-rotor parts: collective share, roll–pitch differences, yaw differences.
         let collective = (self.hover_thrust + input.thrust) * quarter;
-        let part = |row: usize, value: T| -> Vector4<T> {
-            let share = value / (self.scale[row] * lit(4.0));
-            Vector4::from_fn(|i, _| if SIGNS[row][i] > 0 { share } else { -share })
-        };
-        let mut roll_pitch = part(1, input.torque.x) + part(2, input.torque.y);
-        let yaw = part(3, input.torque.z);
+        // Rows 1–3 of `SIGNS`, written out.
+        let four: T = lit(4.0);
+        let roll = input.torque.x / (self.scale.y * four);
+        let pitch = input.torque.y / (self.scale.z * four);
+        let yaw_share = input.torque.z / (self.scale.w * four);
+        let mut roll_pitch = Vector4::new(roll - pitch, -roll - pitch, -roll + pitch, roll + pitch);
+        let yaw = Vector4::new(-yaw_share, yaw_share, -yaw_share, yaw_share);
         let mut limits = AllocationLimits::default();
 
         let range = max - min;
@@ -277,6 +276,51 @@ mod allocation_tests {
         GeneralizedInput {
             thrust,
             torque: Vector3::from(torque),
+        }
+    }
+
+    /// `generalized_input` and the unsaturated shares of `allocate` are the rows of `SIGNS`
+    /// written out: bit for bit what a loop over the table gives.
+    #[test]
+    fn the_written_out_rows_are_the_sign_table() {
+        let m = mixer();
+        let table_gf = |f: &Vector4<f64>| -> [f64; 4] {
+            let mut out = [0.0; 4];
+            for (r, row) in SIGNS.iter().enumerate() {
+                let mut sum = 0.0;
+                for (sign, x) in row.iter().zip(f.iter()) {
+                    sum += if *sign > 0 { *x } else { -*x };
+                }
+                out[r] = sum * m.scale[r];
+            }
+            out[0] -= m.hover_thrust;
+            out
+        };
+        let mut x = 0.37_f64;
+        for _ in 0..200 {
+            let mut next = || {
+                x = (x * 3.9 * (1.0 - x)).clamp(1e-6, 1.0 - 1e-6);
+                x
+            };
+            let f = Vector4::new(9.0 * next(), 9.0 * next(), 9.0 * next(), 9.0 * next());
+            assert_eq!(m.generalized_input(&f).to_array(), table_gf(&f), "{f:?}");
+            // Inside the rotor range nothing is limited: the thrusts are the table's shares.
+            let input = gf(next() - 0.5, [0.2 * next() - 0.1, 0.2 * next() - 0.1, 0.01]);
+            let a = m.allocate(&input, 0.0, 9.0);
+            assert!(!a.limits.any());
+            let mut expected = Vector4::repeat((m.hover_thrust + input.thrust) * 0.25);
+            let mut rp = Vector4::zeros();
+            let mut yaw = Vector4::zeros();
+            for i in 0..4 {
+                let share = |r: usize, v: f64| {
+                    let s = v / (m.scale[r] * 4.0);
+                    if SIGNS[r][i] > 0 { s } else { -s }
+                };
+                rp[i] = share(1, input.torque.x) + share(2, input.torque.y);
+                yaw[i] = share(3, input.torque.z);
+            }
+            expected = rp + expected + yaw;
+            assert_eq!(a.thrusts, expected, "{input:?}");
         }
     }
 

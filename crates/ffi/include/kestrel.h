@@ -169,6 +169,20 @@ typedef struct KestrelAttitudeSettings {
     uint8_t leakage_enabled;
     // Leakage rate σ, 1/s, > 0 (with `leakage_enabled`).
     float leakage[3];
+    // 1: no adaptation while `|s|` is inside the dead zone `dead_zone` (a noise floor of
+    // the sliding surface); with `leakage_enabled` both act together.
+    uint8_t dead_zone_enabled;
+    // Dead-zone half-width, rad/s, in (0, `boundary_layer`] (with `dead_zone_enabled`).
+    float dead_zone[3];
+    // 1: project the adaptive estimates onto `[0, upper_bound_a*]`; 0: unbounded (the
+    // paper's law).
+    uint8_t upper_bound_enabled;
+    // Upper bound of the estimate `â₀`, rad/s², > 0 (with `upper_bound_enabled`).
+    float upper_bound_a0[3];
+    // Upper bound of the estimate `â₁`, > 0 (with `upper_bound_enabled`).
+    float upper_bound_a1[3];
+    // Upper bound of the estimate `â₂`, > 0 (with `upper_bound_enabled`).
+    float upper_bound_a2[3];
     // 1: limit each torque to `torque_limit`.
     uint8_t torque_limit_enabled;
     // Torque limit, N m, > 0 (with `torque_limit_enabled`).
@@ -517,6 +531,12 @@ typedef struct KestrelInnerOutput {
 // `attitude.torque_limit` not finite and positive (with `torque_limit_enabled`).
 #define KESTREL_SETTINGS_ATTITUDE_TORQUE_LIMIT 48
 
+// `attitude.dead_zone` not in (0, `boundary_layer`] (with `dead_zone_enabled`).
+#define KESTREL_SETTINGS_ATTITUDE_DEAD_ZONE 52
+
+// `attitude.upper_bound_a*` not finite and positive (with `upper_bound_enabled`).
+#define KESTREL_SETTINGS_ATTITUDE_UPPER_BOUND 53
+
 // `attitude.singularity_margin` not in [0, π/2).
 #define KESTREL_SETTINGS_ATTITUDE_SINGULARITY_MARGIN 49
 
@@ -636,6 +656,20 @@ extern "C" {
 // # Safety
 // `settings` is NULL or points to writable memory of `sizeof(KestrelSettings)` bytes.
 KestrelStatus kestrel_settings_default(struct KestrelSettings *settings);
+
+// Fills `*settings` with the flight preset (`kestrel::CascadeSettings::flight`, the
+// settings of `scenarios/flight.toml`) with MPC–ASMC (set
+// `attitude.adaptation_enabled = 0` for the MPC–SMC baseline): the offset-free estimator
+// with thrust scaling, 10 ms latency and 30 ms motor-lag prediction, rotor allocation for
+// 0–9 N rotors, the adaptation's dead zone, leakage and bounds, 4 QP iterations per outer
+// tick; the default plausibility bounds. Change the vehicle, the rotor range and the
+// delays to the vehicle's own.
+//
+// Returns `KESTREL_STATUS_OK`, or `KESTREL_STATUS_NULL_POINTER`/`…_MISALIGNED`.
+//
+// # Safety
+// `settings` is NULL or points to writable memory of `sizeof(KestrelSettings)` bytes.
+KestrelStatus kestrel_settings_flight(struct KestrelSettings *settings);
 
 // Writes an unconfigured controller into `storage` and stores its pointer in
 // `*controller` (the same address as `storage`).

@@ -120,6 +120,10 @@ pub const KESTREL_SETTINGS_ATTITUDE_RHO2: KestrelSettingsError = 46;
 pub const KESTREL_SETTINGS_ATTITUDE_LEAKAGE: KestrelSettingsError = 47;
 /// `attitude.torque_limit` not finite and positive (with `torque_limit_enabled`).
 pub const KESTREL_SETTINGS_ATTITUDE_TORQUE_LIMIT: KestrelSettingsError = 48;
+/// `attitude.dead_zone` not in (0, `boundary_layer`] (with `dead_zone_enabled`).
+pub const KESTREL_SETTINGS_ATTITUDE_DEAD_ZONE: KestrelSettingsError = 52;
+/// `attitude.upper_bound_a*` not finite and positive (with `upper_bound_enabled`).
+pub const KESTREL_SETTINGS_ATTITUDE_UPPER_BOUND: KestrelSettingsError = 53;
 /// `attitude.singularity_margin` not in [0, π/2).
 pub const KESTREL_SETTINGS_ATTITUDE_SINGULARITY_MARGIN: KestrelSettingsError = 49;
 /// `vehicle.inertia` not finite and positive.
@@ -325,6 +329,20 @@ pub struct KestrelAttitudeSettings {
     pub leakage_enabled: u8,
     /// Leakage rate σ, 1/s, > 0 (with `leakage_enabled`).
     pub leakage: [f32; 3],
+    /// 1: no adaptation while `|s|` is inside the dead zone `dead_zone` (a noise floor of
+    /// the sliding surface); with `leakage_enabled` both act together.
+    pub dead_zone_enabled: u8,
+    /// Dead-zone half-width, rad/s, in (0, `boundary_layer`] (with `dead_zone_enabled`).
+    pub dead_zone: [f32; 3],
+    /// 1: project the adaptive estimates onto `[0, upper_bound_a*]`; 0: unbounded (the
+    /// paper's law).
+    pub upper_bound_enabled: u8,
+    /// Upper bound of the estimate `â₀`, rad/s², > 0 (with `upper_bound_enabled`).
+    pub upper_bound_a0: [f32; 3],
+    /// Upper bound of the estimate `â₁`, > 0 (with `upper_bound_enabled`).
+    pub upper_bound_a1: [f32; 3],
+    /// Upper bound of the estimate `â₂`, > 0 (with `upper_bound_enabled`).
+    pub upper_bound_a2: [f32; 3],
     /// 1: limit each torque to `torque_limit`.
     pub torque_limit_enabled: u8,
     /// Torque limit, N m, > 0 (with `torque_limit_enabled`).

@@ -1,7 +1,7 @@
 //! Between the C structs of [`crate::abi`] and the cascade's types: settings in, ticks in
 //! and out, and every Rust error or fault as its integer code.
 
-use kestrel::kestrel_asmc::{AsmcError, AsmcSettings, Safeguard, Setting};
+use kestrel::kestrel_asmc::{AdaptiveEstimates, AsmcError, AsmcSettings, Safeguard, Setting};
 use kestrel::kestrel_mpc::{
     EstimatorError, FlatnessError, MpcDiagnostics, MpcError, MpcSettingsError, Saturation, Weight,
 };
@@ -20,18 +20,44 @@ pub(crate) fn paper() -> CascadeSettings<f32> {
     CascadeSettings::paper(ControllerKind::Asmc)
 }
 
+/// Bounds of the adaptive estimates a C caller gets when it turns `upper_bound_enabled` on
+/// without choosing them: those of `Adaptation::flight`.
+fn default_upper_bound() -> AdaptiveEstimates<f32> {
+    AdaptiveEstimates::uniform(50.0, 200.0, 20.0)
+}
+
+/// Default dead-zone width with `dead_zone_enabled` (rad/s): the flight preset's.
+const DEFAULT_DEAD_ZONE: [f32; 3] = [0.15, 0.15, 0.1];
+
 fn arr(v: &Vector3<f32>) -> [f32; 3] {
     [v.x, v.y, v.z]
 }
 
+/// The C settings of the paper configuration (`kestrel_settings_default`).
 pub(crate) fn default_settings() -> KestrelSettings {
-    let s = paper();
-    let bounds = InputBounds::<f32>::default();
+    c_settings(&paper(), &InputBounds::default())
+}
+
+/// The C settings of the flight preset with MPC–ASMC (`kestrel_settings_flight`).
+pub(crate) fn flight_settings() -> KestrelSettings {
+    c_settings(
+        &CascadeSettings::flight(ControllerKind::Asmc),
+        &InputBounds::default(),
+    )
+}
+
+/// `s` and `bounds` as C settings. Exact for every setting the C struct carries; the QP
+/// caps and the adaptation's initial estimates are not carried (see [`settings`]).
+fn c_settings(s: &CascadeSettings<f32>, bounds: &InputBounds<f32>) -> KestrelSettings {
     let a = &s.attitude;
-    let leakage = match a.adaptation.safeguard {
-        Safeguard::Leakage { sigma } | Safeguard::DeadZoneLeakage { sigma, .. } => Some(sigma),
-        _ => None,
+    let (leakage, dead_zone) = match a.adaptation.safeguard {
+        Safeguard::Plain => (None, None),
+        Safeguard::Leakage { sigma } => (Some(sigma), None),
+        Safeguard::DeadZone { width } => (None, Some(width)),
+        Safeguard::DeadZoneLeakage { width, sigma } => (Some(sigma), Some(width)),
     };
+    let upper = a.adaptation.upper_bound;
+    let bound = upper.unwrap_or_else(default_upper_bound);
     KestrelSettings {
         vehicle: KestrelVehicle {
             mass: s.vehicle.mass,
@@ -73,6 +99,12 @@ pub(crate) fn default_settings() -> KestrelSettings {
             rho2: arr(&a.adaptation.rho2),
             leakage_enabled: u8::from(leakage.is_some()),
             leakage: leakage.map_or([0.2; 3], |s| arr(&s)),
+            dead_zone_enabled: u8::from(dead_zone.is_some()),
+            dead_zone: dead_zone.map_or(DEFAULT_DEAD_ZONE, |w| arr(&w)),
+            upper_bound_enabled: u8::from(upper.is_some()),
+            upper_bound_a0: arr(&bound.a0),
+            upper_bound_a1: arr(&bound.a1),
+            upper_bound_a2: arr(&bound.a2),
             torque_limit_enabled: u8::from(a.torque_limit.is_some()),
             torque_limit: a.torque_limit.map_or([0.0; 3], |t| arr(&t)),
             singularity_margin: a.singularity_margin,
@@ -162,13 +194,18 @@ pub(crate) fn settings(c: &KestrelSettings) -> Option<(CascadeSettings<f32>, Inp
     s.attitude.adaptation.rho0 = Vector3::from(a.rho0);
     s.attitude.adaptation.rho1 = Vector3::from(a.rho1);
     s.attitude.adaptation.rho2 = Vector3::from(a.rho2);
-    s.attitude.adaptation.safeguard = if flag(a.leakage_enabled)? {
-        Safeguard::Leakage {
-            sigma: Vector3::from(a.leakage),
-        }
-    } else {
-        Safeguard::Plain
+    let (sigma, width) = (Vector3::from(a.leakage), Vector3::from(a.dead_zone));
+    s.attitude.adaptation.safeguard = match (flag(a.leakage_enabled)?, flag(a.dead_zone_enabled)?) {
+        (false, false) => Safeguard::Plain,
+        (true, false) => Safeguard::Leakage { sigma },
+        (false, true) => Safeguard::DeadZone { width },
+        (true, true) => Safeguard::DeadZoneLeakage { width, sigma },
     };
+    s.attitude.adaptation.upper_bound = flag(a.upper_bound_enabled)?.then(|| AdaptiveEstimates {
+        a0: Vector3::from(a.upper_bound_a0),
+        a1: Vector3::from(a.upper_bound_a1),
+        a2: Vector3::from(a.upper_bound_a2),
+    });
     s.inner_ticks_per_outer = c.inner_ticks_per_outer;
     let e = &c.estimator;
     s.estimator.enabled = flag(e.enabled)?;
@@ -236,6 +273,8 @@ pub(crate) fn settings_error(e: &CascadeError) -> KestrelSettingsError {
                 Setting::Rho2 => KESTREL_SETTINGS_ATTITUDE_RHO2,
                 Setting::Leakage => KESTREL_SETTINGS_ATTITUDE_LEAKAGE,
                 Setting::TorqueLimit => KESTREL_SETTINGS_ATTITUDE_TORQUE_LIMIT,
+                Setting::DeadZone => KESTREL_SETTINGS_ATTITUDE_DEAD_ZONE,
+                Setting::UpperBound => KESTREL_SETTINGS_ATTITUDE_UPPER_BOUND,
                 Setting::SingularityMargin => KESTREL_SETTINGS_ATTITUDE_SINGULARITY_MARGIN,
                 _ => KESTREL_SETTINGS_ATTITUDE_OTHER,
             },

@@ -10,7 +10,8 @@
 //!   `KESTREL_CONTROLLER_ALIGN`, typically a `static` array), after checking the pointer,
 //!   size and alignment;
 //! - `kestrel_settings_default` fills a plain C `KestrelSettings` with the paper
-//!   configuration, `kestrel_controller_configure` validates and applies it;
+//!   configuration, `kestrel_settings_flight` with the flight preset;
+//!   `kestrel_controller_configure` validates and applies it;
 //! - `kestrel_outer_tick` (every `T_s`, MPC and flatness) and `kestrel_inner_tick` (every
 //!   inner period, attitude law) are the two loops of `kestrel::OuterLoop` and
 //!   `kestrel::InnerLoop`, with timestamps (`tick_timed`), exchanging a `KestrelSetpoint`;
@@ -134,6 +135,28 @@ pub unsafe extern "C" fn kestrel_settings_default(settings: *mut KestrelSettings
     }
     // SAFETY: checked non-NULL and aligned; writable (caller).
     unsafe { settings.write(convert::default_settings()) };
+    KESTREL_STATUS_OK
+}
+
+/// Fills `*settings` with the flight preset (`kestrel::CascadeSettings::flight`, the
+/// settings of `scenarios/flight.toml`) with MPC–ASMC (set
+/// `attitude.adaptation_enabled = 0` for the MPC–SMC baseline): the offset-free estimator
+/// with thrust scaling, 10 ms latency and 30 ms motor-lag prediction, rotor allocation for
+/// 0–9 N rotors, the adaptation's dead zone, leakage and bounds, 4 QP iterations per outer
+/// tick; the default plausibility bounds. Change the vehicle, the rotor range and the
+/// delays to the vehicle's own.
+///
+/// Returns `KESTREL_STATUS_OK`, or `KESTREL_STATUS_NULL_POINTER`/`…_MISALIGNED`.
+///
+/// # Safety
+/// `settings` is NULL or points to writable memory of `sizeof(KestrelSettings)` bytes.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn kestrel_settings_flight(settings: *mut KestrelSettings) -> KestrelStatus {
+    if let Err(e) = check(settings) {
+        return e;
+    }
+    // SAFETY: checked non-NULL and aligned; writable (caller).
+    unsafe { settings.write(convert::flight_settings()) };
     KESTREL_STATUS_OK
 }
 

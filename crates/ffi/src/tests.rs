@@ -25,6 +25,53 @@ fn the_default_settings_are_the_paper_configuration() {
 }
 
 #[test]
+fn the_flight_settings_are_the_flight_preset() {
+    let (settings, bounds) = convert::settings(&convert::flight_settings()).unwrap();
+    assert_eq!(
+        settings,
+        kestrel::CascadeSettings::flight(kestrel::ControllerKind::Asmc)
+    );
+    assert_eq!(bounds, kestrel::InputBounds::default());
+    let mut smc = convert::flight_settings();
+    smc.attitude.adaptation_enabled = 0;
+    let (settings, _) = convert::settings(&smc).unwrap();
+    assert_eq!(
+        settings,
+        kestrel::CascadeSettings::flight(kestrel::ControllerKind::Smc)
+    );
+}
+
+#[test]
+fn every_safeguard_and_the_adaptation_bound_cross_the_abi() {
+    use kestrel::kestrel_asmc::Safeguard;
+    let mut c = convert::default_settings();
+    c.attitude.leakage = [0.3, 0.4, 0.5];
+    c.attitude.dead_zone = [0.05, 0.06, 0.07];
+    for (leak, dz) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+        c.attitude.leakage_enabled = leak;
+        c.attitude.dead_zone_enabled = dz;
+        let (s, _) = convert::settings(&c).unwrap();
+        let sigma = nalgebra::Vector3::new(0.3, 0.4, 0.5);
+        let width = nalgebra::Vector3::new(0.05, 0.06, 0.07);
+        let expected = match (leak, dz) {
+            (0, 0) => Safeguard::Plain,
+            (1, 0) => Safeguard::Leakage { sigma },
+            (0, 1) => Safeguard::DeadZone { width },
+            _ => Safeguard::DeadZoneLeakage { width, sigma },
+        };
+        assert_eq!(s.attitude.adaptation.safeguard, expected, "{leak} {dz}");
+    }
+    c.attitude.upper_bound_enabled = 1;
+    c.attitude.upper_bound_a0 = [1.0, 2.0, 3.0];
+    let (s, _) = convert::settings(&c).unwrap();
+    let bound = s.attitude.adaptation.upper_bound.unwrap();
+    assert_eq!(bound.a0, nalgebra::Vector3::new(1.0, 2.0, 3.0));
+    assert_eq!(bound.a1, nalgebra::Vector3::repeat(200.0));
+    c.attitude.dead_zone_enabled = 2;
+    assert!(convert::settings(&c).is_none());
+}
+
+#[test]
 fn split_ticks_through_the_abi_equal_the_cascade_step() {
     let storage = Box::leak(Box::new(MaybeUninit::<KestrelController>::uninit()));
     let mut c = ptr::null_mut();

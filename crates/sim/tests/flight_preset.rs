@@ -143,3 +143,42 @@ fn the_wind_scenarios_fly_the_flight_preset() {
         );
     }
 }
+
+/// `kestrel::CascadeSettings::flight`, what firmware builds the flight preset from without
+/// a settings file, is exactly what `scenarios/flight.toml` gives the simulator, for both
+/// inner loops: in f64, and in f32 up to the last bit of the derived flatness limits.
+#[test]
+fn the_no_std_flight_settings_are_the_flight_scenario() {
+    let preset = flight();
+    for controller in [ControllerKind::Smc, ControllerKind::Asmc] {
+        assert_eq!(
+            run::cascade_settings::<f64>(&preset, controller).unwrap(),
+            kestrel::CascadeSettings::<f64>::flight(controller),
+            "{controller:?} f64"
+        );
+        // In f32 the flatness limits derived from the vehicle (e.g. 0.2 g) are computed in
+        // f32 by the preset and rounded from f64 by the scenario: equal to 1 ulp.
+        let scenario32 = run::cascade_settings::<f32>(&preset, controller).unwrap();
+        let mut preset32 = kestrel::CascadeSettings::<f32>::flight(controller);
+        let (a, b) = (scenario32.flatness, preset32.flatness);
+        for (x, y) in [
+            (a.min_vertical_acceleration, b.min_vertical_acceleration),
+            (a.min_thrust, b.min_thrust),
+            (a.max_thrust, b.max_thrust),
+            (a.max_tilt, b.max_tilt),
+        ] {
+            assert!(
+                (x - y).abs() <= f32::EPSILON * x.abs(),
+                "{controller:?} f32: {x} vs {y}"
+            );
+        }
+        preset32.flatness = scenario32.flatness;
+        assert_eq!(scenario32, preset32, "{controller:?} f32");
+    }
+    // The input bounds a firmware image keeps are the scenario's.
+    assert_eq!(
+        preset.input_bounds,
+        kestrel::InputBounds::<f64>::default(),
+        "[input_bounds]"
+    );
+}

@@ -1,28 +1,35 @@
 //! Records the golden vectors of the firmware's `golden` image.
 //!
-//! 1. Runs the paper scenario (`kestrel_sim::scenario::Scenario::paper`, f64) with the chosen
-//!    controller (MPC–ASMC or MPC–SMC) in the host simulator with a sample logged at every
-//!    inner tick; with sensor noise off, the logged state is exactly what the controller
-//!    measured at that tick.
-//! 2. Cuts windows around the Table II pulses. In each, the measured state (rounded to
-//!    f32, the firmware's input type) and the reference preview sampled from the scenario's
-//!    Bezier trajectory on the `T_s` grid are the inputs.
+//! 1. Runs a scenario in the host simulator (f64) with the chosen controller (MPC–ASMC or
+//!    MPC–SMC), a sample logged at every inner tick: the paper scenario
+//!    (`kestrel_sim::scenario::Scenario::paper`) for the paper preset, `scenarios/flight.toml`
+//!    for the flight preset. The recording only provides a realistic flight; the outputs
+//!    stored come from step 3.
+//! 2. Cuts windows around the Table II pulses. In each, the logged state (rounded to f32,
+//!    the firmware's input type) and the reference preview sampled from the scenario's
+//!    Bezier trajectory on the `T_s` grid are the inputs. With the paper preset (no sensor
+//!    noise) the logged state is exactly what the controller measured; the flight
+//!    scenario's controller measured it with noise and latency, and the replays get the
+//!    true state as their measurement.
 //! 3. Replays every window through a fresh `kestrel::PaperFlightController` in f32 and in
-//!    f64 on the host (same inputs, `CascadeSettings::paper(kind)`, which the firmware also
-//!    uses) and stores both outputs `GF`.
+//!    f64 on the host (same inputs, `CascadeSettings::paper(kind)` or
+//!    `CascadeSettings::flight(kind)`, which the firmware also uses) and stores both
+//!    outputs `GF`.
 //!
 //! File layout (little-endian):
 //! - header: `b"KGV1"`, `u32` horizon N, `u32` inner ticks per outer tick R, `u32` window
-//!   count, `f32` inner period (s), `u32` controller (0 = MPC–ASMC, 1 = MPC–SMC);
+//!   count, `f32` inner period (s), `u32` controller (0 = MPC–ASMC, 1 = MPC–SMC, paper
+//!   preset; 2 = MPC–ASMC, 3 = MPC–SMC, flight preset);
 //! - per window: `u32` ticks T, `f32` start time (s), then `J + N − 1` reference samples
 //!   (`J = ceil(T / R)` outer ticks) of 6 `f32` (position, velocity) at `t0 + m T_s`,
 //!   `m = 1 … J + N − 1` (the preview of outer tick `j` is samples `j … j + N − 1`), then T
 //!   ticks of: 12 `f32` measured state (p, v, η, ω), 4 `f32` host-f32 GF, 4 `f64` host-f64 GF.
 //!
-//! Usage: `kestrel-golden-gen OUT_FILE asmc|smc`.
+//! Usage: `kestrel-golden-gen OUT_FILE asmc|smc [paper|flight]` (default `paper`).
 
 use std::error::Error;
 use std::fs;
+use std::path::Path;
 
 use kestrel::{
     CascadeSettings, ControllerKind, PAPER_HORIZON, PaperFlightController, Reference,
@@ -48,16 +55,42 @@ struct Window {
     references: Vec<[f32; 6]>,
 }
 
+/// Which preset a file is recorded for.
+#[derive(Clone, Copy, PartialEq)]
+enum Preset {
+    Paper,
+    Flight,
+}
+
+impl Preset {
+    fn settings<T: RealField + Copy>(self, kind: ControllerKind) -> CascadeSettings<T> {
+        match self {
+            Preset::Paper => CascadeSettings::paper(kind),
+            Preset::Flight => CascadeSettings::flight(kind),
+        }
+    }
+}
+
 fn main() -> Result<()> {
-    const USAGE: &str = "usage: kestrel-golden-gen OUT_FILE asmc|smc";
+    const USAGE: &str = "usage: kestrel-golden-gen OUT_FILE asmc|smc [paper|flight]";
     let out = std::env::args().nth(1).ok_or(USAGE)?;
     let (kind, sim_kind, kind_code) = match std::env::args().nth(2).as_deref() {
         Some("asmc") => (ControllerKind::Asmc, run::ControllerKind::Asmc, 0u32),
         Some("smc") => (ControllerKind::Smc, run::ControllerKind::Smc, 1u32),
         _ => return Err(USAGE.into()),
     };
-    let mut scenario = Scenario::paper()?;
-    if scenario.sensor_noise.enabled {
+    let (preset, kind_code) = match std::env::args().nth(3).as_deref() {
+        None | Some("paper") => (Preset::Paper, kind_code),
+        Some("flight") => (Preset::Flight, kind_code + 2),
+        _ => return Err(USAGE.into()),
+    };
+    let mut scenario = match preset {
+        Preset::Paper => Scenario::paper()?,
+        Preset::Flight => Scenario::load(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/flight.toml"),
+        )?,
+    };
+    if preset == Preset::Paper && scenario.sensor_noise.enabled {
         return Err(
             "the paper scenario has sensor noise on: logged states are not measurements".into(),
         );
@@ -71,10 +104,9 @@ fn main() -> Result<()> {
     // Log every plant step (= every inner tick); stop after the last window.
     scenario.rates.log_period = rates.plant_step;
     scenario.duration = WINDOWS.iter().map(|(s, l)| s + l).fold(0.0, f64::max) + 0.1;
-    let paper64 = CascadeSettings::<f64>::paper(kind);
-    if cascade_settings::<f64>(&scenario, sim_kind)? != paper64 {
+    if cascade_settings::<f64>(&scenario, sim_kind)? != preset.settings::<f64>(kind) {
         eprintln!(
-            "note: the scenario's cascade settings differ from CascadeSettings::paper({kind:?}) (the recording loop uses the scenario's; the replays use paper())"
+            "note: the scenario's cascade settings differ from the preset's (the recording loop uses the scenario's; the replays use the preset's)"
         );
     }
     let result = run::run(&scenario, sim_kind)?;
@@ -132,8 +164,8 @@ fn main() -> Result<()> {
     put_u32(&mut bytes, kind_code);
     let mut deviation = [0.0f64; 4];
     for w in &windows {
-        let out32 = replay::<f32>(w, per_outer, kind)?;
-        let out64 = replay::<f64>(w, per_outer, kind)?;
+        let out32 = replay::<f32>(w, per_outer, preset.settings(kind))?;
+        let out64 = replay::<f64>(w, per_outer, preset.settings(kind))?;
         put_u32(&mut bytes, w.states.len() as u32);
         bytes.extend_from_slice(&(w.start as f32).to_le_bytes());
         for r in &w.references {
@@ -174,9 +206,8 @@ fn put_u32(bytes: &mut Vec<u8>, v: u32) {
 fn replay<T: RealField + Copy>(
     w: &Window,
     per_outer: usize,
-    kind: ControllerKind,
+    settings: CascadeSettings<T>,
 ) -> Result<Vec<[T; 4]>> {
-    let settings = CascadeSettings::<T>::paper(kind);
     let mut controller = Box::new(PaperFlightController::<T>::new(&settings)?);
     let c = |x: f32| -> T { nalgebra::convert(f64::from(x)) };
     let v3 = |a: &[f32]| Vector3::new(c(a[0]), c(a[1]), c(a[2]));

@@ -1,11 +1,16 @@
 //! The cascade in f32 on the Cortex-M4F over the golden vectors recorded by the host
-//! simulator (`firmware/golden/paper_asmc.bin` for MPC–ASMC and `paper_smc.bin` for the
-//! MPC–SMC baseline, written by `cargo xtask firmware --record-golden`; layout in
-//! `firmware/golden-gen/src/main.rs`).
+//! simulator, written by `cargo xtask firmware --record-golden` (layout in
+//! `firmware/golden-gen/src/main.rs`): `firmware/golden/paper_asmc.bin` and `paper_smc.bin`
+//! for MPC–ASMC and the MPC–SMC baseline with the paper preset
+//! (`CascadeSettings::paper`), `flight_asmc.bin` and `flight_smc.bin` for both with the
+//! flight preset (`CascadeSettings::flight`: offset-free estimator with thrust scaling,
+//! latency and motor-lag prediction, rotor allocation, the adaptation safeguards and the
+//! QP work budget).
 //!
-//! Each window of the paper scenario (the Table II pulses: thrust at 25 s, roll torque at
+//! Each window of a recorded flight (the Table II pulses: thrust at 25 s, roll torque at
 //! 30 s, pitch torque at 40 s) is replayed through a fresh `PaperFlightController<f32>` with
-//! the file's controller: the measured state and the reference preview in, `GF` out. Every output is compared with the host's f32 and f64 runs
+//! the file's preset and controller: the measured state and the reference preview in, `GF`
+//! out. Every output is compared with the host's f32 and f64 runs
 //! of the same cascade on the same inputs; any difference beyond the tolerances below, or
 //! any fault, fails the image (exit status 1).
 //!
@@ -23,14 +28,16 @@
 //! (`golden digest: …`); the C image of `firmware/c` prints the same digest of its outputs
 //! through the C ABI, and `cargo xtask test` requires the two to be equal.
 //!
-//! Also measures the paper scenario's ticks: `paper_inner_tick_*`, `paper_outer_tick_*`,
-//! `paper_cascade_stack_bytes`.
+//! Also measures the ticks of each preset: `paper_inner_tick_*`, `paper_outer_tick_*`,
+//! `paper_cascade_stack_bytes`, and the same with `flight_`.
 //!
 //! With the host argument `trace` (`-semihosting-config ...,arg=trace`) it stops after
 //! [`TRACE_TICKS`] ticks of the first window, with one outer and one inner tick bracketed
 //! by the probe markers, for the library-call count of `cargo xtask firmware`.
 #![no_std]
 #![no_main]
+
+use core::fmt::Write;
 
 use cortex_m_rt::entry;
 use kestrel::{
@@ -42,11 +49,37 @@ use kestrel_firmware::workload::Meter;
 use kestrel_firmware::{EXIT_CHECK_FAILED, EXIT_OK, fail, probe, report};
 use nalgebra::Vector3;
 
-/// The golden files: MPC–ASMC, then the MPC–SMC baseline (the header says which).
-static GOLDEN: [&[u8]; 2] = [
+/// The golden files: MPC–ASMC, then the MPC–SMC baseline, with the paper preset and then
+/// the flight preset (the header says which).
+static GOLDEN: [&[u8]; 4] = [
     include_bytes!("../../golden/paper_asmc.bin"),
     include_bytes!("../../golden/paper_smc.bin"),
+    include_bytes!("../../golden/flight_asmc.bin"),
+    include_bytes!("../../golden/flight_smc.bin"),
 ];
+
+/// The tick figures of one preset.
+struct PresetTicks {
+    /// The figures' prefix.
+    name: &'static str,
+    /// The probe names of the traced outer and inner tick (trace mode).
+    probes: (&'static str, &'static str),
+    meter: Meter,
+    inner: TickStats<MAX_TICKS>,
+    outer: TickStats<{ MAX_TICKS / 20 }>,
+}
+
+impl PresetTicks {
+    fn new(name: &'static str, meter: &'static str, probes: (&'static str, &'static str)) -> Self {
+        Self {
+            name,
+            probes,
+            meter: Meter::new(meter),
+            inner: TickStats::new(),
+            outer: TickStats::new(),
+        }
+    }
+}
 
 const ATOL_F32: f32 = 1.0e-5;
 const RTOL_F32: f32 = 1.0e-5;
@@ -57,12 +90,13 @@ const RTOL_F64: f64 = 1.0e-4;
 const TICK_BYTES: usize = 12 * 4 + 4 * 4 + 4 * 8;
 /// Bytes of one reference sample: position and velocity, 6 f32.
 const REFERENCE_BYTES: usize = 6 * 4;
-/// Ticks of the first window replayed in trace mode, and the two that are traced (the
-/// outer and inner code paths are the same on every tick; only the QP iterations vary).
+/// Ticks of the first window of each preset's MPC–ASMC file replayed in trace mode, and the
+/// two that are traced (the outer and inner code paths are the same on every tick; only
+/// the QP iterations vary).
 const TRACE_TICKS: u32 = 60;
 const TRACED_OUTER_TICK: u32 = 40;
 const TRACED_INNER_TICK: u32 = 50;
-/// Capacity of the per-tick statistics (the file holds a few thousand ticks).
+/// Capacity of the per-tick statistics of one preset (its two files hold 10 200 ticks).
 const MAX_TICKS: usize = 16384;
 
 /// Little-endian reader over a golden file; a read past the end yields `None`.
@@ -139,9 +173,18 @@ fn main() -> ! {
     // In trace mode nothing is timed: no calibration and no stack painting, whose loops
     // would only lengthen QEMU's execution log.
     let mut clock = (!trace_mode).then(kestrel_firmware::start);
-    let mut meter = Meter::new("paper_cascade");
-    let mut inner = TickStats::<MAX_TICKS>::new();
-    let mut outer = TickStats::<{ MAX_TICKS / 20 }>::new();
+    let mut presets = [
+        PresetTicks::new(
+            "paper",
+            "paper_cascade",
+            ("paper_outer_tick", "paper_inner_tick"),
+        ),
+        PresetTicks::new(
+            "flight",
+            "flight_cascade",
+            ("flight_outer_tick", "flight_inner_tick"),
+        ),
+    ];
     let (mut dev32, mut dev64) = (Deviation::default(), Deviation::default());
     let mut mismatches = 0u32;
     let mut not_bit_identical = 0u32;
@@ -158,14 +201,24 @@ fn main() -> ! {
         else {
             truncated()
         };
-        let kind = match kind {
-            0 => ControllerKind::Asmc,
-            1 => ControllerKind::Smc,
+        let (paper, kind) = match kind {
+            0 => (true, ControllerKind::Asmc),
+            1 => (true, ControllerKind::Smc),
+            2 => (false, ControllerKind::Asmc),
+            3 => (false, ControllerKind::Smc),
             other => fail(format_args!(
                 "golden file {file}: unknown controller {other}"
             )),
         };
-        let settings = CascadeSettings::<f32>::paper(kind);
+        let (settings, preset) = if paper {
+            (CascadeSettings::<f32>::paper(kind), &mut presets[0])
+        } else {
+            (CascadeSettings::<f32>::flight(kind), &mut presets[1])
+        };
+        if trace_mode && kind == ControllerKind::Smc {
+            // The trace follows the MPC–ASMC file of each preset.
+            continue;
+        }
         if horizon as usize != PAPER_HORIZON
             || per_outer != settings.inner_ticks_per_outer
             || (inner_period - settings.inner_period()).abs() > 1e-6 * inner_period
@@ -186,7 +239,10 @@ fn main() -> ! {
                 truncated()
             }
             let Ok(mut controller) = PaperFlightController::<f32>::new(&settings) else {
-                fail(format_args!("the paper cascade settings were rejected"))
+                fail(format_args!(
+                    "the {} cascade settings were rejected",
+                    preset.name
+                ))
             };
             let mut reference = Reference::<f32, PAPER_HORIZON>::hold(Vector3::zeros(), 0.0);
             let ticks = if trace_mode {
@@ -229,20 +285,21 @@ fn main() -> ! {
 
                 let out = match clock.as_mut() {
                     Some(clock) => {
-                        let (out, instructions) =
-                            meter.tick(clock, None, || controller.step(&measured, &reference));
+                        let (out, instructions) = preset
+                            .meter
+                            .tick(clock, None, || controller.step(&measured, &reference));
                         if out.outer_ran {
-                            outer.record(instructions);
+                            preset.outer.record(instructions);
                         } else {
-                            inner.record(instructions);
+                            preset.inner.record(instructions);
                         }
                         out
                     }
                     None => match k {
-                        TRACED_OUTER_TICK => probe::traced("paper_outer_tick", || {
+                        TRACED_OUTER_TICK => probe::traced(preset.probes.0, || {
                             controller.step(&measured, &reference)
                         }),
-                        TRACED_INNER_TICK => probe::traced("paper_inner_tick", || {
+                        TRACED_INNER_TICK => probe::traced(preset.probes.1, || {
                             controller.step(&measured, &reference)
                         }),
                         _ => controller.step(&measured, &reference),
@@ -288,12 +345,11 @@ fn main() -> ! {
                 }
             }
             if trace_mode {
-                report::exit(if mismatches == 0 {
-                    EXIT_OK
-                } else {
-                    EXIT_CHECK_FAILED
-                })
+                break;
             }
+        }
+        if trace_mode {
+            continue;
         }
         if r.at != data.len() {
             fail(format_args!(
@@ -303,6 +359,13 @@ fn main() -> ! {
         }
     }
 
+    if trace_mode {
+        report::exit(if mismatches == 0 {
+            EXIT_OK
+        } else {
+            EXIT_CHECK_FAILED
+        })
+    }
     for (label, d) in [("host f32", dev32), ("host f64", dev64)] {
         cortex_m_semihosting::hprintln!(
             "max |mcu - {}| = {:e} (GF channel {}, file {}, window {}, tick {})",
@@ -324,9 +387,15 @@ fn main() -> ! {
         mismatches
     );
     report::figure("golden_ticks", u64::from(ticks_total));
-    inner.report("paper_inner_tick");
-    outer.report("paper_outer_tick");
-    report::figure("paper_cascade_stack_bytes", meter.stack_peak() as u64);
+    for p in &mut presets {
+        let mut name = heapless::String::<24>::new();
+        let _ = write!(name, "{}_inner_tick", p.name);
+        p.inner.report(&name);
+        name.clear();
+        let _ = write!(name, "{}_outer_tick", p.name);
+        p.outer.report(&name);
+        p.meter.report();
+    }
     report::exit(if mismatches == 0 && ticks_total > 0 {
         EXIT_OK
     } else {

@@ -37,6 +37,9 @@ const C_BUDGETED: &[&str] = &[
     "paper_outer_tick_instructions_worst",
     "paper_inner_tick_instructions_worst",
     "paper_cascade_stack_bytes",
+    "flight_outer_tick_instructions_worst",
+    "flight_inner_tick_instructions_worst",
+    "flight_cascade_stack_bytes",
 ];
 
 fn tool_available(tool: &str) -> bool {
@@ -237,44 +240,45 @@ pub(crate) fn test_step() -> Result<()> {
         "{:<40} {:>10} {:>10} {:>9}",
         "figure", "C (ABI)", "Rust", "C - Rust"
     );
-    let rows: [(&str, u64, u64); 8] = [
-        (
-            "inner tick, instructions (median)",
-            get(&cf, "c_paper_inner_tick_instructions_median")?,
-            get(&rf, "paper_inner_tick_instructions_median")?,
-        ),
-        (
-            "inner tick, instructions (worst)",
-            get(&cf, "c_paper_inner_tick_instructions_worst")?,
-            get(&rf, "paper_inner_tick_instructions_worst")?,
-        ),
-        (
-            "outer tick, instructions (median)",
-            get(&cf, "c_paper_outer_tick_instructions_median")?,
-            get(&rf, "paper_outer_tick_instructions_median")?,
-        ),
-        (
-            "outer tick, instructions (worst)",
-            get(&cf, "c_paper_outer_tick_instructions_worst")?,
-            get(&rf, "paper_outer_tick_instructions_worst")?,
-        ),
-        (
-            "tick stack, bytes (peak)",
-            get(&cf, "c_paper_cascade_stack_bytes")?,
-            get(&rf, "paper_cascade_stack_bytes")?,
-        ),
-        ("image .text, bytes", c_text, rust_text),
-        (
-            "controller object, bytes",
-            get(&cf, "c_controller_storage_bytes")?,
-            0,
-        ),
-        (
-            "configuration, instructions",
-            get(&cf, "c_construction_instructions")?,
-            0,
-        ),
-    ];
+    let mut rows: Vec<(String, u64, u64)> = Vec::new();
+    for preset in ["paper", "flight"] {
+        for (what, figure) in [
+            (
+                "inner tick, instructions (median)",
+                "inner_tick_instructions_median",
+            ),
+            (
+                "inner tick, instructions (worst)",
+                "inner_tick_instructions_worst",
+            ),
+            (
+                "outer tick, instructions (median)",
+                "outer_tick_instructions_median",
+            ),
+            (
+                "outer tick, instructions (worst)",
+                "outer_tick_instructions_worst",
+            ),
+            ("tick stack, bytes (peak)", "cascade_stack_bytes"),
+        ] {
+            rows.push((
+                format!("{preset}: {what}"),
+                get(&cf, &format!("c_{preset}_{figure}"))?,
+                get(&rf, &format!("{preset}_{figure}"))?,
+            ));
+        }
+    }
+    rows.push(("image .text, bytes".into(), c_text, rust_text));
+    rows.push((
+        "controller object, bytes".into(),
+        get(&cf, "c_controller_storage_bytes")?,
+        0,
+    ));
+    rows.push((
+        "configuration, instructions".into(),
+        get(&cf, "c_construction_instructions")?,
+        0,
+    ));
     for (name, c_value, rust_value) in rows {
         if rust_value == 0 {
             println!("{name:<40} {c_value:>10} {:>10} {:>9}", "-", "-");

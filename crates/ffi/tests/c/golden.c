@@ -65,11 +65,16 @@ void test_golden(KestrelController *c, const char *path) {
     float inner_period_file = f32(&r);
     uint32_t kind = u32(&r);
     CHECK_EQ(horizon, KESTREL_HORIZON);
-    CHECK(kind <= 1u);
+    /* 0, 1: MPC-ASMC, MPC-SMC with the paper preset; 2, 3: the same with the flight preset. */
+    CHECK(kind <= 3u);
 
     KestrelSettings s;
-    kestrel_settings_default(&s);
-    s.attitude.adaptation_enabled = kind == 0u ? 1u : 0u;
+    if (kind < 2u) {
+        CHECK_EQ(kestrel_settings_default(&s), KESTREL_STATUS_OK);
+    } else {
+        CHECK_EQ(kestrel_settings_flight(&s), KESTREL_STATUS_OK);
+    }
+    s.attitude.adaptation_enabled = kind % 2u == 0u ? 1u : 0u;
     CHECK_EQ(per_outer, s.inner_ticks_per_outer);
 
     double worst32 = 0.0, worst64 = 0.0;

@@ -36,6 +36,7 @@ static void test_storage_and_order(void) {
              KESTREL_STATUS_MISALIGNED);
     CHECK(c == NULL);
     CHECK_EQ(kestrel_settings_default(NULL), KESTREL_STATUS_NULL_POINTER);
+    CHECK_EQ(kestrel_settings_flight(NULL), KESTREL_STATUS_NULL_POINTER);
 
     /* A block that was never initialized is refused by every call that takes it. */
     KestrelController *stranger = (KestrelController *)(void *)storage_never_initialized;
@@ -107,6 +108,14 @@ static void spoil_rotors(KestrelSettings *s) {
 }
 static void spoil_latency(KestrelSettings *s) { s->delays.latency = 0.5f; }
 static void spoil_bounds(KestrelSettings *s) { s->input_bounds.position = INFINITY; }
+static void spoil_dead_zone(KestrelSettings *s) {
+    s->attitude.dead_zone_enabled = 1u;
+    s->attitude.dead_zone[0] = 2.0f * s->attitude.boundary_layer[0]; /* wider than phi */
+}
+static void spoil_upper_bound(KestrelSettings *s) {
+    s->attitude.upper_bound_enabled = 1u;
+    s->attitude.upper_bound_a1[2] = 0.0f;
+}
 
 static void test_settings(KestrelController *c) {
     KestrelSettings s;
@@ -124,6 +133,22 @@ static void test_settings(KestrelController *c) {
     bad = s;
     bad.estimator.thrust_scaling = 2u;
     CHECK_EQ(kestrel_controller_configure(c, &bad, &error), KESTREL_STATUS_INVALID_FLAG);
+    bad = s;
+    bad.attitude.dead_zone_enabled = 2u;
+    CHECK_EQ(kestrel_controller_configure(c, &bad, &error), KESTREL_STATUS_INVALID_FLAG);
+    bad = s;
+    bad.attitude.upper_bound_enabled = 2u;
+    CHECK_EQ(kestrel_controller_configure(c, &bad, &error), KESTREL_STATUS_INVALID_FLAG);
+
+    /* The flight preset: estimator, rotors, delays and the adaptation safeguards on. */
+    KestrelSettings flight;
+    CHECK_EQ(kestrel_settings_flight(&flight), KESTREL_STATUS_OK);
+    CHECK(flight.estimator.enabled == 1u && flight.estimator.thrust_scaling == 1u);
+    CHECK(flight.rotors.enabled == 1u && flight.delays.latency == 0.01f);
+    CHECK(flight.attitude.dead_zone_enabled == 1u && flight.attitude.leakage_enabled == 1u);
+    CHECK(flight.attitude.upper_bound_enabled == 1u && flight.attitude.upper_bound_a0[0] == 10.0f);
+    CHECK(flight.mpc.iteration_budget == 4u);
+    CHECK_EQ(kestrel_controller_configure(c, &flight, &error), KESTREL_STATUS_OK);
 
     struct {
         const char *what;
@@ -140,6 +165,9 @@ static void test_settings(KestrelController *c) {
         {"weak rotors", spoil_rotors, KESTREL_SETTINGS_ROTORS},
         {"latency above T_s", spoil_latency, KESTREL_SETTINGS_DELAYS},
         {"infinite position bound", spoil_bounds, KESTREL_SETTINGS_INPUT_BOUNDS},
+        {"dead zone wider than the boundary layer", spoil_dead_zone,
+         KESTREL_SETTINGS_ATTITUDE_DEAD_ZONE},
+        {"zero adaptation bound", spoil_upper_bound, KESTREL_SETTINGS_ATTITUDE_UPPER_BOUND},
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
         bad = s;

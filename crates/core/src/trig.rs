@@ -1,8 +1,9 @@
-//! Sine and cosine without libm, for the reference attitude of eq. (14).
+//! Sine and cosine without libm, for what runs on every inner tick: the reference attitude
+//! of eq. (14) and the latency prediction's Euler-rate map of eq. (3)
+//! ([`crate::euler_rate_map_fast`]).
 //!
 //! On a Cortex-M4F, libm's `sinf`/`cosf` evaluate in software double precision and cost
-//! several hundred instructions each; eq. (14) needs the sine and cosine of φ_d and θ_d on
-//! every inner tick. This kernel reduces the angle to r ∈ [−π/4, π/4] (Cody–Waite, three-part
+//! several hundred instructions each. This kernel reduces the angle to r ∈ [−π/4, π/4] (Cody–Waite, three-part
 //! π/2) and evaluates the Taylor polynomials of sin r and cos r in Horner form: a handful of
 //! multiply–adds and no library call when |x| ≤ π/4, one `floor` per reduction otherwise.
 //!
@@ -18,7 +19,7 @@ use nalgebra::RealField;
 /// 10² rad (`f32`); beyond that the reduction loses precision gradually, as any single-constant
 /// reduction does. A non-finite `x` yields non-finite results (no panic, no loop).
 #[inline]
-pub(crate) fn sin_cos<T: RealField + Copy>(x: T) -> (T, T) {
+pub fn sin_cos<T: RealField + Copy>(x: T) -> (T, T) {
     let quarter_pi = T::frac_pi_4();
     if x.abs() <= quarter_pi {
         return (sin_kernel(x), cos_kernel(x));
