@@ -27,7 +27,7 @@
 //! depends on data, no panic path (no `unwrap`, indices only the constants 0..3 of a
 //! `Vector3`), no division on the normal path (1/φ is precomputed). It calls **no libm
 //! trigonometric function**: the sines and cosines of φ_d and θ_d needed by eq. (14) come
-//! from a short polynomial kernel (2 sine–cosine pairs per tick, about 25 floating-point
+//! from a short polynomial kernel (`kestrel_core::trig`; 2 sine–cosine pairs per tick, about 25 floating-point
 //! operations in `f32`; one `floor` pair only for a reference angle beyond ±π/4). Angle
 //! errors within [−π, π] are used as they are; only an out-of-range one costs a `floor`
 //! and a division. Non-finite inputs give a typed fault and a defined,

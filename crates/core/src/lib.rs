@@ -11,7 +11,7 @@
 //! |---|---|
 //! | eq. (1), (7) `GF = [U_z τ_φ τ_θ τ_ψ]ᵀ` | [`GeneralizedInput`] |
 //! | eq. (2) `R(η)`, Z-Y-X Euler | [`rotation`], [`thrust_direction`] (`R(η) e₃`) |
-//! | eq. (3) `η̇ = T(η) ω` | [`euler_rate_map`], [`check_attitude`], [`EULER_SINGULARITY_COS`] |
+//! | eq. (3) `η̇ = T(η) ω` | [`euler_rate_map`], [`check_attitude`], [`EULER_SINGULARITY_COS`]; [`euler_rate_map_fast`] with the polynomial sine and cosine of [`trig`] (no libm call, for the inner tick) |
 //! | eq. (5) `U_T = m g + U_z` | [`Vehicle::total_thrust`], [`Vehicle::hover_thrust`] |
 //! | Table I | [`Vehicle::qdrone2`] |
 //! | rotor thrusts ↔ `GF` (beyond the paper) | [`Mixer`], [`SaturationFlags`] |
