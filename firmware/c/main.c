@@ -137,6 +137,7 @@ typedef struct {
 typedef struct {
     Stats inner, outer;
     size_t stack_peak;
+    uint32_t configure_instructions;
 } PresetTicks;
 
 static PresetTicks paper_ticks, flight_ticks;
@@ -229,7 +230,9 @@ static void replay(const uint8_t *data, const uint8_t *end) {
         uint32_t counts = clock_counts(t0);
         size_t used = stack_used();
         if (init != KESTREL_STATUS_OK || conf != KESTREL_STATUS_OK) fail("configuration");
-        configure_instructions = instructions(counts);
+        const uint32_t configure = instructions(counts);
+        if (configure > configure_instructions) configure_instructions = configure;
+        if (configure > figures->configure_instructions) figures->configure_instructions = configure;
         configure_stack = used > configure_stack ? used : configure_stack;
         float inner_period = 0.0f, outer_period = 0.0f;
         kestrel_controller_periods(c, &inner_period, &outer_period);
@@ -317,6 +320,8 @@ int main(void) {
     report(&flight_ticks.outer, "c_flight_outer_tick");
     figure("c_flight_cascade_stack_bytes", flight_ticks.stack_peak);
     figure("c_construction_instructions", configure_instructions);
+    figure("c_paper_construction_instructions", paper_ticks.configure_instructions);
+    figure("c_flight_construction_instructions", flight_ticks.configure_instructions);
     figure("c_construction_stack_bytes", configure_stack);
     figure("c_controller_storage_bytes", sizeof storage);
     return mismatches == 0 && ticks_total > 0 ? 0 : 1;
