@@ -106,7 +106,9 @@ use loops::Predictor;
 pub use loops::{
     InnerLoop, InnerOutput, InnerTiming, OuterDiagnostics, OuterLoop, OuterOutput, Setpoint,
 };
-pub use settings::{CascadeError, CascadeSettings, ControllerKind, Delays, RotorAllocation};
+pub use settings::{
+    CascadeError, CascadeSettings, ControllerKind, Delays, RotorAllocation, TorqueObserver,
+};
 
 /// The paper's horizon, `N = 20`.
 pub const PAPER_HORIZON: usize = kestrel_mpc::PAPER_HORIZON;
@@ -302,13 +304,16 @@ impl<T: RealField + Copy, const HORIZON: usize> FlightController<T, HORIZON> {
             None
         };
         settings.delays.validate(settings.mpc.sample_time)?;
-        let predictor = (!settings.delays.is_none()).then(|| {
-            Predictor::new(
-                &settings.delays,
-                settings.inner_period(),
-                &settings.vehicle.inertia,
-            )
-        });
+        settings.torque_observer.validate(settings.inner_period())?;
+        let predictor =
+            (!settings.delays.is_none() || settings.torque_observer.is_enabled()).then(|| {
+                Predictor::new(
+                    &settings.delays,
+                    &settings.torque_observer,
+                    settings.inner_period(),
+                    &settings.vehicle.inertia,
+                )
+            });
         Ok((flatness, attitude, estimator, rotors, predictor))
     }
 

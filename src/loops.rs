@@ -432,22 +432,37 @@ pub struct InnerLoop<T: RealField + Copy> {
     pub(crate) predictor: Option<Predictor<T>>,
 }
 
-/// The inner loop's compensation of [`Delays`](crate::Delays): the torque the rotors
-/// produce, modelled as the command through the motor lag, and the measurement moved
-/// forward over the latency with it.
+/// The inner loop's compensation of [`Delays`](crate::Delays) and its
+/// [`TorqueObserver`](crate::TorqueObserver): the torque the rotors produce, modelled as
+/// the command through the motor lag; the measurement moved forward over the latency with
+/// it; and the torque disturbance that the measured rate shows beyond that torque.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct Predictor<T: RealField + Copy> {
     latency: T,
     /// `1 − e^{−dt/τ_m}` per inner tick (1 without a lag).
     blend: T,
+    inertia: Vector3<T>,
     inverse_inertia: Vector3<T>,
     /// The torque the rotors are producing now (model), N m.
     torque: Vector3<T>,
+    /// Observer bandwidth `L`, 1/s (0: no observer), and the bound of its estimate.
+    observer_bandwidth: T,
+    observer_limit: T,
+    /// The observer's body rate `ω̂`, rad/s; `None` until its first measurement.
+    rate_estimate: Option<Vector3<T>>,
+    /// The observer's disturbance `d̂ = J⁻¹ d`, rad/s².
+    disturbance: Vector3<T>,
 }
 
 impl<T: RealField + Copy> Predictor<T> {
-    /// The predictor for `delays` at inner period `dt` and inertia `inertia` (validated).
-    pub(crate) fn new(delays: &crate::Delays<T>, dt: T, inertia: &Vector3<T>) -> Self {
+    /// The predictor for `delays` and `observer` at inner period `dt` and inertia `inertia`
+    /// (all validated).
+    pub(crate) fn new(
+        delays: &crate::Delays<T>,
+        observer: &crate::TorqueObserver<T>,
+        dt: T,
+        inertia: &Vector3<T>,
+    ) -> Self {
         let blend = if delays.motor_time_constant > T::zero() {
             T::one() - (-dt / delays.motor_time_constant).exp()
         } else {
@@ -456,9 +471,44 @@ impl<T: RealField + Copy> Predictor<T> {
         Self {
             latency: delays.latency,
             blend,
+            inertia: *inertia,
             inverse_inertia: inertia.map(|j| T::one() / j),
             torque: Vector3::zeros(),
+            observer_bandwidth: observer.bandwidth,
+            observer_limit: observer.limit,
+            rate_estimate: None,
+            disturbance: Vector3::zeros(),
         }
+    }
+
+    /// One observer step with the measured body rate over `dt` (see
+    /// [`TorqueObserver`](crate::TorqueObserver)); returns the torque correction `−J d̂`,
+    /// N m (zero without an observer, and for a non-finite rate or `dt`, which leave the
+    /// observer as it was).
+    fn observe(&mut self, rate: &Vector3<T>, dt: T) -> Vector3<T> {
+        let l = self.observer_bandwidth;
+        if l == T::zero() || !(rate.iter().all(|x| x.is_finite()) && dt.is_finite()) {
+            return Vector3::zeros();
+        }
+        let estimate = self.rate_estimate.unwrap_or(*rate);
+        let j = &self.inertia;
+        // ω × J ω for a diagonal J.
+        let gyroscopic = Vector3::new(
+            (j.z - j.y) * rate.y * rate.z,
+            (j.x - j.z) * rate.z * rate.x,
+            (j.y - j.x) * rate.x * rate.y,
+        );
+        let model = (self.torque - gyroscopic).component_mul(&self.inverse_inertia);
+        let error = rate - estimate;
+        let two: T = nalgebra::convert(2.0);
+        let next = estimate + (model + self.disturbance + error * (two * l)) * dt;
+        let limit = self.observer_limit;
+        let disturbance = (self.disturbance + error * (l * l * dt)).map(|d| d.clamp(-limit, limit));
+        if next.iter().chain(disturbance.iter()).all(|x| x.is_finite()) {
+            self.rate_estimate = Some(next);
+            self.disturbance = disturbance;
+        }
+        -self.disturbance.component_mul(j)
     }
 
     /// The measured attitude and rate moved forward over the latency:
@@ -594,11 +644,14 @@ impl<T: RealField + Copy> InnerLoop<T> {
         &self.attitude
     }
 
-    /// Forgets the adaptive estimates and the motor model's torque (back to none).
+    /// Forgets the adaptive estimates, the motor model's torque and the torque observer's
+    /// estimate (back to none).
     pub fn reset(&mut self) {
         self.attitude.reset();
         if let Some(p) = &mut self.predictor {
             p.torque = Vector3::zeros();
+            p.rate_estimate = None;
+            p.disturbance = Vector3::zeros();
         }
     }
 
@@ -628,9 +681,15 @@ impl<T: RealField + Copy> InnerLoop<T> {
                 self.period,
             )
         };
+        // The torque-disturbance observer's correction, added to the attitude law's torque
+        // (not while the measurement is rejected: the law then answers zero torque).
+        let correction = match (&mut self.predictor, rejected) {
+            (Some(p), None) => p.observe(&measured.body_rate, self.period),
+            _ => Vector3::zeros(),
+        };
         let requested = GeneralizedInput {
             thrust: r.hover_relative_thrust,
-            torque: inner.torque,
+            torque: inner.torque + correction,
         };
         let (command, rotors) = match &self.rotors {
             Some((mixer, min, max)) => {

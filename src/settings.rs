@@ -104,6 +104,77 @@ pub struct CascadeSettings<T: RealField + Copy> {
     /// file: none.
     #[cfg_attr(feature = "serde", serde(default = "Delays::default"))]
     pub delays: Delays<T>,
+    /// The inner loop's torque-disturbance observer ([`TorqueObserver`]): off by default
+    /// (the paper's law). Absent from a settings file: off.
+    #[cfg_attr(feature = "serde", serde(default = "TorqueObserver::default"))]
+    pub torque_observer: TorqueObserver<T>,
+}
+
+/// A torque-disturbance observer in the inner loop. It compares the measured body rate with
+/// what the rotational dynamics of eq. (5), `J ω̇ = τ − ω × J ω + d`, predict from the torque
+/// the rotors are producing (the commanded torque through the motor lag of
+/// [`Delays::motor_time_constant`]), estimates the angular acceleration `d̂ = J⁻¹ d` that
+/// explains the difference, and adds `−J d̂` to the attitude law's torque (eq. 15–21
+/// unchanged). The attitude law then sees a vehicle whose torque disturbances are mostly
+/// removed, as the offset-free estimator does for the outer loop.
+///
+/// The observer on each axis has states `ω̂` and `d̂` with both poles at `−bandwidth`:
+/// `ω̂ ← ω̂ + dt (J⁻¹(τ̂ − ω × J ω) + d̂ + 2 L e)`, `d̂ ← d̂ + dt L² e` with `e = ω − ω̂`,
+/// `L` = `bandwidth`; `d̂` is clamped to `±limit`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(
+        deny_unknown_fields,
+        default,
+        bound(
+            serialize = "T: nalgebra::Scalar + serde::Serialize",
+            deserialize = "T: nalgebra::RealField + Copy + serde::Deserialize<'de>"
+        )
+    )
+)]
+pub struct TorqueObserver<T> {
+    /// Observer bandwidth `L`, 1/s, ≥ 0 with `L · dt ≤ 0.5` at the inner period `dt`;
+    /// 0 turns the observer off. Default 0.
+    pub bandwidth: T,
+    /// Largest estimate per axis, rad/s², > 0. Default 100 (about 1.7 N m on the QDrone2's
+    /// roll axis).
+    pub limit: T,
+}
+
+impl<T: RealField + Copy> Default for TorqueObserver<T> {
+    fn default() -> Self {
+        Self {
+            bandwidth: T::zero(),
+            limit: nalgebra::convert(100.0),
+        }
+    }
+}
+
+impl<T: RealField + Copy> TorqueObserver<T> {
+    /// `bandwidth` finite, ≥ 0 and at most `0.5 / inner_period`; `limit` finite and > 0.
+    ///
+    /// # Errors
+    /// [`CascadeError::InvalidTorqueObserver`].
+    pub fn validate(&self, inner_period: T) -> Result<(), CascadeError> {
+        let half: T = nalgebra::convert(0.5);
+        let ok = self.bandwidth.is_finite()
+            && self.bandwidth >= T::zero()
+            && self.bandwidth * inner_period <= half
+            && self.limit.is_finite()
+            && self.limit > T::zero();
+        if ok {
+            Ok(())
+        } else {
+            Err(CascadeError::InvalidTorqueObserver)
+        }
+    }
+
+    /// `true` when the observer runs.
+    pub fn is_enabled(&self) -> bool {
+        self.bandwidth > T::zero()
+    }
 }
 
 /// The delays the cascade compensates by prediction. The outer loop moves its estimated
@@ -240,6 +311,7 @@ impl<T: RealField + Copy> CascadeSettings<T> {
             estimator: EstimatorSettings::default(),
             rotors: RotorAllocation::default(),
             delays: Delays::default(),
+            torque_observer: TorqueObserver::default(),
         }
     }
 
@@ -254,7 +326,8 @@ impl<T: RealField + Copy> CascadeSettings<T> {
     ///   `ρ₀` = (100, 100, 2.15), the dead zone + leakage safeguard and the bound
     ///   `a₀` ≤ (10, 10, 20), `a₁` ≤ 200, `a₂` ≤ 20.
     /// - The offset-free estimator with thrust scaling, the latency and motor-lag
-    ///   prediction, and rotor allocation inside the cascade.
+    ///   prediction, the torque-disturbance observer at 10 1/s, and rotor allocation
+    ///   inside the cascade.
     ///
     /// The simulator's test `flight_preset` checks that this equals what
     /// `scenarios/flight.toml` builds for both inner loops (in f32 up to the last bit of the
@@ -298,6 +371,10 @@ impl<T: RealField + Copy> CascadeSettings<T> {
             enabled: true,
             thrust_min: T::zero(),
             thrust_max: nalgebra::convert(9.0),
+        };
+        s.torque_observer = TorqueObserver {
+            bandwidth: nalgebra::convert(10.0),
+            ..TorqueObserver::default()
         };
         s
     }
@@ -343,6 +420,9 @@ pub enum CascadeError {
     /// [`Delays::latency`] is not in `[0, T_s]` or the motor time constant is negative or
     /// not finite.
     InvalidDelays,
+    /// [`TorqueObserver::bandwidth`] is negative, not finite or above `0.5 / dt`, or its
+    /// `limit` is not finite and positive.
+    InvalidTorqueObserver,
     /// The call needs a configured controller: run [`FlightController::reinit`](
     /// crate::FlightController::reinit) on the placeholder first.
     NotConfigured,
@@ -366,6 +446,10 @@ impl fmt::Display for CascadeError {
             Self::InvalidDelays => f.write_str(
                 "delays.latency must be finite and in [0, T_s], delays.motor_time_constant \
                  finite and >= 0",
+            ),
+            Self::InvalidTorqueObserver => f.write_str(
+                "torque_observer.bandwidth must be finite, >= 0 and at most 0.5 / inner \
+                 period; torque_observer.limit finite and > 0",
             ),
             Self::InvalidRotorLimits => f.write_str(
                 "rotors.thrust_min and rotors.thrust_max must be finite with \

@@ -22,13 +22,13 @@
 #if defined(KESTREL_POINTER_WIDTH_64)
 // Bytes of caller storage `kestrel_controller_init` needs, at least
 // `sizeof(KestrelController)` on this target.
-#define KESTREL_CONTROLLER_SIZE 50832
+#define KESTREL_CONTROLLER_SIZE 50880
 #endif
 
 #if !defined(KESTREL_POINTER_WIDTH_64)
 // Bytes of caller storage `kestrel_controller_init` needs, at least
 // `sizeof(KestrelController)` on this target.
-#define KESTREL_CONTROLLER_SIZE 48416
+#define KESTREL_CONTROLLER_SIZE 48464
 #endif
 
 #if defined(KESTREL_POINTER_WIDTH_64)
@@ -228,6 +228,15 @@ typedef struct KestrelDelaySettings {
     float motor_time_constant;
 } KestrelDelaySettings;
 
+// The inner loop's torque-disturbance observer (`kestrel::TorqueObserver`; off by
+// default).
+typedef struct KestrelTorqueObserverSettings {
+    // Observer bandwidth, 1/s, ≥ 0 and at most 0.5 / inner period; 0 turns it off.
+    float bandwidth;
+    // Largest disturbance estimate per axis, rad/s², > 0.
+    float limit;
+} KestrelTorqueObserverSettings;
+
 // Plausibility bounds on the measurements and the reference; all finite and positive.
 typedef struct KestrelInputBounds {
     // Largest |position| component, m.
@@ -264,6 +273,8 @@ typedef struct KestrelSettings {
     struct KestrelRotorSettings rotors;
     // Delay compensation.
     struct KestrelDelaySettings delays;
+    // Torque-disturbance observer.
+    struct KestrelTorqueObserverSettings torque_observer;
     // Plausibility bounds.
     struct KestrelInputBounds input_bounds;
 } KestrelSettings;
@@ -559,6 +570,10 @@ typedef struct KestrelInnerOutput {
 // `delays.latency` not in `[0, T_s]` or `delays.motor_time_constant` negative.
 #define KESTREL_SETTINGS_DELAYS 71
 
+// `torque_observer.bandwidth` negative, not finite or above 0.5 / inner period, or
+// `torque_observer.limit` not finite and positive.
+#define KESTREL_SETTINGS_TORQUE_OBSERVER 72
+
 // An `input_bounds` field is not finite and positive.
 #define KESTREL_SETTINGS_INPUT_BOUNDS 80
 
@@ -660,8 +675,8 @@ KestrelStatus kestrel_settings_default(struct KestrelSettings *settings);
 // Fills `*settings` with the flight preset (`kestrel::CascadeSettings::flight`, the
 // settings of `scenarios/flight.toml`) with MPC–ASMC (set
 // `attitude.adaptation_enabled = 0` for the MPC–SMC baseline): the offset-free estimator
-// with thrust scaling, 10 ms latency and 30 ms motor-lag prediction, rotor allocation for
-// 0–9 N rotors, the adaptation's dead zone, leakage and bounds, 4 QP iterations per outer
+// with thrust scaling, 10 ms latency and 30 ms motor-lag prediction, the torque-disturbance
+// observer at 10 1/s, rotor allocation for 0–9 N rotors, the adaptation's dead zone, leakage and bounds, 4 QP iterations per outer
 // tick; the default plausibility bounds. Change the vehicle, the rotor range and the
 // delays to the vehicle's own.
 //

@@ -17,11 +17,11 @@ pub const KESTREL_HORIZON: usize = 20;
 /// Bytes of caller storage `kestrel_controller_init` needs, at least
 /// `sizeof(KestrelController)` on this target.
 #[cfg(target_pointer_width = "64")]
-pub const KESTREL_CONTROLLER_SIZE: usize = 50_832;
+pub const KESTREL_CONTROLLER_SIZE: usize = 50_880;
 /// Bytes of caller storage `kestrel_controller_init` needs, at least
 /// `sizeof(KestrelController)` on this target.
 #[cfg(not(target_pointer_width = "64"))]
-pub const KESTREL_CONTROLLER_SIZE: usize = 48_416;
+pub const KESTREL_CONTROLLER_SIZE: usize = 48_464;
 
 /// Alignment, in bytes, of the storage given to `kestrel_controller_init`.
 #[cfg(target_pointer_width = "64")]
@@ -139,6 +139,9 @@ pub const KESTREL_SETTINGS_ESTIMATOR_GAIN: KestrelSettingsError = 61;
 pub const KESTREL_SETTINGS_ROTORS: KestrelSettingsError = 70;
 /// `delays.latency` not in `[0, T_s]` or `delays.motor_time_constant` negative.
 pub const KESTREL_SETTINGS_DELAYS: KestrelSettingsError = 71;
+/// `torque_observer.bandwidth` negative, not finite or above 0.5 / inner period, or
+/// `torque_observer.limit` not finite and positive.
+pub const KESTREL_SETTINGS_TORQUE_OBSERVER: KestrelSettingsError = 72;
 /// An `input_bounds` field is not finite and positive.
 pub const KESTREL_SETTINGS_INPUT_BOUNDS: KestrelSettingsError = 80;
 /// A rejection this version of the table does not name.
@@ -394,6 +397,17 @@ pub struct KestrelDelaySettings {
     pub motor_time_constant: f32,
 }
 
+/// The inner loop's torque-disturbance observer (`kestrel::TorqueObserver`; off by
+/// default).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KestrelTorqueObserverSettings {
+    /// Observer bandwidth, 1/s, ≥ 0 and at most 0.5 / inner period; 0 turns it off.
+    pub bandwidth: f32,
+    /// Largest disturbance estimate per axis, rad/s², > 0.
+    pub limit: f32,
+}
+
 /// Plausibility bounds on the measurements and the reference; all finite and positive.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -434,6 +448,8 @@ pub struct KestrelSettings {
     pub rotors: KestrelRotorSettings,
     /// Delay compensation.
     pub delays: KestrelDelaySettings,
+    /// Torque-disturbance observer.
+    pub torque_observer: KestrelTorqueObserverSettings,
     /// Plausibility bounds.
     pub input_bounds: KestrelInputBounds,
 }

@@ -128,6 +128,10 @@ fn c_settings(s: &CascadeSettings<f32>, bounds: &InputBounds<f32>) -> KestrelSet
             latency: s.delays.latency,
             motor_time_constant: s.delays.motor_time_constant,
         },
+        torque_observer: KestrelTorqueObserverSettings {
+            bandwidth: s.torque_observer.bandwidth,
+            limit: s.torque_observer.limit,
+        },
         input_bounds: KestrelInputBounds {
             position: bounds.position,
             velocity: bounds.velocity,
@@ -220,6 +224,8 @@ pub(crate) fn settings(c: &KestrelSettings) -> Option<(CascadeSettings<f32>, Inp
     s.rotors.thrust_max = c.rotors.thrust_max;
     s.delays.latency = c.delays.latency;
     s.delays.motor_time_constant = c.delays.motor_time_constant;
+    s.torque_observer.bandwidth = c.torque_observer.bandwidth;
+    s.torque_observer.limit = c.torque_observer.limit;
     let b = &c.input_bounds;
     let bounds = InputBounds {
         position: b.position,
@@ -289,6 +295,7 @@ pub(crate) fn settings_error(e: &CascadeError) -> KestrelSettingsError {
         },
         CascadeError::InvalidRotorLimits => KESTREL_SETTINGS_ROTORS,
         CascadeError::InvalidDelays => KESTREL_SETTINGS_DELAYS,
+        CascadeError::InvalidTorqueObserver => KESTREL_SETTINGS_TORQUE_OBSERVER,
         CascadeError::InvalidInputBounds(_) => KESTREL_SETTINGS_INPUT_BOUNDS,
         _ => KESTREL_SETTINGS_UNKNOWN,
     }

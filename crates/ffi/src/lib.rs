@@ -141,8 +141,8 @@ pub unsafe extern "C" fn kestrel_settings_default(settings: *mut KestrelSettings
 /// Fills `*settings` with the flight preset (`kestrel::CascadeSettings::flight`, the
 /// settings of `scenarios/flight.toml`) with MPC–ASMC (set
 /// `attitude.adaptation_enabled = 0` for the MPC–SMC baseline): the offset-free estimator
-/// with thrust scaling, 10 ms latency and 30 ms motor-lag prediction, rotor allocation for
-/// 0–9 N rotors, the adaptation's dead zone, leakage and bounds, 4 QP iterations per outer
+/// with thrust scaling, 10 ms latency and 30 ms motor-lag prediction, the torque-disturbance
+/// observer at 10 1/s, rotor allocation for 0–9 N rotors, the adaptation's dead zone, leakage and bounds, 4 QP iterations per outer
 /// tick; the default plausibility bounds. Change the vehicle, the rotor range and the
 /// delays to the vehicle's own.
 ///

@@ -133,6 +133,10 @@ fn the_wind_scenarios_fly_the_flight_preset() {
         assert_eq!(s.estimator, preset.estimator, "{file}: [estimator]");
         assert_eq!(s.rotors, preset.rotors, "{file}: [rotors]");
         assert_eq!(s.delays, preset.delays, "{file}: [delays]");
+        assert_eq!(
+            s.torque_observer, preset.torque_observer,
+            "{file}: [torque_observer]"
+        );
         assert_eq!(s.actuator, preset.actuator, "{file}: [actuator]");
         let (mut noise, mut expected) = (s.sensor_noise, preset.sensor_noise);
         noise.enabled = true;

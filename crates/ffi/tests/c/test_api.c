@@ -112,6 +112,7 @@ static void spoil_dead_zone(KestrelSettings *s) {
     s->attitude.dead_zone_enabled = 1u;
     s->attitude.dead_zone[0] = 2.0f * s->attitude.boundary_layer[0]; /* wider than phi */
 }
+static void spoil_observer(KestrelSettings *s) { s->torque_observer.bandwidth = 1.0e4f; }
 static void spoil_upper_bound(KestrelSettings *s) {
     s->attitude.upper_bound_enabled = 1u;
     s->attitude.upper_bound_a1[2] = 0.0f;
@@ -147,7 +148,7 @@ static void test_settings(KestrelController *c) {
     CHECK(flight.rotors.enabled == 1u && flight.delays.latency == 0.01f);
     CHECK(flight.attitude.dead_zone_enabled == 1u && flight.attitude.leakage_enabled == 1u);
     CHECK(flight.attitude.upper_bound_enabled == 1u && flight.attitude.upper_bound_a0[0] == 10.0f);
-    CHECK(flight.mpc.iteration_budget == 4u);
+    CHECK(flight.mpc.iteration_budget == 4u && flight.torque_observer.bandwidth == 10.0f);
     CHECK_EQ(kestrel_controller_configure(c, &flight, &error), KESTREL_STATUS_OK);
 
     struct {
@@ -168,6 +169,7 @@ static void test_settings(KestrelController *c) {
         {"dead zone wider than the boundary layer", spoil_dead_zone,
          KESTREL_SETTINGS_ATTITUDE_DEAD_ZONE},
         {"zero adaptation bound", spoil_upper_bound, KESTREL_SETTINGS_ATTITUDE_UPPER_BOUND},
+        {"observer faster than the inner loop", spoil_observer, KESTREL_SETTINGS_TORQUE_OBSERVER},
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
         bad = s;

@@ -19,6 +19,7 @@
 //! | `[smc]` | [`SmcConfig`] | the MPC–SMC baseline: `asmc` with adaptation off and this K₂ |
 //! | `[qp]`, `[qp.active_set]`, `[qp.admm]` | [`kestrel::kestrel_qp::FallbackSettings`] | fields override [`kestrel::kestrel_mpc::default_qp_settings`] |
 //! | `[input_bounds]` | [`kestrel::InputBounds`] | plausibility bounds on the cascade's input |
+//! | `[estimator]`, `[rotors]`, `[delays]`, `[torque_observer]` | [`kestrel::kestrel_mpc::EstimatorSettings`], [`kestrel::RotorAllocation`], [`kestrel::Delays`], [`kestrel::TorqueObserver`] | the flight parts of the cascade (off by default) |
 //! | `[actuator]` | [`kestrel_plant::ActuatorSettings`] | the plant's rotor model |
 //!
 //! The rest is the simulator's own: `[plant]` (model mismatch), `[rates]`, `[reference]`,
@@ -49,7 +50,7 @@ use std::path::Path;
 use kestrel::kestrel_asmc::AsmcSettings;
 use kestrel::kestrel_mpc::{EstimatorSettings, FlatnessSettings, MpcSettings, default_qp_settings};
 use kestrel::kestrel_qp::{FallbackSettings, QpError};
-use kestrel::{CascadeSettings, Delays, InputBounds, RotorAllocation};
+use kestrel::{CascadeSettings, Delays, InputBounds, RotorAllocation, TorqueObserver};
 use kestrel_plant::{ActuatorSettings, Vehicle};
 use nalgebra::{RealField, Vector3};
 use serde::de::DeserializeOwned;
@@ -123,6 +124,8 @@ pub struct Scenario {
     /// The delays the cascade compensates (none by default). The plant's own delays are
     /// `[actuator] motor_time_constant` and `[sensor_noise] latency`.
     pub delays: Delays<f64>,
+    /// The inner loop's torque-disturbance observer (off by default, as in the paper).
+    pub torque_observer: TorqueObserver<f64>,
     /// Position and yaw reference.
     pub reference: ReferenceConfig,
     /// Half-sine pulses added to the generalized input at the plant, eq. (33).
@@ -164,6 +167,7 @@ impl Default for Scenario {
             estimator: EstimatorSettings::default(),
             rotors: RotorAllocation::default(),
             delays: Delays::default(),
+            torque_observer: TorqueObserver::default(),
             reference: ReferenceConfig::default(),
             disturbances: DisturbancePulse::table2(),
             wind: Vec::new(),
@@ -354,6 +358,7 @@ impl Scenario {
             estimator: self.estimator,
             rotors: self.rotors,
             delays: self.delays,
+            torque_observer: self.torque_observer,
         };
         let mut settings: CascadeSettings<T> = convert(&f64_settings)?;
         settings.qp = self.qp_settings::<T>()?;

@@ -5,7 +5,7 @@ use super::validate::whole_ratio;
 use super::*;
 use kestrel::kestrel_asmc::Safeguard;
 use kestrel::kestrel_mpc::EstimatorSettings;
-use kestrel::{Delays, RotorAllocation};
+use kestrel::{Delays, RotorAllocation, TorqueObserver};
 
 fn expect_invalid(text: &str, field: &str) {
     match Scenario::from_toml_str(text) {
@@ -382,6 +382,10 @@ fn non_default_settings() -> (CascadeSettings<f64>, InputBounds<f64>, [f64; 3]) 
             latency: 0.005,
             motor_time_constant: 0.02,
         },
+        torque_observer: TorqueObserver {
+            bandwidth: 12.0,
+            limit: 80.0,
+        },
     };
     let bounds = InputBounds {
         position: 500.0,
@@ -423,6 +427,7 @@ fn settings_types_round_trip_through_toml() {
         round_trip(&c.estimator);
         round_trip(&c.rotors);
         round_trip(&c.delays);
+        round_trip(&c.torque_observer);
     }
     round_trip(&CascadeSettings::<f32>::paper(
         kestrel::ControllerKind::Asmc,
@@ -494,6 +499,7 @@ fn a_scenario_can_set_every_controller_setting() {
     section("estimator", v(&full.estimator));
     section("rotors", v(&full.rotors));
     section("delays", v(&full.delays));
+    section("torque_observer", v(&full.torque_observer));
     section(
         "smc",
         v(&SmcConfig {
@@ -691,6 +697,7 @@ fn wind_scenario_is_the_flight_preset_in_hover_with_a_constant_force() {
     assert_eq!(wind.smc, flight.smc);
     assert_eq!(wind.estimator, flight.estimator);
     assert_eq!(wind.delays, flight.delays);
+    assert_eq!(wind.torque_observer, flight.torque_observer);
     assert_eq!(wind.rotors, flight.rotors);
     assert_eq!(wind.actuator, flight.actuator);
     assert_eq!(wind.sensor_noise, flight.sensor_noise);

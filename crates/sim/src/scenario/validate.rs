@@ -438,6 +438,9 @@ impl Scenario {
         self.delays
             .validate(self.rates.outer_period)
             .map_err(|e| invalid("delays", e.to_string()))?;
+        self.torque_observer
+            .validate(self.rates.inner_period())
+            .map_err(|e| invalid("torque_observer", e.to_string()))?;
         self.estimator.validate().map_err(|e| match e {
             EstimatorError::InvalidSetting(field) => {
                 invalid(format!("estimator.{}", field.name()), e.to_string())
