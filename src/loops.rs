@@ -448,8 +448,12 @@ pub(crate) struct Predictor<T: RealField + Copy> {
     /// Observer bandwidth `L`, 1/s (0: no observer), and the bound of its estimate.
     observer_bandwidth: T,
     observer_limit: T,
-    /// The observer's body rate `ω̂`, rad/s; `None` until its first measurement.
-    rate_estimate: Option<Vector3<T>>,
+    /// The observer's body rate `ω̂`, rad/s, valid when `observing` is 1.
+    rate_estimate: Vector3<T>,
+    /// 1 once the observer has taken its first measurement, else 0. A `u8`, not a `bool` or
+    /// an `Option`: their niche would make `Option<Predictor>::None` a non-zero bit
+    /// pattern, and the firmware's controller `static` would move from `.bss` to `.data`.
+    observing: u8,
     /// The observer's disturbance `d̂ = J⁻¹ d`, rad/s².
     disturbance: Vector3<T>,
 }
@@ -476,7 +480,8 @@ impl<T: RealField + Copy> Predictor<T> {
             torque: Vector3::zeros(),
             observer_bandwidth: observer.bandwidth,
             observer_limit: observer.limit,
-            rate_estimate: None,
+            rate_estimate: Vector3::zeros(),
+            observing: 0,
             disturbance: Vector3::zeros(),
         }
     }
@@ -490,7 +495,11 @@ impl<T: RealField + Copy> Predictor<T> {
         if l == T::zero() || !(rate.iter().all(|x| x.is_finite()) && dt.is_finite()) {
             return Vector3::zeros();
         }
-        let estimate = self.rate_estimate.unwrap_or(*rate);
+        let estimate = if self.observing == 1 {
+            self.rate_estimate
+        } else {
+            *rate
+        };
         let j = &self.inertia;
         // ω × J ω for a diagonal J.
         let gyroscopic = Vector3::new(
@@ -505,7 +514,8 @@ impl<T: RealField + Copy> Predictor<T> {
         let limit = self.observer_limit;
         let disturbance = (self.disturbance + error * (l * l * dt)).map(|d| d.clamp(-limit, limit));
         if next.iter().chain(disturbance.iter()).all(|x| x.is_finite()) {
-            self.rate_estimate = Some(next);
+            self.rate_estimate = next;
+            self.observing = 1;
             self.disturbance = disturbance;
         }
         -self.disturbance.component_mul(j)
@@ -650,7 +660,7 @@ impl<T: RealField + Copy> InnerLoop<T> {
         self.attitude.reset();
         if let Some(p) = &mut self.predictor {
             p.torque = Vector3::zeros();
-            p.rate_estimate = None;
+            p.observing = 0;
             p.disturbance = Vector3::zeros();
         }
     }
