@@ -217,6 +217,13 @@ impl<T: RealField + Copy, const HORIZON: usize> OuterLoop<T, HORIZON> {
         self.last_acceleration
     }
 
+    /// The acceleration the last flatness output asks for (after its limits, scaled by the
+    /// thrust effectiveness), m/s²: what the estimator's prediction over the latency uses on
+    /// the next outer tick. Read only, for logs that redraw the MPC's plan.
+    pub fn applied_acceleration(&self) -> Vector3<T> {
+        self.applied
+    }
+
     /// Sets the acceleration the next outer tick takes as the last applied one (the
     /// `u_{m,k−1}` of the Δu₀ term and the first rate row), m/s²: for a bumpless takeover
     /// from another controller, which hands over the acceleration it was commanding.

@@ -9,7 +9,9 @@ use std::time::{Duration, Instant};
 use clap::{Parser, ValueEnum};
 use kestrel_sim::console;
 use kestrel_sim::outdir::OutputDir;
-use kestrel_sim::output::{CsvLog, csv_name, is_output_name, write_reports};
+use kestrel_sim::output::{
+    CsvLog, LogInfo, McapLog, csv_name, is_output_name, mcap_name, write_reports,
+};
 use kestrel_sim::plots::write_figures;
 use kestrel_sim::run::{ControllerKind, RunResult, run_streaming};
 use kestrel_sim::scenario::{Scalar, Scenario};
@@ -54,6 +56,21 @@ struct Cli {
     /// Skip the PNG figures (the CSV, JSON and Markdown outputs are still written).
     #[arg(long)]
     no_plots: bool,
+
+    /// Also write an MCAP flight log per controller (`asmc.mcap`, `smc.mcap`) for
+    /// Foxglove Studio and PlotJuggler: one channel per record type, JSON with JSON
+    /// Schemas, written as the run goes (docs/flight-logs.md).
+    #[arg(long)]
+    mcap: bool,
+
+    /// Simulated duration, s, replacing the scenario's `duration`.
+    #[arg(long, value_name = "SECONDS")]
+    duration: Option<f64>,
+
+    /// Logging period, s, replacing the scenario's `rates.log_period` (a whole number of
+    /// plant steps; the inner period logs every tick, what a replay needs).
+    #[arg(long, value_name = "SECONDS")]
+    log_period: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -108,6 +125,12 @@ fn try_main() -> Result<(), String> {
     if let Some(seed) = cli.seed {
         scenario.seed = seed;
     }
+    if let Some(duration) = cli.duration {
+        scenario.duration = duration;
+    }
+    if let Some(period) = cli.log_period {
+        scenario.rates.log_period = period;
+    }
     scenario.validate().map_err(|e| e.to_string())?;
     let kinds: &[ControllerKind] = match cli.controller {
         ControllerArg::Asmc => &[ControllerKind::Asmc],
@@ -142,6 +165,23 @@ fn try_main() -> Result<(), String> {
         let file = std::fs::File::create(out.path(&csv))
             .map_err(|e| format!("cannot write {csv}: {e}"))?;
         let mut log = CsvLog::new(BufWriter::new(file)).map_err(|e| format!("{csv}: {e}"))?;
+        let mcap_name = mcap_name(kind);
+        let mut flight_log = if cli.mcap {
+            let file = std::fs::File::create(out.path(&mcap_name))
+                .map_err(|e| format!("cannot write {mcap_name}: {e}"))?;
+            let info = LogInfo {
+                controller: kind.id().to_owned(),
+                scalar: scenario.scalar.to_string(),
+                scenario_toml: scenario.to_toml_string().map_err(|e| e.to_string())?,
+                outer_period: scenario.rates.outer_period,
+            };
+            Some(
+                McapLog::new(BufWriter::new(file), &info)
+                    .map_err(|e| format!("{mcap_name}: {e}"))?,
+            )
+        } else {
+            None
+        };
         // Wall time of the simulation alone: the time spent writing the log is taken out.
         let mut logging = Duration::ZERO;
         let started = Instant::now();
@@ -150,7 +190,10 @@ fn try_main() -> Result<(), String> {
             kind,
             &mut |s| {
                 let at = Instant::now();
-                let written = log.row(s);
+                let written = log.row(s).and_then(|()| match &mut flight_log {
+                    Some(mcap) => mcap.write(s),
+                    None => Ok(()),
+                });
                 logging += at.elapsed();
                 written
             },
@@ -159,6 +202,9 @@ fn try_main() -> Result<(), String> {
         .map_err(|e| format!("{kind}: {e}"))?;
         let wall = started.elapsed().saturating_sub(logging).as_secs_f64();
         log.finish().map_err(|e| format!("{csv}: {e}"))?;
+        if let Some(mcap) = flight_log {
+            mcap.finish().map_err(|e| format!("{mcap_name}: {e}"))?;
+        }
         let m = &result.metrics;
         console::line(&format!(
             "{:<9} ({}) {:>7.3} s wall | RMSE {:.4} m  MAE {:.4} m  max {:.4} m  \

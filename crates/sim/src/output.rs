@@ -15,7 +15,9 @@ use crate::run::{ControllerKind, RunResult, RunSummary};
 use crate::scenario::{Channel, Scalar, Scenario};
 
 mod csv;
+pub mod flight_log;
 pub use csv::{CSV_COLUMNS, CsvLog, write_csv};
+pub use flight_log::{LogInfo, McapLog};
 
 /// The content of `results.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -63,6 +65,11 @@ pub fn paper_metrics(kind: ControllerKind) -> PaperMetrics {
 /// File name of the CSV log of `kind`.
 pub fn csv_name(kind: ControllerKind) -> String {
     format!("{}.csv", kind.id())
+}
+
+/// File name of the MCAP flight log of one controller's run (`kestrel-sim --mcap`).
+pub fn mcap_name(kind: ControllerKind) -> String {
+    format!("{}.mcap", kind.id())
 }
 
 /// Builds `results.json`'s content; `wall_times[i]` belongs to `runs[i]`.
@@ -386,7 +393,9 @@ pub struct WrittenFiles {
 /// hold nothing else, [`OutputDir::prepare`]).
 pub fn is_output_name(name: &str) -> bool {
     matches!(name, "scenario.toml" | "results.json" | "report.md")
-        || ControllerKind::BOTH.iter().any(|&k| name == csv_name(k))
+        || ControllerKind::BOTH
+            .iter()
+            .any(|&k| name == csv_name(k) || name == mcap_name(k))
         || (name.starts_with("fig") && name.ends_with(".png"))
 }
 
@@ -521,7 +530,8 @@ mod tests {
         // The columns of earlier versions keep their places; the new ones come last.
         assert_eq!(col("roll_pitch_torque_nm"), 55);
         assert_eq!(col("wind_x_n"), 56);
-        assert_eq!(*CSV_COLUMNS.last().unwrap(), "d_z_mps2");
+        assert_eq!(col("d_z_mps2"), 70);
+        assert_eq!(col("x_meas_m"), 71);
         // Metrics recomputed from the CSV text equal the run's.
         let samples = rows.iter().map(|r| {
             let f = |name: &str| r[col(name)].parse::<f64>().unwrap();

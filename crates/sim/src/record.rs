@@ -41,6 +41,53 @@ pub struct Sample {
     /// The plant's true translational acceleration `p̈`, eq. (4) with what reached the plant,
     /// m/s² (NaN when the plant could not evaluate it).
     pub acceleration: [f64; 3],
+    /// The state the controller was given on its last inner tick (the true state through
+    /// the sensor model: noise and latency), what a replay feeds the cascade.
+    pub measured: MeasuredState,
+}
+
+/// A measured state as the cascade receives it (SI units, Euler angles Z-Y-X).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MeasuredState {
+    /// Position p, m.
+    pub position: [f64; 3],
+    /// Velocity v, m/s.
+    pub velocity: [f64; 3],
+    /// Euler attitude η = [φ θ ψ], rad.
+    pub attitude: [f64; 3],
+    /// Body rate ω = [p q r], rad/s.
+    pub body_rate: [f64; 3],
+}
+
+/// The MPC's plan of one outer tick: the input sequence of eq. (10) and the states the
+/// prediction model, eq. (8)–(9), gives for it from the state the MPC planned from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MpcPlan {
+    /// Time of the outer tick that made the plan, s (NaN before the first).
+    pub time: f64,
+    /// The MPC's sample time T_s, the spacing of the plan's steps, s.
+    pub sample_time: f64,
+    /// Predicted positions at `t + k T_s`, k = 1..=N, m.
+    pub position: [[f64; 3]; PLAN_LEN],
+    /// Predicted velocities at `t + k T_s`, m/s.
+    pub velocity: [[f64; 3]; PLAN_LEN],
+    /// Planned accelerations `u_{k}`, k = 0..N−1, m/s² (the first, clamped, is `a_c`).
+    pub acceleration: [[f64; 3]; PLAN_LEN],
+}
+
+/// Steps of [`MpcPlan`]: the paper's horizon N = 20.
+pub const PLAN_LEN: usize = kestrel::PAPER_HORIZON;
+
+impl Default for MpcPlan {
+    fn default() -> Self {
+        Self {
+            time: f64::NAN,
+            sample_time: f64::NAN,
+            position: [[0.0; 3]; PLAN_LEN],
+            velocity: [[0.0; 3]; PLAN_LEN],
+            acceleration: [[0.0; 3]; PLAN_LEN],
+        }
+    }
 }
 
 /// What the cascade produces in one inner tick, as the simulator records it.
@@ -72,6 +119,19 @@ pub struct ControlOutput {
     /// The acceleration the flatness output asks for after its limits, `a_f` (the
     /// estimator's model is `p̈ = a_f + d`), m/s² (held between outer ticks).
     pub flatness_acceleration: [f64; 3],
+    /// The outer loop ran on this inner tick.
+    pub outer_ran: bool,
+    /// The yaw command the cascade was given, `[ψ_d ψ̇_d]` of its reference, rad and
+    /// rad/s.
+    pub yaw_reference: [f64; 2],
+    /// Rotor thrusts `f_0..f_3` the cascade allocated, N (NaN when it does not allocate,
+    /// `[rotors] enabled = false`).
+    pub rotor_thrusts: [f64; 4],
+    /// What the allocation gave up: bit 0 roll–pitch scaled, bit 1 thrust moved, bit 2
+    /// yaw scaled (0 without allocation).
+    pub allocation_limits: u8,
+    /// The MPC's plan of the last outer tick (held between outer ticks).
+    pub plan: MpcPlan,
 }
 
 impl Default for ControlOutput {
@@ -89,6 +149,11 @@ impl Default for ControlOutput {
             fault: "none",
             disturbance_estimate: [0.0; 3],
             flatness_acceleration: [0.0; 3],
+            outer_ran: false,
+            yaw_reference: [0.0; 2],
+            rotor_thrusts: [f64::NAN; 4],
+            allocation_limits: 0,
+            plan: MpcPlan::default(),
         }
     }
 }
@@ -209,10 +274,46 @@ pub(crate) fn control_output<T: RealField + Copy>(out: &TickOutput<T>) -> Contro
         fault,
         disturbance_estimate: f3(&out.outer.disturbance),
         flatness_acceleration: f3(&r.achieved_acceleration),
+        outer_ran: out.outer_ran,
+        yaw_reference: [0.0; 2],
+        rotor_thrusts: out.rotors.map_or([f64::NAN; 4], |a| {
+            [
+                f(a.thrusts[0]),
+                f(a.thrusts[1]),
+                f(a.thrusts[2]),
+                f(a.thrusts[3]),
+            ]
+        }),
+        allocation_limits: out.rotors.map_or(0, |a| {
+            u8::from(a.limits.roll_pitch)
+                | u8::from(a.limits.thrust) << 1
+                | u8::from(a.limits.yaw) << 2
+        }),
+        plan: MpcPlan::default(),
     }
 }
 
 impl Sample {
+    /// A sample of zeros at t = 0 (the controller's default output).
+    pub fn zero() -> Self {
+        Self {
+            time: 0.0,
+            position: [0.0; 3],
+            velocity: [0.0; 3],
+            attitude: [0.0; 3],
+            body_rate: [0.0; 3],
+            position_ref: [0.0; 3],
+            velocity_ref: [0.0; 3],
+            control: ControlOutput::default(),
+            disturbance: [0.0; 4],
+            applied: [0.0; 4],
+            rotor_saturation: 0,
+            wind: [0.0; 3],
+            acceleration: [0.0; 3],
+            measured: MeasuredState::default(),
+        }
+    }
+
     /// The true disturbance in the estimator's units and model, m/s²: `d = p̈ − a_f`, what
     /// the plant's acceleration differs by from the acceleration the flatness output asked
     /// for (the wind, the eq. (33) pulses through the attitude and thrust they cause, the
@@ -223,6 +324,31 @@ impl Sample {
             self.acceleration[0] - a[0],
             self.acceleration[1] - a[1],
             self.acceleration[2] - a[2],
+        ]
+    }
+
+    /// ‖p − p^r‖, m (the CSV's `position_error_m`).
+    pub fn position_error(&self) -> f64 {
+        (0..3)
+            .map(|i| (self.position[i] - self.position_ref[i]).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    }
+
+    /// Tilt of the body z axis from vertical, acos(cos φ cos θ), deg (the CSV's `tilt_deg`).
+    pub fn tilt_deg(&self) -> f64 {
+        (self.attitude[0].cos() * self.attitude[1].cos())
+            .clamp(-1.0, 1.0)
+            .acos()
+            .to_degrees()
+    }
+
+    /// Roll and pitch minus their references φ_d, θ_d, rad (the CSV's `roll_error_rad`,
+    /// `pitch_error_rad`).
+    pub fn roll_pitch_error(&self) -> [f64; 2] {
+        [
+            self.attitude[0] - self.control.attitude_ref[0],
+            self.attitude[1] - self.control.attitude_ref[1],
         ]
     }
 

@@ -13,7 +13,13 @@ use crate::run::Sample;
 /// acceleration p̈, `a*_flat_mps2` the acceleration the flatness output asked for (a_f),
 /// `dhat_*_mps2` the estimator's d̂ and `d_*_mps2` the true disturbance p̈ − a_f
 /// ([`Sample::true_disturbance`]).
-pub const CSV_COLUMNS: [&str; 71] = [
+///
+/// Then what a replay needs (`docs/flight-logs.md`): `*_meas_*` the state the controller
+/// was given on its last inner tick (the true state through the sensor model),
+/// `yaw_ref_in_rad` and `yaw_rate_ref_in_radps` the yaw command of its reference,
+/// `outer_tick` 1 when that tick ran the outer loop, and `rotor*_cmd_n` the rotor thrusts
+/// the cascade allocated (NaN without allocation).
+pub const CSV_COLUMNS: [&str; 90] = [
     "t_s",
     "x_m",
     "y_m",
@@ -85,6 +91,25 @@ pub const CSV_COLUMNS: [&str; 71] = [
     "d_x_mps2",
     "d_y_mps2",
     "d_z_mps2",
+    "x_meas_m",
+    "y_meas_m",
+    "z_meas_m",
+    "vx_meas_mps",
+    "vy_meas_mps",
+    "vz_meas_mps",
+    "roll_meas_rad",
+    "pitch_meas_rad",
+    "yaw_meas_rad",
+    "p_meas_radps",
+    "q_meas_radps",
+    "r_meas_radps",
+    "yaw_ref_in_rad",
+    "yaw_rate_ref_in_radps",
+    "outer_tick",
+    "rotor0_cmd_n",
+    "rotor1_cmd_n",
+    "rotor2_cmd_n",
+    "rotor3_cmd_n",
 ];
 
 /// Writes the CSV log: a header of [`CSV_COLUMNS`] and one row per sample. Floats are
@@ -126,15 +151,9 @@ impl<W: Write> CsvLog<W> {
         let line = &mut self.line;
         line.clear();
         let c = &s.control;
-        let m = s.metric_sample();
-        let position_error = (0..3)
-            .map(|i| (m.position[i] - m.position_ref[i]).powi(2))
-            .sum::<f64>()
-            .sqrt();
-        let tilt = (s.attitude[0].cos() * s.attitude[1].cos())
-            .clamp(-1.0, 1.0)
-            .acos()
-            .to_degrees();
+        let position_error = s.position_error();
+        let tilt = s.tilt_deg();
+        let [roll_error, pitch_error] = s.roll_pitch_error();
         let floats = std::iter::once(s.time)
             .chain(s.position)
             .chain(s.velocity)
@@ -165,8 +184,8 @@ impl<W: Write> CsvLog<W> {
             c.fault,
             s.rotor_saturation,
             position_error,
-            m.roll_pitch[0] - m.roll_pitch_ref[0],
-            m.roll_pitch[1] - m.roll_pitch_ref[1],
+            roll_error,
+            pitch_error,
             tilt,
             c.gf[1].hypot(c.gf[2]),
         );
@@ -178,6 +197,21 @@ impl<W: Write> CsvLog<W> {
             .chain(c.disturbance_estimate)
             .chain(s.true_disturbance());
         for v in appended {
+            let _ = write!(line, ",{v}");
+        }
+        let m = &s.measured;
+        let replay = m
+            .position
+            .into_iter()
+            .chain(m.velocity)
+            .chain(m.attitude)
+            .chain(m.body_rate)
+            .chain(c.yaw_reference);
+        for v in replay {
+            let _ = write!(line, ",{v}");
+        }
+        let _ = write!(line, ",{}", u8::from(c.outer_ran));
+        for v in c.rotor_thrusts {
             let _ = write!(line, ",{v}");
         }
         line.push('\n');

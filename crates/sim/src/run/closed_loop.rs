@@ -10,7 +10,7 @@ use super::{
 };
 use crate::engine::{ControlInput, End, Engine, tilt_deg};
 use crate::metrics::MetricsAccumulator;
-use crate::record::{ControlOutput, RunSummary, Sample};
+use crate::record::{ControlOutput, MeasuredState, RunSummary, Sample};
 use crate::scenario::Scenario;
 
 /// The closed loop around any per-inner-tick control law, samples kept in memory
@@ -63,6 +63,7 @@ where
     let (window_start, window_end) = scenario.metric_window();
     let mut metrics = MetricsAccumulator::new(window_start, window_end);
     let mut output = ControlOutput::default();
+    let mut measured = MeasuredState::default();
     let mut summary = RunSummary {
         verdict: String::new(),
         completed: false,
@@ -89,6 +90,13 @@ where
 
     for k in 0.. {
         let step = engine.step(|input| {
+            let m = input.measured;
+            measured = MeasuredState {
+                position: m.position.into(),
+                velocity: m.velocity.into(),
+                attitude: m.attitude.into(),
+                body_rate: m.body_rate.into(),
+            };
             output = control(input);
             GeneralizedInput::from_array(output.gf)
         });
@@ -182,6 +190,7 @@ where
                 rotor_saturation: record.saturation.bits(),
                 wind: record.wind.into(),
                 acceleration,
+                measured,
             };
             metrics.push(&sample.metric_sample());
             log(&sample).map_err(|e| SimError::Output(e.to_string()))?;

@@ -18,11 +18,12 @@ pub(crate) mod tests;
 
 use std::fmt;
 
+use kestrel::kestrel_mpc::TranslationalState;
 use kestrel::{
     CascadeSettings, InputBounds, PAPER_HORIZON, PaperFlightController, Reference, ReferencePreview,
 };
 use kestrel_plant::{PlantError, State};
-use nalgebra::{RealField, Vector3};
+use nalgebra::{RealField, SVector, Vector3};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
@@ -31,8 +32,8 @@ pub(crate) use self::closed_loop::simulate;
 use self::closed_loop::simulate_into;
 pub use self::stream::{SampleSink, run_streaming};
 use crate::metrics::Metrics;
-use crate::record::control_output;
-pub use crate::record::{ControlOutput, RunSummary, Sample};
+pub use crate::record::{ControlOutput, MeasuredState, MpcPlan, RunSummary, Sample};
+use crate::record::{PLAN_LEN, control_output, f};
 use crate::scenario::{Scalar, Scenario, ScenarioError};
 
 /// Position error from which a run counts as a loss of control, m.
@@ -165,41 +166,140 @@ fn run_cascade<T>(
 where
     T: RealField + Copy + Serialize + DeserializeOwned,
 {
-    let settings = cascade_settings::<T>(scenario, controller)?;
-    // Boxed: the cascade is large (QP matrices inline) and is moved into the closure.
-    let mut cascade = Box::new(
-        PaperFlightController::<T>::new(&settings)
-            .map_err(|e| SimError::Controller(e.to_string()))?,
-    );
-    cascade
-        .set_input_bounds(convert_bounds(&scenario.input_bounds))
-        .map_err(|e| SimError::Controller(e.to_string()))?;
-    let c = |x: f64| -> T { nalgebra::convert(x) };
-    let c3 = |v: &Vector3<f64>| v.map(c);
-    let mut reference = Reference::<T, PAPER_HORIZON>::hold(
-        Vector3::zeros(),
-        c(scenario.reference.yaw_deg.to_radians()),
-    );
+    let mut driver = CascadeDriver::<T>::new(scenario, controller)?;
+    let yaw = [scenario.reference.yaw_deg.to_radians(), 0.0];
     simulate_into(scenario, controller, log, move |input| {
-        if cascade.outer_due() {
-            reference.preview = ReferencePreview::from_fn(|i| {
+        driver.tick(
+            input.time,
+            input.measured,
+            |i| {
                 let r = input.preview.get(i).copied().unwrap_or_default();
-                (
-                    c3(&Vector3::from(r.position)),
-                    c3(&Vector3::from(r.velocity)),
-                )
+                (r.position, r.velocity)
+            },
+            yaw,
+        )
+    })
+}
+
+/// The flight controller of a scenario and the reference it is handed, ticked with f64
+/// data: what the simulator's closed loop and the replay of a recorded flight
+/// ([`crate::replay`]) both run, so a replay runs exactly the simulator's code.
+#[derive(Debug)]
+pub struct CascadeDriver<T: RealField + Copy> {
+    // Boxed: the cascade is large (QP matrices inline) and is moved into closures.
+    cascade: Box<PaperFlightController<T>>,
+    reference: Reference<T, PAPER_HORIZON>,
+    latency: T,
+    plan: MpcPlan,
+}
+
+impl<T> CascadeDriver<T>
+where
+    T: RealField + Copy + Serialize + DeserializeOwned,
+{
+    /// The cascade of `scenario` with the inner law `controller`, and its input bounds.
+    ///
+    /// # Errors
+    /// The scenario's settings or the controller reject them.
+    pub fn new(scenario: &Scenario, controller: ControllerKind) -> Result<Self, SimError> {
+        let settings = cascade_settings::<T>(scenario, controller)?;
+        let mut cascade = Box::new(
+            PaperFlightController::<T>::new(&settings)
+                .map_err(|e| SimError::Controller(e.to_string()))?,
+        );
+        cascade
+            .set_input_bounds(convert_bounds(&scenario.input_bounds))
+            .map_err(|e| SimError::Controller(e.to_string()))?;
+        Ok(Self {
+            cascade,
+            reference: Reference::hold(Vector3::zeros(), T::zero()),
+            latency: settings.delays.latency,
+            plan: MpcPlan::default(),
+        })
+    }
+
+    /// Whether the next tick runs the outer loop (and reads the preview).
+    pub fn outer_due(&self) -> bool {
+        self.cascade.outer_due()
+    }
+
+    /// One inner tick at `time` (s) with the measured state: on an outer tick the preview
+    /// is refreshed from `preview(i)` (position and velocity at `t + (i + 1) T_s`, m and
+    /// m/s) and the yaw command `[ψ_d ψ̇_d]` (rad, rad/s) from `yaw`. Returns the tick's
+    /// record with the MPC's plan (held between outer ticks).
+    pub fn tick<P>(
+        &mut self,
+        time: f64,
+        measured: &State<f64>,
+        preview: P,
+        yaw: [f64; 2],
+    ) -> ControlOutput
+    where
+        P: Fn(usize) -> ([f64; 3], [f64; 3]),
+    {
+        let c = |x: f64| -> T { nalgebra::convert(x) };
+        let c3 = |v: &Vector3<f64>| v.map(c);
+        if self.cascade.outer_due() {
+            self.reference.preview = ReferencePreview::from_fn(|i| {
+                let (position, velocity) = preview(i);
+                (c3(&Vector3::from(position)), c3(&Vector3::from(velocity)))
             });
+            self.reference.yaw = c(yaw[0]);
+            self.reference.yaw_rate = c(yaw[1]);
         }
-        let m = input.measured;
+        let m = measured;
         let measured = State {
             position: c3(&m.position),
             velocity: c3(&m.velocity),
             attitude: c3(&m.attitude),
             body_rate: c3(&m.body_rate),
         };
-        let out = cascade.step(&measured, &reference);
-        control_output(&out)
-    })
+        let applied = self.cascade.outer_loop().applied_acceleration();
+        let out = self.cascade.step(&measured, &self.reference);
+        let mut record = control_output(&out);
+        record.yaw_reference = [f(self.reference.yaw), f(self.reference.yaw_rate)];
+        if out.outer_ran {
+            self.plan = mpc_plan(&self.cascade, &measured, &applied, self.latency, time);
+        }
+        record.plan = self.plan;
+        record
+    }
+}
+
+/// The MPC's plan after an outer tick: its planned inputs and the states the prediction
+/// model gives for them from the state it planned from (the measurement, or with the
+/// estimator on its filtered state moved over the latency with the acceleration applied
+/// before the tick, `applied`). Read from the cascade; changes nothing.
+pub(crate) fn mpc_plan<T: RealField + Copy>(
+    cascade: &PaperFlightController<T>,
+    measured: &State<T>,
+    applied: &Vector3<T>,
+    latency: T,
+    time: f64,
+) -> MpcPlan {
+    let outer = cascade.outer_loop();
+    let planning = match outer.estimator() {
+        Some(estimator) => estimator.predicted(applied, latency),
+        None => TranslationalState::new(measured.position, measured.velocity),
+    };
+    let inputs = cascade.mpc().planned_inputs();
+    let stacked = SVector::<T, { 3 * PAPER_HORIZON }>::from_fn(|i, _| {
+        inputs
+            .get(i / PAPER_HORIZON)
+            .map_or_else(T::zero, |axis| axis[i % PAPER_HORIZON])
+    });
+    let prediction = cascade.mpc().condensing().predict(&planning, &stacked);
+    let mut plan = MpcPlan {
+        time,
+        sample_time: f(cascade.mpc().settings().sample_time),
+        ..MpcPlan::default()
+    };
+    for k in 0..PLAN_LEN {
+        plan.position[k] = prediction.position[k].map(f).into();
+        plan.velocity[k] = prediction.velocity[k].map(f).into();
+        plan.acceleration[k] = [0, 1, 2].map(|a| f(inputs[a][k]));
+    }
+    plan
 }
 
 /// The input bounds in `T` (rounded to nearest).
