@@ -37,6 +37,10 @@ Commands:
               controllers) into out/paper. Arguments go to kestrel-sim, e.g.
               `cargo xtask sim --scenario FILE --controller asmc|smc|both --out DIR
               --scalar f64|f32 --no-plots`; `cargo xtask sim --help` lists them
+  replay      replay a recorded flight through the cascade open loop (release build of
+              kestrel-replay): `cargo xtask replay --log FILE [--out DIR] [--scenario
+              FILE] [--controller asmc|smc]`; the log is a CSV of time, state and
+              reference or an MCAP log of `sim --mcap` (docs/flight-logs.md)
   fuzz        run each cargo-fuzz target of fuzz/ for a bounded time on nightly
               (`--seconds N`, default 60; `--target NAME` to pick); needs cargo-fuzz
   sweep       Monte Carlo robustness sweep (release build of kestrel-sweep): both
@@ -84,6 +88,7 @@ fn try_main() -> Result<()> {
         Some("ffi-header") => ffi::header_command(&rest),
         Some("ffi-test") => ffi::test_step(),
         Some("sim") => sim(&rest),
+        Some("replay") => sim_binary("kestrel-replay", &rest),
         Some("fuzz") => robustness::fuzz(&rest),
         Some("sweep") => robustness::sweep(&rest),
         Some("qp-corpus") => kestrel_bench("corpus", &rest),
@@ -178,18 +183,16 @@ fn test(extra: &[String]) -> Result<()> {
 /// `cargo run --release -p kestrel-sim --bin kestrel-sim -- ARGS`, from the caller's
 /// directory (so relative `--scenario`/`--out` paths mean what the caller typed).
 fn sim(args: &[String]) -> Result<()> {
+    sim_binary("kestrel-sim", args)
+}
+
+/// `cargo run --release -p kestrel-sim --bin BIN -- ARGS`, from the caller's directory.
+fn sim_binary(bin: &str, args: &[String]) -> Result<()> {
     let mut c = Command::new(env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
     c.arg("run")
         .arg("--manifest-path")
         .arg(project_root().join("Cargo.toml"))
-        .args([
-            "--release",
-            "-p",
-            "kestrel-sim",
-            "--bin",
-            "kestrel-sim",
-            "--",
-        ])
+        .args(["--release", "-p", "kestrel-sim", "--bin", bin, "--"])
         .args(args);
     run(c)
 }

@@ -74,6 +74,7 @@ pub mod outdir;
 pub mod output;
 pub mod plots;
 pub mod record;
+pub mod replay;
 pub mod robustness_plots;
 pub mod run;
 pub mod scenario;

@@ -73,6 +73,10 @@ pub struct MpcPlan {
     pub velocity: [[f64; 3]; PLAN_LEN],
     /// Planned accelerations `u_{k}`, k = 0..N−1, m/s² (the first, clamped, is `a_c`).
     pub acceleration: [[f64; 3]; PLAN_LEN],
+    /// The reference preview the MPC was given, positions `p^r` at `t + k T_s`, m.
+    pub reference_position: [[f64; 3]; PLAN_LEN],
+    /// The reference preview, velocities `v^r` at `t + k T_s`, m/s.
+    pub reference_velocity: [[f64; 3]; PLAN_LEN],
 }
 
 /// Steps of [`MpcPlan`]: the paper's horizon N = 20.
@@ -86,6 +90,8 @@ impl Default for MpcPlan {
             position: [[0.0; 3]; PLAN_LEN],
             velocity: [[0.0; 3]; PLAN_LEN],
             acceleration: [[0.0; 3]; PLAN_LEN],
+            reference_position: [[0.0; 3]; PLAN_LEN],
+            reference_velocity: [[0.0; 3]; PLAN_LEN],
         }
     }
 }

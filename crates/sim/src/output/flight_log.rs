@@ -383,7 +383,7 @@ fn plan(s: &Sample, f: &mut dyn Fields) {
         }
         out
     };
-    let series: [(&str, &str, &[[f64; 3]; PLAN_LEN], usize); 9] = [
+    let series: [(&str, &str, &[[f64; 3]; PLAN_LEN], usize); 15] = [
         (
             "x_m",
             "Predicted x at t + k T_s, eq. (9), m",
@@ -421,6 +421,42 @@ fn plan(s: &Sample, f: &mut dyn Fields) {
             "az_mps2",
             "Planned z acceleration u_k, eq. (10), m/s^2",
             &p.acceleration,
+            2,
+        ),
+        (
+            "x_ref_m",
+            "Reference preview x at t + k T_s, eq. (10), m",
+            &p.reference_position,
+            0,
+        ),
+        (
+            "y_ref_m",
+            "Reference preview y at t + k T_s, eq. (10), m",
+            &p.reference_position,
+            1,
+        ),
+        (
+            "z_ref_m",
+            "Reference preview z at t + k T_s, eq. (10), m",
+            &p.reference_position,
+            2,
+        ),
+        (
+            "vx_ref_mps",
+            "Reference preview vx, eq. (10), m/s",
+            &p.reference_velocity,
+            0,
+        ),
+        (
+            "vy_ref_mps",
+            "Reference preview vy, eq. (10), m/s",
+            &p.reference_velocity,
+            1,
+        ),
+        (
+            "vz_ref_mps",
+            "Reference preview vz, eq. (10), m/s",
+            &p.reference_velocity,
             2,
         ),
     ];
@@ -492,7 +528,7 @@ pub const CHANNELS: [ChannelSpec; 9] = [
 pub const PLAN_CHANNEL: ChannelSpec = ChannelSpec {
     topic: PLAN_TOPIC,
     schema: "kestrel.MpcPlan",
-    description: "MPC plan of an outer tick: N predicted states and planned inputs",
+    description: "MPC plan of an outer tick: N predicted states, planned inputs and the reference preview",
     fields: plan,
 };
 

@@ -239,11 +239,20 @@ where
     {
         let c = |x: f64| -> T { nalgebra::convert(x) };
         let c3 = |v: &Vector3<f64>| v.map(c);
+        let mut given = None;
         if self.cascade.outer_due() {
+            let mut samples = ([[0.0; 3]; PLAN_LEN], [[0.0; 3]; PLAN_LEN]);
+            for (i, (p, v)) in samples.0.iter_mut().zip(samples.1.iter_mut()).enumerate() {
+                (*p, *v) = preview(i);
+            }
             self.reference.preview = ReferencePreview::from_fn(|i| {
-                let (position, velocity) = preview(i);
+                let (position, velocity) = match (samples.0.get(i), samples.1.get(i)) {
+                    (Some(p), Some(v)) => (*p, *v),
+                    _ => preview(i),
+                };
                 (c3(&Vector3::from(position)), c3(&Vector3::from(velocity)))
             });
+            given = Some(samples);
             self.reference.yaw = c(yaw[0]);
             self.reference.yaw_rate = c(yaw[1]);
         }
@@ -260,6 +269,10 @@ where
         record.yaw_reference = [f(self.reference.yaw), f(self.reference.yaw_rate)];
         if out.outer_ran {
             self.plan = mpc_plan(&self.cascade, &measured, &applied, self.latency, time);
+            if let Some((position, velocity)) = given {
+                self.plan.reference_position = position;
+                self.plan.reference_velocity = velocity;
+            }
         }
         record.plan = self.plan;
         record
