@@ -63,7 +63,7 @@ pub struct MeasuredState {
 /// prediction model, eq. (8)–(9), gives for it from the state the MPC planned from.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MpcPlan {
-    /// Time of the outer tick that made the plan, s (NaN before the first).
+    /// Time of the outer tick that made the plan, s.
     pub time: f64,
     /// The MPC's sample time T_s, the spacing of the plan's steps, s.
     pub sample_time: f64,
@@ -85,8 +85,8 @@ pub const PLAN_LEN: usize = kestrel::PAPER_HORIZON;
 impl Default for MpcPlan {
     fn default() -> Self {
         Self {
-            time: f64::NAN,
-            sample_time: f64::NAN,
+            time: 0.0,
+            sample_time: 0.0,
             position: [[0.0; 3]; PLAN_LEN],
             velocity: [[0.0; 3]; PLAN_LEN],
             acceleration: [[0.0; 3]; PLAN_LEN],
@@ -130,14 +130,15 @@ pub struct ControlOutput {
     /// The yaw command the cascade was given, `[ψ_d ψ̇_d]` of its reference, rad and
     /// rad/s.
     pub yaw_reference: [f64; 2],
-    /// Rotor thrusts `f_0..f_3` the cascade allocated, N (NaN when it does not allocate,
-    /// `[rotors] enabled = false`).
-    pub rotor_thrusts: [f64; 4],
+    /// Rotor thrusts `f_0..f_3` the cascade allocated, N (`None` when it does not
+    /// allocate, `[rotors] enabled = false`).
+    pub rotor_thrusts: Option<[f64; 4]>,
     /// What the allocation gave up: bit 0 roll–pitch scaled, bit 1 thrust moved, bit 2
     /// yaw scaled (0 without allocation).
     pub allocation_limits: u8,
-    /// The MPC's plan of the last outer tick (held between outer ticks).
-    pub plan: MpcPlan,
+    /// The MPC's plan of the last outer tick (held between outer ticks; `None` before the
+    /// first, and for control laws that are not the cascade).
+    pub plan: Option<MpcPlan>,
 }
 
 impl Default for ControlOutput {
@@ -157,9 +158,9 @@ impl Default for ControlOutput {
             flatness_acceleration: [0.0; 3],
             outer_ran: false,
             yaw_reference: [0.0; 2],
-            rotor_thrusts: [f64::NAN; 4],
+            rotor_thrusts: None,
             allocation_limits: 0,
-            plan: MpcPlan::default(),
+            plan: None,
         }
     }
 }
@@ -282,7 +283,7 @@ pub(crate) fn control_output<T: RealField + Copy>(out: &TickOutput<T>) -> Contro
         flatness_acceleration: f3(&r.achieved_acceleration),
         outer_ran: out.outer_ran,
         yaw_reference: [0.0; 2],
-        rotor_thrusts: out.rotors.map_or([f64::NAN; 4], |a| {
+        rotor_thrusts: out.rotors.map(|a| {
             [
                 f(a.thrusts[0]),
                 f(a.thrusts[1]),
@@ -295,7 +296,7 @@ pub(crate) fn control_output<T: RealField + Copy>(out: &TickOutput<T>) -> Contro
                 | u8::from(a.limits.thrust) << 1
                 | u8::from(a.limits.yaw) << 2
         }),
-        plan: MpcPlan::default(),
+        plan: None,
     }
 }
 

@@ -211,7 +211,7 @@ impl<W: Write> CsvLog<W> {
             let _ = write!(line, ",{v}");
         }
         let _ = write!(line, ",{}", u8::from(c.outer_ran));
-        for v in c.rotor_thrusts {
+        for v in c.rotor_thrusts.unwrap_or([f64::NAN; 4]) {
             let _ = write!(line, ",{v}");
         }
         line.push('\n');

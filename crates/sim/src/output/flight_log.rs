@@ -281,7 +281,10 @@ fn rotors(s: &Sample, f: &mut dyn Fields) {
         "rotor2_cmd_n",
         "rotor3_cmd_n",
     ];
-    for (name, v) in names.into_iter().zip(c.rotor_thrusts) {
+    for (name, v) in names
+        .into_iter()
+        .zip(c.rotor_thrusts.unwrap_or([f64::NAN; 4]))
+    {
         f.number(
             name,
             "Rotor thrust the cascade allocated (null without allocation), N",
@@ -361,7 +364,7 @@ fn faults(s: &Sample, f: &mut dyn Fields) {
 }
 
 fn plan(s: &Sample, f: &mut dyn Fields) {
-    let p = &s.control.plan;
+    let p = &s.control.plan.unwrap_or_default();
     f.number(
         "t_s",
         "Time of the outer tick that made the plan, s",
@@ -756,7 +759,7 @@ impl<W: Write + Seek> McapLog<W> {
             self.put(channel, self.sequence, s.time, s.time)?;
         }
         self.sequence = self.sequence.wrapping_add(1);
-        let plan_time = s.control.plan.time;
+        let plan_time = s.control.plan.map_or(f64::NAN, |p| p.time);
         if plan_time.is_finite() && plan_time.to_bits() != self.last_plan.to_bits() {
             self.last_plan = plan_time;
             self.message.clear();

@@ -190,7 +190,7 @@ pub struct CascadeDriver<T: RealField + Copy> {
     cascade: Box<PaperFlightController<T>>,
     reference: Reference<T, PAPER_HORIZON>,
     latency: T,
-    plan: MpcPlan,
+    plan: Option<MpcPlan>,
 }
 
 impl<T> CascadeDriver<T>
@@ -214,7 +214,7 @@ where
             cascade,
             reference: Reference::hold(Vector3::zeros(), T::zero()),
             latency: settings.delays.latency,
-            plan: MpcPlan::default(),
+            plan: None,
         })
     }
 
@@ -268,11 +268,12 @@ where
         let mut record = control_output(&out);
         record.yaw_reference = [f(self.reference.yaw), f(self.reference.yaw_rate)];
         if out.outer_ran {
-            self.plan = mpc_plan(&self.cascade, &measured, &applied, self.latency, time);
+            let mut plan = mpc_plan(&self.cascade, &measured, &applied, self.latency, time);
             if let Some((position, velocity)) = given {
-                self.plan.reference_position = position;
-                self.plan.reference_velocity = velocity;
+                plan.reference_position = position;
+                plan.reference_velocity = velocity;
             }
+            self.plan = Some(plan);
         }
         record.plan = self.plan;
         record
