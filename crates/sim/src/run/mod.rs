@@ -308,10 +308,16 @@ pub(crate) fn mpc_plan<T: RealField + Copy>(
         sample_time: f(cascade.mpc().settings().sample_time),
         ..MpcPlan::default()
     };
-    for k in 0..PLAN_LEN {
-        plan.position[k] = prediction.position[k].map(f).into();
-        plan.velocity[k] = prediction.velocity[k].map(f).into();
-        plan.acceleration[k] = [0, 1, 2].map(|a| f(inputs[a][k]));
+    let steps = plan
+        .position
+        .iter_mut()
+        .zip(plan.velocity.iter_mut())
+        .zip(plan.acceleration.iter_mut())
+        .zip(prediction.position.iter().zip(&prediction.velocity));
+    for (k, (((position, velocity), acceleration), (p, v))) in steps.enumerate() {
+        *position = p.map(f).into();
+        *velocity = v.map(f).into();
+        *acceleration = [0, 1, 2].map(|a| inputs.get(a).map_or(f64::NAN, |u| f(u[k])));
     }
     plan
 }
