@@ -2,7 +2,7 @@
 //! against the CSV of the same run, and the replay of the simulator's own logs through the
 //! cascade.
 
-// Helpers outside #[test] functions unwrap too (clippy's test allowance covers only those).
+// Setup outside #[test] functions unwraps too (clippy's test allowance covers only those).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use std::collections::{BTreeMap, BTreeSet};
