@@ -3,6 +3,8 @@
 //! ([`RunSummary`]). The engine produces them, the reports (CSV, JSON, Markdown, figures)
 //! read them.
 
+use std::sync::Arc;
+
 use kestrel::TickOutput;
 use kestrel::kestrel_qp::{SolverKind, Status};
 use nalgebra::{RealField, Vector3};
@@ -97,7 +99,7 @@ impl Default for MpcPlan {
 }
 
 /// What the cascade produces in one inner tick, as the simulator records it.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct ControlOutput {
     /// Commanded GF = [U_z τ_φ τ_θ τ_ψ], eq. (7), N and N m.
     pub gf: [f64; 4],
@@ -137,8 +139,9 @@ pub struct ControlOutput {
     /// yaw scaled (0 without allocation).
     pub allocation_limits: u8,
     /// The MPC's plan of the last outer tick (held between outer ticks; `None` before the
-    /// first, and for control laws that are not the cascade).
-    pub plan: Option<MpcPlan>,
+    /// first, and for control laws that are not the cascade). Shared: one allocation per
+    /// outer tick, not a copy per inner tick.
+    pub plan: Option<Arc<MpcPlan>>,
 }
 
 impl Default for ControlOutput {

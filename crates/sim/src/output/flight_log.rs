@@ -15,7 +15,7 @@ use std::io::{self, Seek, Write};
 
 use serde_json::{Map, Value, json};
 
-use crate::record::{PLAN_LEN, Sample};
+use crate::record::{MpcPlan, PLAN_LEN, Sample};
 
 /// Topic of the MPC plan channel.
 pub const PLAN_TOPIC: &str = "/kestrel/mpc_plan";
@@ -364,7 +364,8 @@ fn faults(s: &Sample, f: &mut dyn Fields) {
 }
 
 fn plan(s: &Sample, f: &mut dyn Fields) {
-    let p = &s.control.plan.unwrap_or_default();
+    let default = MpcPlan::default();
+    let p = s.control.plan.as_deref().unwrap_or(&default);
     f.number(
         "t_s",
         "Time of the outer tick that made the plan, s",
@@ -759,7 +760,7 @@ impl<W: Write + Seek> McapLog<W> {
             self.put(channel, self.sequence, s.time, s.time)?;
         }
         self.sequence = self.sequence.wrapping_add(1);
-        let plan_time = s.control.plan.map_or(f64::NAN, |p| p.time);
+        let plan_time = s.control.plan.as_ref().map_or(f64::NAN, |p| p.time);
         if plan_time.is_finite() && plan_time.to_bits() != self.last_plan.to_bits() {
             self.last_plan = plan_time;
             self.message.clear();

@@ -126,7 +126,7 @@ where
                     }
                 }
             }
-            previous = Some(output);
+            previous = Some(output.clone());
         }
         if !record.saturation.is_empty() {
             summary.saturated_steps += 1;
@@ -184,7 +184,7 @@ where
                 body_rate: state.body_rate.into(),
                 position_ref: reference.position,
                 velocity_ref: reference.velocity,
-                control: output,
+                control: output.clone(),
                 disturbance: record.disturbance.to_array(),
                 applied: record.applied.to_array(),
                 rotor_saturation: record.saturation.bits(),

@@ -190,7 +190,7 @@ pub struct CascadeDriver<T: RealField + Copy> {
     cascade: Box<PaperFlightController<T>>,
     reference: Reference<T, PAPER_HORIZON>,
     latency: T,
-    plan: Option<MpcPlan>,
+    plan: Option<std::sync::Arc<MpcPlan>>,
 }
 
 impl<T> CascadeDriver<T>
@@ -273,9 +273,9 @@ where
                 plan.reference_position = position;
                 plan.reference_velocity = velocity;
             }
-            self.plan = Some(plan);
+            self.plan = Some(std::sync::Arc::new(plan));
         }
-        record.plan = self.plan;
+        record.plan = self.plan.clone();
         record
     }
 }
