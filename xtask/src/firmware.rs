@@ -19,6 +19,7 @@ use super::{Result, project_root};
 mod c_image;
 mod deadline;
 mod elf;
+mod no_panic;
 mod rtic;
 mod trace;
 
@@ -28,6 +29,7 @@ use trace::trace_calls;
 
 pub(crate) const USAGE: &str = "\
 cargo xtask firmware [--update] [--enforce-budgets]
+cargo xtask firmware --no-panic [--profile NAME]
 cargo xtask firmware --record-golden
 
 Builds the firmware images (firmware/, thumbv7em-none-eabihf), runs them in QEMU
@@ -44,6 +46,7 @@ budget.
   --profile NAME      build and measure with another cargo profile of firmware/Cargo.toml
                       (e.g. `size`); its figures are printed and compared with the
                       budgets, not with the snapshot (which holds `release` figures)
+  --no-panic          only build the images and run the no-panic check (no QEMU)
   --record-golden     only rewrite firmware/golden/paper_{asmc,smc}.bin: run the paper
                       scenario with each controller in the host simulator and replay its
                       windows through the host f32 and f64 cascades (firmware/golden-gen);
@@ -174,6 +177,7 @@ pub(crate) fn command(args: &[String]) -> Result<()> {
         enforce_budgets: false,
         profile: "release".into(),
     };
+    let mut no_panic_only = false;
     let mut args = args.iter();
     while let Some(arg) = args.next() {
         match arg.as_str() {
@@ -183,6 +187,7 @@ pub(crate) fn command(args: &[String]) -> Result<()> {
                 options.profile = args.next().ok_or("--profile needs a name")?.clone();
             }
             "--record-golden" => return record_golden(),
+            "--no-panic" => no_panic_only = true,
             "--help" | "-h" => {
                 print!("{USAGE}");
                 return Ok(());
@@ -193,12 +198,16 @@ pub(crate) fn command(args: &[String]) -> Result<()> {
     if options.update && options.profile != "release" {
         return Err("the snapshot holds release figures: --update takes no --profile".into());
     }
+    if no_panic_only {
+        return no_panic_check(&options.profile);
+    }
     check(&options)
 }
 
 /// The firmware step of `cargo xtask test`: the snapshot check, never an update; budgets
 /// are reported, not enforced.
 pub(crate) fn test_step() -> Result<()> {
+    build_golden_gen()?;
     check(&Options {
         update: false,
         enforce_budgets: true,
@@ -212,6 +221,23 @@ const GOLDEN_FILES: [(&str, &str); 2] = [
     ("firmware/golden/paper_asmc.bin", "asmc"),
     ("firmware/golden/paper_smc.bin", "smc"),
 ];
+
+/// Builds the golden-vector generator (its own workspace and lock, so the workspace build
+/// does not see it) as `--record-golden` runs it, so a change that breaks it fails the
+/// test step rather than the next recording.
+fn build_golden_gen() -> Result<()> {
+    let mut c = super::cargo();
+    c.args([
+        "build",
+        "--release",
+        "--locked",
+        "--manifest-path",
+        "firmware/golden-gen/Cargo.toml",
+        "--target-dir",
+        "firmware/target/golden-gen",
+    ]);
+    super::run(c)
+}
 
 /// Runs the host-side generator (its own workspace under `firmware/golden-gen`), from the
 /// project root so that `firmware/.cargo/config.toml` (a thumbv7em target) does not apply.
@@ -234,6 +260,25 @@ fn record_golden() -> Result<()> {
     }
     println!("run `cargo xtask firmware` to check the image against the golden files");
     Ok(())
+}
+
+/// The linked Rust images and the RTIC template, by name.
+fn linked_images(profile: &str) -> Vec<(String, PathBuf)> {
+    let mut linked: Vec<(String, PathBuf)> = IMAGES
+        .iter()
+        .map(|image| ((*image).to_string(), elf_path(image, profile)))
+        .collect();
+    linked.push(("rtic-flight".into(), rtic::elf_path(profile)));
+    linked
+}
+
+/// `cargo xtask firmware --no-panic`: builds the images and runs only the no-panic check.
+fn no_panic_check(profile: &str) -> Result<()> {
+    let mut c = firmware_cargo();
+    c.args(["build", "--profile", profile, "--bins"]);
+    super::run(c)?;
+    rtic::build(profile)?;
+    no_panic::check(&linked_images(profile))
 }
 
 fn firmware_dir() -> PathBuf {
@@ -293,6 +338,7 @@ fn check(options: &Options) -> Result<()> {
     // The RTIC flight template (firmware/rtic-flight/), its own crate.
     let rtic_built = rtic::build(profile)?;
     figures.extend(rtic_built.clone());
+    no_panic::check(&linked_images(profile))?;
 
     let ran = if qemu_available() {
         for image in IMAGES {

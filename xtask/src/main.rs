@@ -20,9 +20,11 @@ cargo xtask <COMMAND> [ARGS...]
 
 Commands:
   test        the full test suite: workspace tests (including the thumbv7em no_std
-              builds), benchmark compilation, the C ABI's host test (gcc with
+              builds), benchmark compilation, the fuzz targets built and run for 5 s
+              each on stable (`fuzz --stable`), the C ABI's host test (gcc with
               ASan/UBSan), and the firmware run in QEMU when qemu-system-arm is
-              installed
+              installed (with the golden-vector generator built and the no-panic check
+              of the linked images)
   ffi-header  regenerate crates/ffi/include/kestrel.h with cbindgen (`--check`: only
               compare)
   ffi-test    only the C ABI's host test (part of `test`)
@@ -38,7 +40,8 @@ Commands:
               `cargo xtask sim --scenario FILE --controller asmc|smc|both --out DIR
               --scalar f64|f32 --no-plots`; `cargo xtask sim --help` lists them
   fuzz        run each cargo-fuzz target of fuzz/ for a bounded time on nightly
-              (`--seconds N`, default 60; `--target NAME` to pick); needs cargo-fuzz
+              (`--seconds N`, default 60; `--target NAME` to pick); needs cargo-fuzz;
+              `--stable` builds and runs them on the pinned toolchain instead
   sweep       Monte Carlo robustness sweep (release build of kestrel-sweep): both
               controllers over disturbance scale, sign and timing, mass/inertia
               mismatch, noise, latency, rotor model and inner rate, into out/sweep
@@ -170,6 +173,7 @@ fn test(extra: &[String]) -> Result<()> {
     let mut c = cargo();
     c.args(["bench", "--workspace", "--no-run"]);
     run(c)?;
+    robustness::fuzz_test_step()?;
     ffi::test_step()?;
     firmware::test_step()?;
     Ok(())

@@ -180,6 +180,7 @@ pub(crate) fn test_step() -> Result<()> {
     }
     let lib = build_static_library()?;
     let elf = build_image(&lib)?;
+    super::no_panic::check(&[("c-image".to_string(), elf.clone())])?;
     let mut c = firmware_cargo();
     c.args(["build", "--release", "--bin", "golden"]);
     crate::run(c)?;

@@ -93,7 +93,7 @@ fn crate_dir() -> PathBuf {
     firmware_dir().join(CRATE_DIR)
 }
 
-fn elf_path(profile: &str) -> PathBuf {
+pub(super) fn elf_path(profile: &str) -> PathBuf {
     crate_dir()
         .join("target")
         .join(TARGET)
