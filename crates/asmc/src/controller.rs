@@ -275,7 +275,10 @@ impl<T: RealField + Copy> AttitudeController<T> {
         let dt_ok = dt.is_finite() && dt > T::zero();
         let a = &s.adaptation;
         if a.enabled && dt_ok {
-            let adapt = [0, 1, 2].map(|i| !(a.freeze_when_limited && (limited[i] || self.held[i])));
+            let mut adapt = [true; 3];
+            for ((adapt, limited), held) in adapt.iter_mut().zip(limited).zip(self.held) {
+                *adapt = !(a.freeze_when_limited && (limited || held));
+            }
             self.estimates = integrate_estimates(
                 a,
                 &self.estimates,

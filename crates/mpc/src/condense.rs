@@ -279,6 +279,11 @@ impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
     /// are the column dot products a matrix product `Γᵀ Γ` would form, so the block is
     /// the same to the last bit whichever way it is built.
     pub(crate) fn axis_hessian_entry(&self, axis: Axis, r: usize, c: usize) -> T {
+        // Every caller stays inside the block; the guard lets the compiler drop the
+        // column views' bounds checks (and their panics).
+        if r >= HORIZON || c >= HORIZON {
+            return T::zero();
+        }
         let w = &self.weights[axis as usize];
         let (pr, vr) = (&self.position_response, &self.velocity_response);
         let position_gram = pr.column(r).dot(&pr.column(c));

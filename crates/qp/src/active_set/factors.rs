@@ -28,11 +28,13 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
     /// Right-hand side `b` of `nᵀ x ≥ b`.
     #[inline]
     pub(super) fn rhs(bounds: &Bounds<T, N, M>, k: usize, upper: bool) -> T {
+        // `k < N + M` for every constraint id; out of range reads as 0 (no panic).
+        let at = |v: &[T], i: usize| v.get(i).copied().unwrap_or_else(T::zero);
         match (k < N, upper) {
-            (true, false) => bounds.lower[k],
-            (true, true) => -bounds.upper[k],
-            (false, false) => bounds.row_lower[k - N],
-            (false, true) => -bounds.row_upper[k - N],
+            (true, false) => at(bounds.lower.as_slice(), k),
+            (true, true) => -at(bounds.upper.as_slice(), k),
+            (false, false) => at(bounds.row_lower.as_slice(), k - N),
+            (false, true) => -at(bounds.row_upper.as_slice(), k - N),
         }
     }
 
@@ -133,9 +135,12 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         z.fill(T::zero());
         let (mut z_lo, mut z_hi) = (N, 0);
         for &c in nonzero.get(..count).unwrap_or(&[]) {
+            let Some(&dc) = self.d.as_slice().get(c) else {
+                continue;
+            };
             let (lo, hi) = self.jspan.get(c).copied().unwrap_or((0, N));
             let column = col(&self.j, c).get(lo..hi).unwrap_or(&[]);
-            axpy(z.get_mut(lo..).unwrap_or(&mut []), self.d[c], column);
+            axpy(z.get_mut(lo..).unwrap_or(&mut []), dc, column);
             (z_lo, z_hi) = (z_lo.min(lo), z_hi.max(hi));
         }
         self.z_span = (z_lo, z_hi);
@@ -207,7 +212,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         upper: bool,
         value: T,
     ) -> bool {
-        let q = self.q;
+        let q = self.active_count();
         if q >= N {
             return false;
         }
@@ -224,7 +229,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             if dc == T::zero() {
                 continue;
             }
-            if let Some(l) = last {
+            if let Some(l) = last.filter(|&l| l < N) {
                 let (cs, sn, rr) = givens(dc, self.d[l]);
                 self.rotate_j(c, l, cs, sn);
                 self.d[c] = rr;
@@ -234,6 +239,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         }
         if let Some(l) = last
             && l != q
+            && l < N
         {
             self.rotate_j(q, l, T::zero(), T::one());
             self.d[q] = self.d[l];
@@ -267,7 +273,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
 
     /// Drops the active slot `pos` and restores the triangle of `R`.
     pub(super) fn drop_slot(&mut self, problem: &Problem<T, N, M>, pos: usize) {
-        let q = self.q;
+        let q = self.active_count();
         if pos >= q {
             return;
         }
@@ -277,8 +283,18 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             self.active[c] = self.active[c + 1];
             self.upper[c] = self.upper[c + 1];
             self.mult[c] = self.mult[c + 1];
-            let src = (c + 1) * N;
-            self.r.as_mut_slice().copy_within(src..src + c + 2, c * N);
+            // The leading `c + 2` entries of column `c + 1` of `R` move to column `c`
+            // (`c + 2 ≤ N`: the two ranges do not overlap).
+            let moved = self
+                .r
+                .as_mut_slice()
+                .get_mut(c * N..(c + 1) * N + c + 2)
+                .and_then(|block| block.split_at_mut_checked(N));
+            if let Some((to, from)) = moved
+                && let (Some(to), Some(from)) = (to.get_mut(..c + 2), from.get(..c + 2))
+            {
+                to.copy_from_slice(from);
+            }
         }
         for c in pos..q - 1 {
             let (cs, sn, rr) = givens(self.r[(c, c)], self.r[(c + 1, c)]);
@@ -306,7 +322,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
     /// The optimum with the active constraints as equalities, and its multipliers:
     /// `x = J₁ R⁻ᵀ b − J₂ J₂ᵀ f`, `u = R⁻¹ (R⁻ᵀ b + J₁ᵀ f)`.
     pub(super) fn primal_from_factor(&mut self, f: &SVector<T, N>, bounds: &Bounds<T, N, M>) {
-        let q = self.q;
+        let q = self.active_count();
         for a in 0..q {
             self.step[a] = Self::rhs(bounds, self.active[a], self.upper[a]);
         }
@@ -338,7 +354,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
 
     /// Solves `R v = rhs` in place in the leading `q` entries (column-oriented).
     pub(super) fn back_solve_r(r: &SMatrix<T, N, N>, v: &mut SVector<T, N>, q: usize) {
-        for c in (0..q).rev() {
+        for c in (0..q.min(N)).rev() {
             // An exact zero stays one (in the MPC: the slots of the other axes).
             if v[c] == T::zero() {
                 continue;

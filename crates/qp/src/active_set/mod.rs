@@ -427,7 +427,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
                     return self.finish(Status::MaxIterations, iterations);
                 }
                 iterations += 1;
-                let q = self.q;
+                let q = self.active_count();
                 let norms = self.d_norms();
                 let mut dependent = self.is_dependent_with(settings, norms);
                 // Dual step r = R⁻¹ d₁.
@@ -568,7 +568,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         loop {
             let mut worst = None;
             let mut worst_val = -settings.dual_tolerance;
-            for a in 0..self.q {
+            for a in 0..self.active_count() {
                 if self.mult[a] < worst_val {
                     worst_val = self.mult[a];
                     worst = Some(a);
@@ -582,7 +582,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
             self.drop_slot(problem, pos);
             self.primal_from_factor(f, bounds);
         }
-        for a in 0..self.q {
+        for a in 0..self.active_count() {
             self.mult[a] = self.mult[a].max(T::zero());
         }
         true
@@ -590,7 +590,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
 
     /// `u ← max(0, u − t r)` on the active slots.
     fn dual_step(&mut self, t: T) {
-        for a in 0..self.q {
+        for a in 0..self.active_count() {
             self.mult[a] = (self.mult[a] - t * self.step[a]).max(T::zero());
         }
     }
@@ -605,6 +605,14 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         }
     }
 
+    /// The number of active constraints, `q`, which never exceeds `N`: the `min` states
+    /// that to the compiler, so that indexing the `N`-sized buffers below `q` needs no
+    /// bounds check (and links no panic).
+    #[inline]
+    pub(super) fn active_count(&self) -> usize {
+        self.q.min(N)
+    }
+
     fn fail(&mut self, iterations: usize) -> (Status, usize) {
         self.valid = false;
         (Status::NumericalError, iterations)
@@ -615,7 +623,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         sol.x = self.x;
         sol.bound_duals.fill(T::zero());
         sol.row_duals.fill(T::zero());
-        for a in 0..self.q {
+        for a in 0..self.active_count() {
             let k = self.active[a];
             let value = if self.upper[a] {
                 self.mult[a]

@@ -91,7 +91,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         let b = Self::rhs(bounds, k, upper);
         let mut combined = T::zero();
         let mut scale = b.abs() + floor * Self::normal_norm(problem, k);
-        for a in 0..self.q {
+        for a in 0..self.active_count() {
             let term = self.step[a] * Self::rhs(bounds, self.active[a], self.upper[a]);
             combined += term;
             scale += term.abs();

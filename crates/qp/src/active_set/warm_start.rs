@@ -39,7 +39,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
         warm: &WorkingSet<N, M>,
     ) -> usize {
         let mut updates = 0usize;
-        for pos in (0..self.q).rev() {
+        for pos in (0..self.active_count()).rev() {
             if updates >= settings.max_iterations {
                 break;
             }
