@@ -275,10 +275,8 @@ impl<T: RealField + Copy> AttitudeController<T> {
         let dt_ok = dt.is_finite() && dt > T::zero();
         let a = &s.adaptation;
         if a.enabled && dt_ok {
-            let mut adapt = [true; 3];
-            for ((adapt, limited), held) in adapt.iter_mut().zip(limited).zip(self.held) {
-                *adapt = !(a.freeze_when_limited && (limited || held));
-            }
+            let ([l0, l1, l2], [h0, h1, h2]) = (limited, self.held);
+            let adapt = [l0 || h0, l1 || h1, l2 || h2].map(|held| !(a.freeze_when_limited && held));
             self.estimates = integrate_estimates(
                 a,
                 &self.estimates,

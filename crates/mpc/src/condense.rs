@@ -214,12 +214,27 @@ impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
         settings: &MpcSettings<T>,
     ) -> Result<[AxisWeights<T>; 3], MpcSettingsError> {
         settings.validate()?;
-        let weights: [AxisWeights<T>; 3] = core::array::from_fn(|axis| AxisWeights {
-            position: settings.position_weight[axis],
-            velocity: settings.velocity_weight[axis],
-            acceleration: settings.acceleration_weight[axis],
-            increment: settings.acceleration_increment_weight[axis],
-        });
+        // Zipped, not indexed by axis: no bounds check.
+        let mut weights = [AxisWeights {
+            position: T::zero(),
+            velocity: T::zero(),
+            acceleration: T::zero(),
+            increment: T::zero(),
+        }; 3];
+        for ((((w, &position), &velocity), &acceleration), &increment) in weights
+            .iter_mut()
+            .zip(&settings.position_weight)
+            .zip(&settings.velocity_weight)
+            .zip(&settings.acceleration_weight)
+            .zip(&settings.acceleration_increment_weight)
+        {
+            *w = AxisWeights {
+                position,
+                velocity,
+                acceleration,
+                increment,
+            };
+        }
         let positive = |w: &AxisWeights<T>| {
             [w.position, w.velocity, w.acceleration, w.increment]
                 .iter()

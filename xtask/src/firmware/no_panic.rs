@@ -246,6 +246,22 @@ fn controller_file(root: &Path, location: &str) -> Option<String> {
         .then(|| location.replacen(&format!("{}/", root.display()), "", 1))
 }
 
+/// A location outside the project without its machine-specific prefix: `library/…` for
+/// the standard library, `CRATE-VERSION/…` for a registry crate.
+fn short_location(location: &str) -> String {
+    if let Some(at) = location.find("/library/")
+        && location.starts_with("/rustc/")
+    {
+        return location[at + 1..].to_string();
+    }
+    if let Some((_, tail)) = location.split_once("/registry/src/")
+        && let Some((_, path)) = tail.split_once('/')
+    {
+        return path.to_string();
+    }
+    location.to_string()
+}
+
 /// Runs the check's analysis on one ELF file.
 pub(super) fn analyse(elf: &Path) -> Result<Report> {
     let root = project_root();
@@ -300,7 +316,7 @@ pub(super) fn analyse(elf: &Path) -> Result<Report> {
             chain: chain
                 .iter()
                 .map(|(f, loc)| {
-                    let loc = controller_file(&root, loc).unwrap_or_else(|| loc.clone());
+                    let loc = controller_file(&root, loc).unwrap_or_else(|| short_location(loc));
                     format!("{f} ({loc})")
                 })
                 .collect(),
@@ -468,5 +484,15 @@ mod tests {
         assert!(controller_file(root, "/repo/firmware/src/bin/golden.rs:3").is_none());
         assert!(controller_file(root, "/repo/crates/sim/src/lib.rs:3").is_none());
         assert!(controller_file(root, "??:?").is_none());
+        assert_eq!(
+            short_location("/rustc/0123abcd/library/core/src/array/mod.rs:935"),
+            "library/core/src/array/mod.rs:935"
+        );
+        assert_eq!(
+            short_location(
+                "/home/u/.cargo/registry/src/index.crates.io-1949/nalgebra-0.35.0/src/base/ops.rs:46"
+            ),
+            "nalgebra-0.35.0/src/base/ops.rs:46"
+        );
     }
 }
