@@ -208,6 +208,7 @@ pub(crate) fn command(args: &[String]) -> Result<()> {
 /// are reported, not enforced.
 pub(crate) fn test_step() -> Result<()> {
     build_golden_gen()?;
+    libm_host_replay()?;
     check(&Options {
         update: false,
         enforce_budgets: true,
@@ -235,6 +236,26 @@ fn build_golden_gen() -> Result<()> {
         "firmware/golden-gen/Cargo.toml",
         "--target-dir",
         "firmware/target/golden-gen",
+    ]);
+    super::run(c)
+}
+
+/// The golden windows replayed on the host with the firmware's math library (`libm`
+/// through nalgebra's `libm-force`): `tests/libm_math.rs` with the `libm-math` feature of
+/// the root crate. A separate cargo invocation: the feature must not reach the workspace
+/// test run, whose host tests use the platform's math.
+fn libm_host_replay() -> Result<()> {
+    let mut c = super::cargo();
+    c.args([
+        "test",
+        "-p",
+        "kestrel",
+        "--features",
+        "libm-math",
+        "--test",
+        "libm_math",
+        "--",
+        "--nocapture",
     ]);
     super::run(c)
 }

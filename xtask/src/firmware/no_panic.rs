@@ -19,7 +19,10 @@
 //!
 //! The check fails on any such site that [`WAIVERS`] does not list, and on a waiver that
 //! no image needs any more. Indirect calls (`blx rN`, trait objects) are not followed:
-//! their number in controller code is printed.
+//! their number in controller code is printed. Functions are identified by their
+//! demangled name, so the instances of one generic function are one node (which can only
+//! add paths). Without the two tools the check is skipped with a message, or fails when
+//! `KESTREL_REQUIRE_QEMU=1` (as in CI).
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
@@ -352,9 +355,15 @@ fn waiver_for(site: &Site) -> Option<usize> {
 /// and fails on an unwaived site or a waiver no image needs.
 pub(super) fn check(images: &[(String, PathBuf)]) -> Result<()> {
     if !tools_available() {
-        return Err(format!(
-            "no-panic check: {OBJDUMP} and {ADDR2LINE} are needed (binutils-arm-none-eabi)"
-        ));
+        let message =
+            format!("no-panic check: {OBJDUMP} and {ADDR2LINE} not found (binutils-arm-none-eabi)");
+        if std::env::var("KESTREL_REQUIRE_QEMU").is_ok_and(|v| v == "1") {
+            return Err(format!(
+                "{message}; it cannot be skipped (KESTREL_REQUIRE_QEMU=1)"
+            ));
+        }
+        eprintln!("{message}: SKIPPED");
+        return Ok(());
     }
     let mut used = vec![false; WAIVERS.len()];
     let mut failures = String::new();
