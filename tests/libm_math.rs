@@ -13,8 +13,9 @@
 //! compares each `GF` with the recorded host run of the same precision.
 //!
 //! - With `libm-math`: the difference is what the math library alone makes. Measured on the
-//!   committed files: f32 at most 7.2e-7 (N, N m; 803 of 10 200 ticks not bit-identical),
-//!   f64 at most 8.9e-16. The bounds below are those figures times two. The digest of the
+//!   committed files: f32 at most 7.15e-7 (N, N m; 803 of 10 200 ticks not bit-identical),
+//!   f64 at most 1.33e-15 (7 891 ticks not bit-identical). The bounds below are those
+//!   figures times two. The digest of the
 //!   f32 outputs (FNV-1a of the bit patterns in replay order, as the firmware computes it)
 //!   is printed: it equals the `golden digest` the firmware image prints, i.e. the f32
 //!   cascade with `libm` on x86-64 gives the Cortex-M4F's outputs bit for bit.
@@ -30,12 +31,12 @@ use kestrel::{
 use nalgebra::{RealField, Vector3};
 
 /// Bound on `max |libm f32 − recorded f32|` per `GF` entry (N, N m): 2 × the measured
-/// 7.2e-7.
+/// 7.15e-7.
 #[cfg(feature = "libm-math")]
-const F32_BOUND: f64 = 1.5e-6;
-/// Bound on `max |libm f64 − recorded f64|`: 2 × the measured 8.9e-16.
+const F32_BOUND: f64 = 1.43e-6;
+/// Bound on `max |libm f64 − recorded f64|`: 2 × the measured 1.33e-15.
 #[cfg(feature = "libm-math")]
-const F64_BOUND: f64 = 1.8e-15;
+const F64_BOUND: f64 = 2.7e-15;
 /// Bound on the ticks whose f32 `GF` is not bit-identical to the recording (measured: 803
 /// of 10 200): the libm path must stay a last-bit effect on a minority of ticks, not
 /// become a different trajectory.

@@ -246,7 +246,11 @@ fn fuzz_stable(targets: &[String], seconds: u64) -> Result<()> {
         if seeds.is_dir() {
             c.arg(&seeds);
         }
+        // `-len_control=0`: inputs up to the full `-max_len` (4096) from the start. By
+        // default libFuzzer lets the input length grow slowly, and a run of seconds from an
+        // empty corpus never gets past a few bytes (a handful of decoded numbers).
         c.arg(format!("-max_total_time={seconds}"))
+            .arg("-len_control=0")
             .arg("-print_final_stats=1")
             .arg(format!("-artifact_prefix={}/", artifacts.display()));
         let outcome = run_libfuzzer(c)?;
