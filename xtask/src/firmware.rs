@@ -19,6 +19,7 @@ use super::{Result, project_root};
 mod c_image;
 mod deadline;
 mod elf;
+mod no_panic;
 mod rtic;
 mod trace;
 
@@ -28,6 +29,7 @@ use trace::trace_calls;
 
 pub(crate) const USAGE: &str = "\
 cargo xtask firmware [--update] [--enforce-budgets]
+cargo xtask firmware --no-panic [--profile NAME]
 cargo xtask firmware --record-golden
 
 Builds the firmware images (firmware/, thumbv7em-none-eabihf), runs them in QEMU
@@ -44,6 +46,7 @@ budget.
   --profile NAME      build and measure with another cargo profile of firmware/Cargo.toml
                       (e.g. `size`); its figures are printed and compared with the
                       budgets, not with the snapshot (which holds `release` figures)
+  --no-panic          only build the images and run the no-panic check (no QEMU)
   --record-golden     only rewrite firmware/golden/{paper,flight}_{asmc,smc}.bin: run the
                       paper scenario and scenarios/flight.toml with each controller in the
                       host simulator and replay their windows through the host f32 and f64
@@ -190,6 +193,7 @@ pub(crate) fn command(args: &[String]) -> Result<()> {
         enforce_budgets: false,
         profile: "release".into(),
     };
+    let mut no_panic_only = false;
     let mut args = args.iter();
     while let Some(arg) = args.next() {
         match arg.as_str() {
@@ -199,6 +203,7 @@ pub(crate) fn command(args: &[String]) -> Result<()> {
                 options.profile = args.next().ok_or("--profile needs a name")?.clone();
             }
             "--record-golden" => return record_golden(),
+            "--no-panic" => no_panic_only = true,
             "--help" | "-h" => {
                 print!("{USAGE}");
                 return Ok(());
@@ -209,12 +214,17 @@ pub(crate) fn command(args: &[String]) -> Result<()> {
     if options.update && options.profile != "release" {
         return Err("the snapshot holds release figures: --update takes no --profile".into());
     }
+    if no_panic_only {
+        return no_panic_check(&options.profile);
+    }
     check(&options)
 }
 
 /// The firmware step of `cargo xtask test`: the snapshot check, never an update; budgets
 /// are reported, not enforced.
 pub(crate) fn test_step() -> Result<()> {
+    build_golden_gen()?;
+    libm_host_replay()?;
     check(&Options {
         update: false,
         enforce_budgets: true,
@@ -230,6 +240,43 @@ const GOLDEN_FILES: [(&str, &str, &str); 4] = [
     ("firmware/golden/flight_asmc.bin", "asmc", "flight"),
     ("firmware/golden/flight_smc.bin", "smc", "flight"),
 ];
+
+/// Builds the golden-vector generator (its own workspace and lock, so the workspace build
+/// does not see it) as `--record-golden` runs it, so a change that breaks it fails the
+/// test step rather than the next recording.
+fn build_golden_gen() -> Result<()> {
+    let mut c = super::cargo();
+    c.args([
+        "build",
+        "--release",
+        "--locked",
+        "--manifest-path",
+        "firmware/golden-gen/Cargo.toml",
+        "--target-dir",
+        "firmware/target/golden-gen",
+    ]);
+    super::run(c)
+}
+
+/// The golden windows replayed on the host with the firmware's math library (`libm`
+/// through nalgebra's `libm-force`): `tests/libm_math.rs` with the `libm-math` feature of
+/// the root crate. A separate cargo invocation: the feature must not reach the workspace
+/// test run, whose host tests use the platform's math.
+fn libm_host_replay() -> Result<()> {
+    let mut c = super::cargo();
+    c.args([
+        "test",
+        "-p",
+        "kestrel",
+        "--features",
+        "libm-math",
+        "--test",
+        "libm_math",
+        "--",
+        "--nocapture",
+    ]);
+    super::run(c)
+}
 
 /// Runs the host-side generator (its own workspace under `firmware/golden-gen`), from the
 /// project root so that `firmware/.cargo/config.toml` (a thumbv7em target) does not apply.
@@ -253,6 +300,25 @@ fn record_golden() -> Result<()> {
     }
     println!("run `cargo xtask firmware` to check the image against the golden files");
     Ok(())
+}
+
+/// The linked Rust images and the RTIC template, by name.
+fn linked_images(profile: &str) -> Vec<(String, PathBuf)> {
+    let mut linked: Vec<(String, PathBuf)> = IMAGES
+        .iter()
+        .map(|image| ((*image).to_string(), elf_path(image, profile)))
+        .collect();
+    linked.push(("rtic-flight".into(), rtic::elf_path(profile)));
+    linked
+}
+
+/// `cargo xtask firmware --no-panic`: builds the images and runs only the no-panic check.
+fn no_panic_check(profile: &str) -> Result<()> {
+    let mut c = firmware_cargo();
+    c.args(["build", "--profile", profile, "--bins"]);
+    super::run(c)?;
+    rtic::build(profile)?;
+    no_panic::check(&linked_images(profile))
 }
 
 fn firmware_dir() -> PathBuf {
@@ -312,6 +378,7 @@ fn check(options: &Options) -> Result<()> {
     // The RTIC flight template (firmware/rtic-flight/), its own crate.
     let rtic_built = rtic::build(profile)?;
     figures.extend(rtic_built.clone());
+    no_panic::check(&linked_images(profile))?;
 
     let ran = if qemu_available() {
         for image in IMAGES {

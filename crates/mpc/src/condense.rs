@@ -214,12 +214,27 @@ impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
         settings: &MpcSettings<T>,
     ) -> Result<[AxisWeights<T>; 3], MpcSettingsError> {
         settings.validate()?;
-        let weights: [AxisWeights<T>; 3] = core::array::from_fn(|axis| AxisWeights {
-            position: settings.position_weight[axis],
-            velocity: settings.velocity_weight[axis],
-            acceleration: settings.acceleration_weight[axis],
-            increment: settings.acceleration_increment_weight[axis],
-        });
+        // Zipped, not indexed by axis: no bounds check.
+        let mut weights = [AxisWeights {
+            position: T::zero(),
+            velocity: T::zero(),
+            acceleration: T::zero(),
+            increment: T::zero(),
+        }; 3];
+        for ((((w, &position), &velocity), &acceleration), &increment) in weights
+            .iter_mut()
+            .zip(&settings.position_weight)
+            .zip(&settings.velocity_weight)
+            .zip(&settings.acceleration_weight)
+            .zip(&settings.acceleration_increment_weight)
+        {
+            *w = AxisWeights {
+                position,
+                velocity,
+                acceleration,
+                increment,
+            };
+        }
         let positive = |w: &AxisWeights<T>| {
             [w.position, w.velocity, w.acceleration, w.increment]
                 .iter()
@@ -279,6 +294,11 @@ impl<T: RealField + Copy, const HORIZON: usize> Condensing<T, HORIZON> {
     /// are the column dot products a matrix product `Γᵀ Γ` would form, so the block is
     /// the same to the last bit whichever way it is built.
     pub(crate) fn axis_hessian_entry(&self, axis: Axis, r: usize, c: usize) -> T {
+        // Every caller stays inside the block; the guard lets the compiler drop the
+        // column views' bounds checks (and their panics).
+        if r >= HORIZON || c >= HORIZON {
+            return T::zero();
+        }
         let w = &self.weights[axis as usize];
         let (pr, vr) = (&self.position_response, &self.velocity_response);
         let position_gram = pr.column(r).dot(&pr.column(c));
