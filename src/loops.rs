@@ -507,20 +507,32 @@ impl<T: RealField + Copy> Predictor<T> {
         } else {
             *rate
         };
-        let j = &self.inertia;
-        // ω × J ω for a diagonal J.
-        let gyroscopic = Vector3::new(
-            (j.z - j.y) * rate.y * rate.z,
-            (j.x - j.z) * rate.z * rate.x,
-            (j.y - j.x) * rate.x * rate.y,
-        );
-        let model = (self.torque - gyroscopic).component_mul(&self.inverse_inertia);
-        let error = rate - estimate;
+        let (j, w) = (&self.inertia, rate);
         let two: T = nalgebra::convert(2.0);
-        let next = estimate + (model + self.disturbance + error * (two * l)) * dt;
+        let (gain_rate, gain_disturbance) = (two * l, l * l * dt);
         let limit = self.observer_limit;
-        let disturbance = (self.disturbance + error * (l * l * dt)).map(|d| d.clamp(-limit, limit));
-        if next.iter().chain(disturbance.iter()).all(|x| x.is_finite()) {
+        // One axis, on scalars: the vector form costs several times as many instructions
+        // on the Cortex-M4F at the firmware's size optimization. `gyro` is the axis'
+        // component of ω × J ω (diagonal J).
+        let axis = |torque: T, gyro: T, inverse_inertia: T, rate: T, estimate: T, d: T| {
+            let model = (torque - gyro) * inverse_inertia;
+            let error = rate - estimate;
+            let next = estimate + (model + d + error * gain_rate) * dt;
+            let d = (d + error * gain_disturbance).clamp(-limit, limit);
+            (next, d)
+        };
+        let (t, inv, e, d) = (
+            &self.torque,
+            &self.inverse_inertia,
+            &estimate,
+            &self.disturbance,
+        );
+        let (nx, dx) = axis(t.x, (j.z - j.y) * w.y * w.z, inv.x, w.x, e.x, d.x);
+        let (ny, dy) = axis(t.y, (j.x - j.z) * w.z * w.x, inv.y, w.y, e.y, d.y);
+        let (nz, dz) = axis(t.z, (j.y - j.x) * w.x * w.y, inv.z, w.z, e.z, d.z);
+        let (next, disturbance) = (Vector3::new(nx, ny, nz), Vector3::new(dx, dy, dz));
+        let finite = next.iter().chain(disturbance.iter()).all(|x| x.is_finite());
+        if finite {
             self.rate_estimate = next;
             self.observing = 1;
             self.disturbance = disturbance;
@@ -537,12 +549,31 @@ impl<T: RealField + Copy> Predictor<T> {
         if l == T::zero() {
             return *measured;
         }
-        let rate = measured.body_rate + self.torque.component_mul(&self.inverse_inertia) * l;
-        let mean = (measured.body_rate + rate) * nalgebra::convert::<f64, T>(0.5);
+        let (w, t, inv) = (&measured.body_rate, &self.torque, &self.inverse_inertia);
+        // Per axis on scalars, as in `observe`.
+        let rate = Vector3::new(
+            w.x + t.x * inv.x * l,
+            w.y + t.y * inv.y * l,
+            w.z + t.z * inv.z * l,
+        );
+        let half = nalgebra::convert::<f64, T>(0.5);
+        let mean = Vector3::new(
+            (w.x + rate.x) * half,
+            (w.y + rate.y) * half,
+            (w.z + rate.z) * half,
+        );
         let Ok(map) = kestrel_core::euler_rate_map_fast(&measured.attitude) else {
             return *measured;
         };
-        let attitude = measured.attitude + map * mean * l;
+        // `map * mean`, column by column as nalgebra's product sums it.
+        let m = |r: usize, c: usize| map.get((r, c)).copied().unwrap_or_else(T::zero);
+        let product = |r: usize| m(r, 0) * mean.x + m(r, 1) * mean.y + m(r, 2) * mean.z;
+        let a = &measured.attitude;
+        let attitude = Vector3::new(
+            a.x + product(0) * l,
+            a.y + product(1) * l,
+            a.z + product(2) * l,
+        );
         let finite = |v: &Vector3<T>| v.iter().all(|x| x.is_finite());
         if !(finite(&rate) && finite(&attitude)) {
             return *measured;
