@@ -57,6 +57,22 @@ pub fn check_attitude<T: RealField + Copy>(attitude: &Vector3<T>) -> Result<(), 
     Ok(())
 }
 
+/// `T(η)` of eq. (3) from the sines and cosines of roll (`sf`, `cf`) and pitch (`st`, `ct`).
+fn rate_map_from<T: RealField + Copy>(sf: T, cf: T, st: T, ct: T) -> Matrix3<T> {
+    let tt = st / ct;
+    Matrix3::new(
+        T::one(),
+        sf * tt,
+        cf * tt,
+        T::zero(),
+        cf,
+        -sf,
+        T::zero(),
+        sf / ct,
+        cf / ct,
+    )
+}
+
 /// Euler-rate map `T(η)` of eq. (3): `η̇ = T(η) ω`.
 ///
 /// # Errors
@@ -67,18 +83,7 @@ pub fn euler_rate_map<T: RealField + Copy>(
     check_attitude(attitude)?;
     let (sf, cf) = attitude.x.sin_cos();
     let (st, ct) = attitude.y.sin_cos();
-    let tt = st / ct;
-    Ok(Matrix3::new(
-        T::one(),
-        sf * tt,
-        cf * tt,
-        T::zero(),
-        cf,
-        -sf,
-        T::zero(),
-        sf / ct,
-        cf / ct,
-    ))
+    Ok(rate_map_from(sf, cf, st, ct))
 }
 
 /// [`euler_rate_map`] with the polynomial sine and cosine of [`crate::trig`] instead of the
@@ -99,18 +104,7 @@ pub fn euler_rate_map_fast<T: RealField + Copy>(
     if ct < lit(EULER_SINGULARITY_COS) {
         return Err(PlantError::EulerSingularity);
     }
-    let tt = st / ct;
-    Ok(Matrix3::new(
-        T::one(),
-        sf * tt,
-        cf * tt,
-        T::zero(),
-        cf,
-        -sf,
-        T::zero(),
-        sf / ct,
-        cf / ct,
-    ))
+    Ok(rate_map_from(sf, cf, st, ct))
 }
 
 /// Z-Y-X Euler attitude `η = [φ θ ψ]ᵀ` of the body-to-inertial rotation given as a unit
