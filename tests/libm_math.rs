@@ -176,8 +176,8 @@ struct Comparison {
     /// FNV-1a of the bit patterns of every f32 `GF`, in replay order (the firmware's).
     f32_digest: u64,
     /// The largest share of the `golden` image's tolerances the f32 outputs use: against
-    /// the recorded f32 (`1e-5 + 1e-5·|host|`) and against the recorded f64
-    /// (`1e-4 + 1e-4·|host|`). Printed only: the tolerances are the image's.
+    /// the recorded f32 (`4e-6 + 5e-7·|host|`) and against the recorded f64
+    /// (`3e-5 + 5e-6·|host|`). Printed only: the tolerances are the image's.
     share_of_image_f32_tolerance: f64,
     share_of_image_f64_tolerance: f64,
     /// `max |f32 − recorded f64|`.
@@ -205,8 +205,8 @@ fn compare_all() -> Comparison {
                     result.f64_worst = result.f64_worst.max(e64);
                     let e32_64 = (f64::from(g32[c]) - tick.host64[c]).abs();
                     result.f32_vs_f64_worst = result.f32_vs_f64_worst.max(e32_64);
-                    let tol32 = 1e-5 + 1e-5 * f64::from(tick.host32[c].abs());
-                    let tol64 = 1e-4 + 1e-4 * tick.host64[c].abs();
+                    let tol32 = 4e-6 + 5e-7 * f64::from(tick.host32[c].abs());
+                    let tol64 = 3e-5 + 5e-6 * tick.host64[c].abs();
                     result.share_of_image_f32_tolerance =
                         result.share_of_image_f32_tolerance.max(e32 / tol32);
                     result.share_of_image_f64_tolerance =
@@ -231,8 +231,8 @@ fn compare_all() -> Comparison {
     );
     println!(
         "f32 outputs against the golden image's tolerances: max |f32 - recorded f32| uses \
-         {:.4} of 1e-5 + 1e-5|host|; max |f32 - recorded f64| = {:.3e} uses {:.4} of \
-         1e-4 + 1e-4|host|",
+         {:.4} of 4e-6 + 5e-7|host|; max |f32 - recorded f64| = {:.3e} uses {:.4} of \
+         3e-5 + 5e-6|host|",
         result.share_of_image_f32_tolerance,
         result.f32_vs_f64_worst,
         result.share_of_image_f64_tolerance

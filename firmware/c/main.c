@@ -284,8 +284,8 @@ static void replay(const uint8_t *data, const uint8_t *end) {
                 memcpy(&hbits, &h32, 4);
                 digest_word(bits);
                 same &= bits == hbits;
-                bad |= !(absf(gf[i] - h32) <= 1e-5f + 1e-5f * absf(h32));
-                bad |= !(absd((double)gf[i] - h64) <= 1e-4 + 1e-4 * absd(h64));
+                bad |= !(absf(gf[i] - h32) <= 4e-6f + 5e-7f * absf(h32));
+                bad |= !(absd((double)gf[i] - h64) <= 3e-5 + 5e-6 * absd(h64));
             }
             not_bit_identical += !same;
             mismatches += bad;

@@ -15,14 +15,16 @@
 //! any fault, fails the image (exit status 1).
 //!
 //! Tolerances, per `GF` channel, `|mcu − host| ≤ atol + rtol·|host|`:
-//! - against the host **f32** run: `atol = 1e-5` (N, N m), `rtol = 1e-5`. The code and the
+//! - against the host **f32** run: `atol = 4e-6` (N, N m), `rtol = 5e-7`. The code and the
 //!   f32 inputs are identical and both FPUs round every operation to nearest, so the only
 //!   source of difference is the transcendental functions (`sinf`, `atan2f`, `asinf`, ... in
 //!   the outer loop): `libm` on the target, the platform math library on the host, which may
 //!   differ in the last bit. Measured differences are printed (`max |mcu − host f32|`).
-//! - against the host **f64** run: `atol = 1e-4`, `rtol = 1e-4`: f32 rounding (unit
-//!   roundoff 6e-8) accumulated through the QP solve and the adaptation. The host's own
-//!   f32-vs-f64 difference on these windows is about 2e-6 (printed by the generator).
+//! - against the host **f64** run: `atol = 3e-5`, `rtol = 5e-6`: f32 rounding (unit
+//!   roundoff 6e-8) accumulated through the QP solve, the estimator and the adaptation.
+//!
+//! Both are about twice the largest differences measured; the image prints the
+//! differences and the largest share of each tolerance used.
 //!
 //! It prints the FNV-1a digest of the bit patterns of every `GF` in replay order
 //! (`golden digest: …`); the C image of `firmware/c` prints the same digest of its outputs
@@ -81,10 +83,14 @@ impl PresetTicks {
     }
 }
 
-const ATOL_F32: f32 = 1.0e-5;
-const RTOL_F32: f32 = 1.0e-5;
-const ATOL_F64: f64 = 1.0e-4;
-const RTOL_F64: f64 = 1.0e-4;
+// Set from the largest differences measured over the four files (1.9e-6 against the host
+// f32 run, 1.3e-5 against the f64 run): the image uses at most about half of each (it
+// prints the share), so a change in rounding anywhere in the cascade shows, not only a
+// change in behaviour.
+const ATOL_F32: f32 = 4.0e-6;
+const RTOL_F32: f32 = 5.0e-7;
+const ATOL_F64: f64 = 3.0e-5;
+const RTOL_F64: f64 = 5.0e-6;
 
 /// Bytes of one tick record: 12 f32 state, 4 f32 host-f32 GF, 4 f64 host-f64 GF.
 const TICK_BYTES: usize = 12 * 4 + 4 * 4 + 4 * 8;
@@ -147,6 +153,8 @@ impl Fnv1a {
 #[derive(Clone, Copy, Default)]
 struct Deviation {
     worst: f64,
+    /// The largest `|mcu − host| / (atol + rtol·|host|)`: above 1 fails the image.
+    share: f64,
     file: usize,
     window: u32,
     tick: u32,
@@ -154,10 +162,18 @@ struct Deviation {
 }
 
 impl Deviation {
-    fn update(&mut self, error: f64, file: usize, window: u32, tick: u32, channel: usize) {
+    fn update(
+        &mut self,
+        error: f64,
+        tolerance: f64,
+        at: (usize, u32, u32, usize),
+    ) {
+        let (file, window, tick, channel) = at;
+        self.share = self.share.max(error / tolerance);
         if error > self.worst {
             *self = Deviation {
                 worst: error,
+                share: self.share,
                 file,
                 window,
                 tick,
@@ -321,10 +337,12 @@ fn main() -> ! {
                 for c in 0..4 {
                     let e32 = (gf[c] - host32[c]).abs();
                     let e64 = (f64::from(gf[c]) - host64[c]).abs();
-                    dev32.update(f64::from(e32), file, window, k, c);
-                    dev64.update(e64, file, window, k, c);
-                    let ok32 = e32 <= ATOL_F32 + RTOL_F32 * host32[c].abs();
-                    let ok64 = e64 <= ATOL_F64 + RTOL_F64 * host64[c].abs();
+                    let tol32 = ATOL_F32 + RTOL_F32 * host32[c].abs();
+                    let tol64 = ATOL_F64 + RTOL_F64 * host64[c].abs();
+                    dev32.update(f64::from(e32), f64::from(tol32), (file, window, k, c));
+                    dev64.update(e64, tol64, (file, window, k, c));
+                    let ok32 = e32 <= tol32;
+                    let ok64 = e64 <= tol64;
                     bad |= !(ok32 && ok64);
                 }
                 if bad {
@@ -368,13 +386,14 @@ fn main() -> ! {
     }
     for (label, d) in [("host f32", dev32), ("host f64", dev64)] {
         cortex_m_semihosting::hprintln!(
-            "max |mcu - {}| = {:e} (GF channel {}, file {}, window {}, tick {})",
+            "max |mcu - {}| = {:e} (GF channel {}, file {}, window {}, tick {}); largest share of the tolerance used {:.3}",
             label,
             d.worst,
             d.channel,
             d.file,
             d.window,
-            d.tick
+            d.tick,
+            d.share
         );
     }
     cortex_m_semihosting::hprintln!("golden digest: {:016x}", digest.0);

@@ -136,8 +136,8 @@ void test_golden(KestrelController *c, const char *path) {
                 double e64 = fabs((double)gf[i] - host64[i]);
                 worst32 = e32 > worst32 ? e32 : worst32;
                 worst64 = e64 > worst64 ? e64 : worst64;
-                bad |= !(e32 <= 1e-5 + 1e-5 * fabs((double)host32[i]));
-                bad |= !(e64 <= 1e-4 + 1e-4 * fabs(host64[i]));
+                bad |= !(e32 <= 4e-6 + 5e-7 * fabs((double)host32[i]));
+                bad |= !(e64 <= 3e-5 + 5e-6 * fabs(host64[i]));
             }
             if (bad && outside++ < 5) {
                 fprintf(stderr, "golden %s window %u tick %u: GF %g %g %g %g, host f32 %g %g %g %g\n",
