@@ -11,6 +11,7 @@ use std::process::{Command, ExitCode};
 mod coverage;
 mod ffi;
 mod firmware;
+mod mutants;
 mod robustness;
 
 type Result<T> = std::result::Result<T, String>;
@@ -30,7 +31,12 @@ Commands:
   ffi-test    only the C ABI's host test (part of `test`)
   coverage    line coverage of kestrel-qp, kestrel-mpc, kestrel-asmc and the cascade by
               the tests of those crates (needs cargo-llvm-cov and llvm-tools-preview;
-              not part of `test`); arguments go to `cargo llvm-cov`
+              not part of `test`); `--branch` adds branch coverage, measured on the
+              nightly toolchain; other arguments go to `cargo llvm-cov`
+  mutants     mutation testing of the same crates with cargo-mutants (not part of
+              `test`): each mutant must be caught by its own crate's tests; prints
+              caught/missed per crate and lists the missed mutants (`--crate NAME`,
+              `--shard K/N` for every N-th mutant, `--jobs N`, `--out DIR`)
   no-std      only build every controller crate for thumbv7em-none-eabihf
   firmware    build the Cortex-M4F images, run them in QEMU, check instruction/stack/
               flash figures against firmware/snapshot.toml (`--update` rewrites it)
@@ -86,6 +92,7 @@ fn try_main() -> Result<()> {
     match cmd.as_deref() {
         Some("test") => test(&rest),
         Some("coverage") => coverage::coverage(&rest),
+        Some("mutants") => mutants::mutants(&rest),
         Some("no-std") => no_std_builds(),
         Some("firmware") => firmware::command(&rest),
         Some("ffi-header") => ffi::header_command(&rest),
