@@ -219,7 +219,7 @@ impl fmt::Display for FlatnessError {
                  mass times min_vertical_acceleration"
             }
             Self::InvalidVerticalFloor => "min_vertical_acceleration must be finite and positive",
-            Self::InvalidSampleTime => "flatness sample time must be finite and positive",
+            Self::InvalidSampleTime => "flatness sample_time must be finite and positive",
             Self::InvalidFilterTimeConstant => {
                 "rate_filter_time_constant must be finite and non-negative"
             }
