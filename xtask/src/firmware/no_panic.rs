@@ -18,8 +18,14 @@
 //!    is itself controller code are not listed (the sites inside that function are).
 //!
 //! The check fails on any such site that [`WAIVERS`] does not list, and on a waiver that
-//! no image needs any more. Indirect calls (`blx rN`, trait objects) are not followed:
-//! their number in controller code is printed. Functions are identified by their
+//! no image needs any more.
+//!
+//! Indirect calls (`blx rN`: trait objects, function pointers) have no target in the
+//! listing, so they are bounded instead of followed: an indirect call whose inline chain
+//! holds controller code must be inside a formatting impl (`<X as core::fmt::Debug>::fmt`,
+//! `Display`, where `core::fmt` calls the formatter's `dyn Write`) or listed in
+//! [`INDIRECT_WAIVERS`]; and no controller function other than a formatting impl may call
+//! into `core::fmt` directly, so the control path never reaches the formatting code. Functions are identified by their
 //! demangled name, so the instances of one generic function are one node (which can only
 //! add paths). Without the two tools the check is skipped with a message, or fails when
 //! `KESTREL_REQUIRE_QEMU=1` (as in CI).
@@ -58,6 +64,22 @@ pub(super) struct Waiver {
 /// The accepted controller panic sites. Each one is printed by every run of the check.
 pub(super) const WAIVERS: &[Waiver] = &[];
 
+/// A controller function whose indirect calls are accepted, with the reason.
+pub(super) struct IndirectWaiver {
+    /// The start of the innermost controller function's demangled name.
+    function: &'static str,
+    why: &'static str,
+}
+
+/// Indirect calls in controller code outside the formatting impls, accepted. Each is
+/// printed by every run of the check.
+pub(super) const INDIRECT_WAIVERS: &[IndirectWaiver] = &[IndirectWaiver {
+    function: "kestrel_mpc::reference::ReferencePreview<T,_>::from_fn",
+    why: "calls the sampling function its caller passes; inlined into the budget image's \
+          set-up, which passes a function pointer (its stress table). The cascade's own \
+          uses pass closures, called directly",
+}];
+
 /// One branch from controller code into a panicking function.
 #[derive(Clone, PartialEq, Eq, PartialOrd, Ord)]
 pub(super) struct Site {
@@ -72,7 +94,26 @@ pub(super) struct Site {
 /// The result of the check on one image.
 pub(super) struct Report {
     pub(super) sites: Vec<Site>,
-    pub(super) indirect_calls: usize,
+    pub(super) indirect_calls: Vec<Indirect>,
+    /// Direct calls into `core::fmt` from controller functions that are not formatting
+    /// impls.
+    pub(super) formatting_calls: Vec<Indirect>,
+}
+
+/// Whether a function is a formatting impl (`<X as core::fmt::Debug>::fmt`, `Display`).
+fn is_formatting(function: &str) -> bool {
+    function.contains(" as core::fmt::") && function.ends_with(">::fmt")
+}
+
+/// An indirect call (`blx rN`, a call through a function pointer or a trait object) whose
+/// inline chain holds controller code.
+#[derive(Clone, PartialEq, Eq, PartialOrd, Ord)]
+pub(super) struct Indirect {
+    /// The innermost controller function of the chain.
+    function: String,
+    /// Its controller source location.
+    location: String,
+    address: u64,
 }
 
 pub(super) fn tools_available() -> bool {
@@ -331,17 +372,46 @@ pub(super) fn analyse(elf: &Path) -> Result<Report> {
     sites.sort();
 
     let indirect_at: Vec<u64> = d.indirect.iter().map(|(a, _)| *a).collect();
-    let indirect_calls = inline_chains(elf, &indirect_at)?
+    // Direct calls into `core::fmt` from controller code that is not itself a formatting
+    // impl: the control path must not format (formatting is where the indirect calls are).
+    let fmt_calls: Vec<&Branch> = d
+        .branches
         .iter()
-        .filter(|chain| {
-            chain
-                .iter()
-                .any(|(_, loc)| controller_file(&root, loc).is_some())
-        })
-        .count();
+        .filter(|b| b.callee.starts_with("core::fmt::") && !is_formatting(&b.caller))
+        .collect();
+    let fmt_at: Vec<u64> = fmt_calls.iter().map(|b| b.site).collect();
+    let mut formatting_calls = Vec::new();
+    for (b, chain) in fmt_calls.iter().zip(inline_chains(elf, &fmt_at)?) {
+        let innermost = chain
+            .iter()
+            .find(|(_, loc)| controller_file(&root, loc).is_some());
+        if let Some((function, loc)) = innermost
+            && !is_formatting(function)
+        {
+            formatting_calls.push(Indirect {
+                function: format!("{function} -> {}", b.callee),
+                location: controller_file(&root, loc).unwrap_or_else(|| short_location(loc)),
+                address: b.site,
+            });
+        }
+    }
+    let mut indirect_calls = Vec::new();
+    for ((address, _), chain) in d.indirect.iter().zip(inline_chains(elf, &indirect_at)?) {
+        let innermost = chain
+            .iter()
+            .find(|(_, loc)| controller_file(&root, loc).is_some());
+        if let Some((function, loc)) = innermost {
+            indirect_calls.push(Indirect {
+                function: function.clone(),
+                location: controller_file(&root, loc).unwrap_or_else(|| short_location(loc)),
+                address: *address,
+            });
+        }
+    }
     Ok(Report {
         sites,
         indirect_calls,
+        formatting_calls,
     })
 }
 
@@ -366,6 +436,7 @@ pub(super) fn check(images: &[(String, PathBuf)]) -> Result<()> {
         return Ok(());
     }
     let mut used = vec![false; WAIVERS.len()];
+    let mut indirect_used = vec![false; INDIRECT_WAIVERS.len()];
     let mut failures = String::new();
     println!("\nno-panic check (paths from controller code to the panic handler):");
     for (name, elf) in images {
@@ -387,12 +458,50 @@ pub(super) fn check(images: &[(String, PathBuf)]) -> Result<()> {
                 );
             }
         }
+        let mut formatting = 0usize;
+        for i in &report.indirect_calls {
+            if is_formatting(&i.function) {
+                formatting += 1;
+            } else if let Some(k) = INDIRECT_WAIVERS
+                .iter()
+                .position(|w| i.function.starts_with(w.function))
+            {
+                indirect_used[k] = true;
+            } else {
+                let _ = writeln!(
+                    failures,
+                    "  [{name}] {:#x}: indirect call in {} ({}), not a formatting impl",
+                    i.address, i.function, i.location
+                );
+            }
+        }
+        for i in &report.formatting_calls {
+            let _ = writeln!(
+                failures,
+                "  [{name}] {:#x}: controller code formats: {} ({})",
+                i.address, i.function, i.location
+            );
+        }
         println!(
             "  {name:<12} {:>3} controller panic sites ({unwaived} not waived), {} indirect \
-             calls in controller code (not followed)",
+             calls in controller code ({formatting} in formatting impls), {} calls into \
+             core::fmt outside them",
             report.sites.len(),
-            report.indirect_calls
+            report.indirect_calls.len(),
+            report.formatting_calls.len()
         );
+    }
+    println!("  indirect-call waivers:");
+    for (w, used) in INDIRECT_WAIVERS.iter().zip(&indirect_used) {
+        let state = if *used { "needed" } else { "UNUSED" };
+        println!("    {state:<7} {}: {}", w.function, w.why);
+        if !used {
+            let _ = writeln!(
+                failures,
+                "  indirect-call waiver no image needs any more (remove it): {}",
+                w.function
+            );
+        }
     }
     if !WAIVERS.is_empty() {
         println!("  waivers:");
@@ -443,6 +552,21 @@ mod tests {
 00000600 <__rustc::rust_begin_unwind>:
      600:\tb.n\t600 <__rustc::rust_begin_unwind>
 ";
+
+    #[test]
+    fn formatting_impls_are_told_from_other_functions() {
+        assert!(is_formatting(
+            "<kestrel_asmc::error::AsmcError as core::fmt::Debug>::fmt"
+        ));
+        assert!(is_formatting(
+            "<kestrel::input::InputFault as core::fmt::Display>::fmt"
+        ));
+        assert!(!is_formatting("kestrel::FlightController<T,_>::step"));
+        assert!(!is_formatting("core::fmt::write"));
+        assert!(!is_formatting(
+            "<kestrel::Faults as core::fmt::Debug>::fmt::helper"
+        ));
+    }
 
     #[test]
     fn branches_and_panicking_functions_are_found() {
