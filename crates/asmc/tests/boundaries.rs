@@ -1,0 +1,120 @@
+//! Values at the edges of the attitude controller's contract: the singularity margin
+//! exactly reached, the diagnostics of a fault tick, and the documented flight safeguards.
+#![allow(clippy::unwrap_used, clippy::panic)]
+
+use core::f64::consts::FRAC_PI_2;
+
+use kestrel_asmc::{
+    Adaptation, AdaptiveEstimates, AsmcError, AsmcSettings, AttitudeController, AttitudeReference,
+    Safeguard,
+};
+use nalgebra::Vector3;
+
+fn inertia() -> Vector3<f64> {
+    Vector3::new(0.01, 0.012, 0.02)
+}
+
+fn level() -> AttitudeReference<f64> {
+    AttitudeReference::new(Vector3::zeros(), Vector3::zeros())
+}
+
+/// "Within the margin" is strict: a pitch exactly `singularity_margin` from π/2 is not
+/// near the singularity, one a hair closer is.
+#[test]
+fn the_singularity_margin_is_strict() {
+    let pitch = 1.0_f64;
+    let settings = AsmcSettings {
+        // The distance the controller computes for this pitch, bit for bit.
+        singularity_margin: (pitch - FRAC_PI_2).abs(),
+        ..AsmcSettings::asmc()
+    };
+    let mut c = AttitudeController::new(settings, inertia()).unwrap();
+    let at = c.step(
+        Vector3::new(0.0, pitch, 0.0),
+        Vector3::zeros(),
+        &level(),
+        1e-3,
+    );
+    assert!(!at.diagnostics.near_singularity);
+    assert_eq!(at.fault, None);
+    let closer = c.step(
+        Vector3::new(0.0, pitch + 1e-9, 0.0),
+        Vector3::zeros(),
+        &level(),
+        1e-3,
+    );
+    assert!(closer.diagnostics.near_singularity);
+    assert_eq!(closer.fault, Some(AsmcError::NearSingularity));
+    // The desired pitch counts the same way.
+    let reference =
+        AttitudeReference::new(Vector3::new(0.0, -(pitch + 1e-9), 0.0), Vector3::zeros());
+    let desired = c.step(Vector3::zeros(), Vector3::zeros(), &reference, 1e-3);
+    assert_eq!(desired.fault, Some(AsmcError::NearSingularity));
+}
+
+/// On a fault tick the reported switching gain is still `K₂ + â₀`, the gain the next good
+/// tick starts from.
+#[test]
+fn a_fault_tick_reports_the_gain_it_holds() {
+    let settings = AsmcSettings::asmc();
+    let mut c = AttitudeController::new(settings, inertia()).unwrap();
+    let attitude = Vector3::new(0.2, -0.15, 0.1);
+    for _ in 0..500 {
+        c.step(attitude, Vector3::new(0.5, 0.3, -0.2), &level(), 1e-3);
+    }
+    let a0 = c.estimates().a0;
+    assert!(a0.min() > 0.0, "the estimates grew: {a0:?}");
+    let out = c.step(
+        Vector3::new(f64::NAN, 0.0, 0.0),
+        Vector3::zeros(),
+        &level(),
+        1e-3,
+    );
+    assert_eq!(out.fault, Some(AsmcError::NonFiniteAttitude));
+    assert_eq!(out.diagnostics.effective_gain, settings.k2 + a0);
+    assert_eq!(c.estimates().a0, a0, "frozen on a fault tick");
+}
+
+/// `Adaptation::flight` is the paper's law with the documented safeguards: leakage
+/// σ = 0.2 /s and the projection bound â₀ ≤ 50, â₁ ≤ 200, â₂ ≤ 20.
+#[test]
+fn the_flight_safeguards_are_the_documented_ones() {
+    let flight = Adaptation::<f64>::flight();
+    let paper = Adaptation::<f64>::paper();
+    assert_eq!(
+        flight.upper_bound,
+        Some(AdaptiveEstimates::uniform(50.0, 200.0, 20.0))
+    );
+    assert_eq!(
+        flight.safeguard,
+        Safeguard::Leakage {
+            sigma: Vector3::repeat(0.2)
+        }
+    );
+    assert_eq!(
+        (flight.rho0, flight.rho1, flight.rho2),
+        (paper.rho0, paper.rho1, paper.rho2)
+    );
+    assert_eq!(flight.initial, paper.initial);
+    assert!(flight.enabled && flight.freeze_when_limited);
+    // The bound holds in flight: a long, large error drives â₀ to 50 and no further.
+    let settings = AsmcSettings {
+        adaptation: flight,
+        ..AsmcSettings::asmc()
+    };
+    let mut c = AttitudeController::new(settings, inertia()).unwrap();
+    for _ in 0..20_000 {
+        c.step(
+            Vector3::new(0.5, 0.5, 0.5),
+            Vector3::new(3.0, 3.0, 3.0),
+            &level(),
+            1e-2,
+        );
+    }
+    let e = c.estimates();
+    assert!(
+        e.a0.max() <= 50.0 && e.a1.max() <= 200.0 && e.a2.max() <= 20.0,
+        "{e:?}"
+    );
+    assert!(e.a0.max() > 49.0, "the bound is reached: {e:?}");
+}
