@@ -1,0 +1,127 @@
+//! Exact values of the outer loop's small formulas, each against an independent
+//! computation: the thrust effectiveness `k̂ = g / (g − d̂_z)`, the flatness defaults of a
+//! vehicle, the thrust-range step of eq. (11) at its limit, and the estimator's
+//! steady-state Kalman gain against the a-priori Riccati recursion.
+#![allow(clippy::unwrap_used, clippy::panic)]
+
+use kestrel_core::Vehicle;
+use kestrel_mpc::{
+    DisturbanceEstimator, EstimatorSettings, FlatnessSettings, saturated_thrust_acceleration,
+    thrust_effectiveness,
+};
+use nalgebra::{Matrix2, Matrix2x3, Matrix3, Matrix3x2, Vector3};
+
+#[test]
+fn thrust_effectiveness_is_g_over_the_lift_clamped() {
+    let g = 9.81;
+    assert_eq!(thrust_effectiveness(g, 0.0), 1.0);
+    assert_eq!(thrust_effectiveness(g, 1.0), g / (g - 1.0));
+    assert_eq!(thrust_effectiveness(g, -2.0), g / (g + 2.0));
+    // A vehicle twice as light as modelled or more: clamped at 1/2.
+    assert_eq!(thrust_effectiveness(g, -g), 0.5);
+    assert_eq!(thrust_effectiveness(g, -3.0 * g), 0.5);
+    assert_eq!(thrust_effectiveness(g, f64::NEG_INFINITY), 0.5);
+    // Lift at or below g/2 (including none at all): as heavy as allowed, 2.
+    assert_eq!(thrust_effectiveness(g, g / 2.0), 2.0);
+    assert_eq!(thrust_effectiveness(g, 5.0), 2.0);
+    assert_eq!(thrust_effectiveness(g, 2.0 * g), 2.0);
+    assert_eq!(thrust_effectiveness(g, f64::INFINITY), 2.0);
+    assert_eq!(thrust_effectiveness(g, f64::NAN), 1.0);
+    assert_eq!(thrust_effectiveness(9.81_f32, 1.0), 9.81_f32 / 8.81);
+}
+
+#[test]
+fn flatness_defaults_scale_with_the_vehicle() {
+    let vehicle = Vehicle::<f64>::qdrone2();
+    let (m, g) = (vehicle.mass, vehicle.gravity);
+    let s = FlatnessSettings::from_vehicle(&vehicle);
+    assert_eq!((s.mass, s.gravity), (m, g));
+    assert_eq!(s.min_thrust, 0.1 * m * g);
+    assert_eq!(s.max_thrust, 2.0 * m * g);
+    assert_eq!(s.min_vertical_acceleration, 0.2 * g);
+    let defaults = FlatnessSettings::<f64>::default();
+    assert_eq!(s.max_tilt, defaults.max_tilt);
+    assert_eq!(s.sample_time, defaults.sample_time);
+    s.validate().unwrap();
+}
+
+/// Step 3 of the saturation: a thrust exactly at the limit is flown as asked and not
+/// reported saturated; beyond it, the vector is scaled back to the limit.
+#[test]
+fn thrust_exactly_at_its_limit_is_not_saturated() {
+    // Values exact in binary: |a_T| = g + a_z = 8 + 8 = 16 = max_thrust / mass.
+    let s = FlatnessSettings {
+        mass: 1.0,
+        gravity: 8.0,
+        min_thrust: 1.0,
+        max_thrust: 16.0,
+        min_vertical_acceleration: 1.0,
+        ..FlatnessSettings::<f64>::default()
+    };
+    let (at, saturation) = saturated_thrust_acceleration(&s, &Vector3::new(0.0, 0.0, 8.0));
+    assert_eq!(at, Vector3::new(0.0, 0.0, 16.0));
+    assert!(!saturation.max_thrust && !saturation.min_thrust);
+    let (beyond, saturation) = saturated_thrust_acceleration(&s, &Vector3::new(0.0, 0.0, 8.5));
+    assert_eq!(beyond, Vector3::new(0.0, 0.0, 16.0));
+    assert!(saturation.max_thrust);
+    // At the lower limit too: |a_T| = 1 = min_thrust / mass.
+    let (low, saturation) = saturated_thrust_acceleration(&s, &Vector3::new(0.0, 0.0, -7.0));
+    assert_eq!(low, Vector3::new(0.0, 0.0, 1.0));
+    assert!(!saturation.min_thrust && !saturation.max_thrust);
+}
+
+/// The steady-state gain by the a-priori form of the Riccati recursion,
+/// `P⁻ ← A (P⁻ − P⁻Cᵀ(CP⁻Cᵀ + R)⁻¹CP⁻) Aᵀ + Q`, `K = P⁻Cᵀ(CP⁻Cᵀ + R)⁻¹`, iterated until it
+/// stops changing: the same fixed point as the estimator's a-posteriori recursion, by a
+/// different sequence of operations.
+fn a_priori_gain(s: &EstimatorSettings<f64>, dt: f64) -> Matrix3x2<f64> {
+    let a = Matrix3::new(1.0, dt, 0.5 * dt * dt, 0.0, 1.0, dt, 0.0, 0.0, 1.0);
+    let sa2 = s.acceleration_std.powi(2);
+    let mut q = Matrix3::zeros();
+    let g = [0.5 * dt * dt, dt];
+    for i in 0..2 {
+        for j in 0..2 {
+            q[(i, j)] = g[i] * g[j] * sa2;
+        }
+    }
+    q[(2, 2)] = s.disturbance_rate_std.powi(2) * dt;
+    let r = Matrix2::new(s.position_std.powi(2), 0.0, 0.0, s.velocity_std.powi(2));
+    let c = Matrix2x3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0);
+    let mut p = q + Matrix3::identity();
+    let mut gain = Matrix3x2::zeros();
+    for _ in 0..200_000 {
+        let s_inv = (c * p * c.transpose() + r).try_inverse().unwrap();
+        let k = p * c.transpose() * s_inv;
+        let next = a * (p - k * c * p) * a.transpose() + q;
+        let change = (next - p).amax() / p.amax();
+        p = (next + next.transpose()) * 0.5;
+        gain = k;
+        if change < 1e-15 {
+            break;
+        }
+    }
+    gain
+}
+
+#[test]
+fn the_estimator_gain_is_the_steady_state_kalman_gain() {
+    let defaults = EstimatorSettings::<f64> {
+        enabled: true,
+        ..EstimatorSettings::default()
+    };
+    let flight = EstimatorSettings {
+        disturbance_rate_std: 0.1,
+        ..defaults
+    };
+    for (settings, dt) in [(defaults, 0.02), (flight, 0.02), (defaults, 0.01)] {
+        let estimator = DisturbanceEstimator::new(&settings, dt).unwrap();
+        let got = estimator.gain();
+        let expected = a_priori_gain(&settings, dt);
+        for (g, e) in got.iter().zip(expected.iter()) {
+            assert!(
+                (g - e).abs() <= 1e-9 * e.abs().max(1e-6),
+                "gain {got} against the Riccati fixed point {expected}"
+            );
+        }
+    }
+}
