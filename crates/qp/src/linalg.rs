@@ -254,3 +254,58 @@ pub(crate) fn backward_solve_lower_t<T: RealField + Copy, const N: usize>(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::givens;
+
+    /// `(c, s, r)` rotates `(a, b)` onto `(r, 0)`: `c² + s² = 1`, `c a + s b = r`,
+    /// `−s a + c b = 0`, checked in units of `|r|` (the scale may be near overflow).
+    fn assert_rotates<T: nalgebra::RealField + Copy + core::fmt::Debug>(a: T, b: T, tol: f64) {
+        let (c, s, r) = givens(a, b);
+        let tol: T = nalgebra::convert(tol);
+        let one = T::one();
+        assert!(r.is_finite() && r != T::zero(), "{a:?}, {b:?}: r = {r:?}");
+        assert!((c * c + s * s - one).abs() <= tol, "{c:?}, {s:?}");
+        assert!(
+            (c * (a / r) + s * (b / r) - one).abs() <= tol,
+            "{a:?}, {b:?}"
+        );
+        assert!((c * (b / r) - s * (a / r)).abs() <= tol, "{a:?}, {b:?}");
+    }
+
+    #[test]
+    fn rotations_are_exact_at_every_scale() {
+        for &(a, b) in &[
+            (3.0_f64, 4.0),
+            (-3.0, 4.0),
+            // a² + b² overflows: the ratio path, |a| ≥ |b| and |a| < |b|.
+            (1e200, 3e199),
+            (-3e199, 1e200),
+            (1e300, -1e300),
+            // a² + b² underflows below the normal numbers.
+            (1e-200, 2e-201),
+            (-2e-201, 1e-200),
+            (f64::MIN_POSITIVE, f64::MIN_POSITIVE),
+        ] {
+            assert_rotates(a, b, 4.0 * f64::EPSILON);
+        }
+        for &(a, b) in &[(1e30_f32, 2e30), (-2e-30, 1e-30), (3.0, -4.0)] {
+            assert_rotates(a, b, 4.0 * f64::from(f32::EPSILON));
+        }
+    }
+
+    #[test]
+    fn the_ratio_path_gives_the_sign_of_the_larger_entry() {
+        // r = a u carries the sign of a when |a| ≥ |b|, r = b u that of b otherwise.
+        let (_, _, r) = givens(-1e200_f64, 1e199);
+        assert!(r < 0.0 && (r / -1e200 - (1.0_f64 + 0.01).sqrt()).abs() < 1e-15);
+        let (_, _, r) = givens(1e199_f64, -1e200);
+        assert!(r < 0.0 && (r / -1e200 - (1.0_f64 + 0.01).sqrt()).abs() < 1e-15);
+        // The direct path is exact on a Pythagorean triple.
+        assert_eq!(givens(3.0_f64, 4.0), (0.6, 0.8, 5.0));
+        // The exact cases keep zeros.
+        assert_eq!(givens(2.0_f64, 0.0), (1.0, 0.0, 2.0));
+        assert_eq!(givens(0.0_f64, -2.0), (0.0, 1.0, -2.0));
+    }
+}
