@@ -118,3 +118,139 @@ fn the_flight_safeguards_are_the_documented_ones() {
     );
     assert!(e.a0.max() > 49.0, "the bound is reached: {e:?}");
 }
+
+/// Each adaptation and limit setting broken alone is rejected, naming its field.
+#[test]
+fn each_adaptation_setting_broken_alone_is_named() {
+    use kestrel_asmc::Setting;
+    let base = AsmcSettings::<f64> {
+        adaptation: Adaptation::flight(),
+        ..AsmcSettings::asmc()
+    };
+    let with_adaptation = |f: &dyn Fn(&mut Adaptation<f64>)| {
+        let mut s = base;
+        f(&mut s.adaptation);
+        s
+    };
+    let bound = AdaptiveEstimates::uniform(50.0, 200.0, 20.0);
+    let cases: Vec<(AsmcSettings<f64>, Setting)> = vec![
+        (
+            with_adaptation(&|a| {
+                a.upper_bound = Some(AdaptiveEstimates {
+                    a1: Vector3::new(1.0, 0.0, 1.0),
+                    ..bound
+                })
+            }),
+            Setting::UpperBound,
+        ),
+        (
+            with_adaptation(&|a| {
+                a.upper_bound = Some(AdaptiveEstimates {
+                    a2: Vector3::new(1.0, 1.0, f64::NAN),
+                    ..bound
+                })
+            }),
+            Setting::UpperBound,
+        ),
+        (
+            with_adaptation(&|a| {
+                a.initial = AdaptiveEstimates {
+                    a1: Vector3::new(0.0, 201.0, 0.0),
+                    ..AdaptiveEstimates::zeros()
+                }
+            }),
+            Setting::InitialEstimates,
+        ),
+        (
+            with_adaptation(&|a| {
+                a.initial = AdaptiveEstimates {
+                    a2: Vector3::new(0.0, 0.0, 21.0),
+                    ..AdaptiveEstimates::zeros()
+                }
+            }),
+            Setting::InitialEstimates,
+        ),
+        (
+            with_adaptation(&|a| {
+                a.initial = AdaptiveEstimates {
+                    a2: Vector3::new(0.0, -1.0, 0.0),
+                    ..AdaptiveEstimates::zeros()
+                }
+            }),
+            Setting::InitialEstimates,
+        ),
+        (
+            with_adaptation(&|a| {
+                a.safeguard = Safeguard::DeadZoneLeakage {
+                    width: Vector3::repeat(0.01),
+                    sigma: Vector3::new(0.2, 0.0, 0.2),
+                }
+            }),
+            Setting::Leakage,
+        ),
+        (
+            with_adaptation(&|a| {
+                a.safeguard = Safeguard::DeadZoneLeakage {
+                    width: Vector3::repeat(10.0),
+                    sigma: Vector3::repeat(0.2),
+                }
+            }),
+            Setting::DeadZone,
+        ),
+        (
+            with_adaptation(&|a| {
+                a.safeguard = Safeguard::DeadZone {
+                    width: Vector3::new(0.01, 0.0, 0.01),
+                }
+            }),
+            Setting::DeadZone,
+        ),
+        (
+            AsmcSettings {
+                torque_limit: Some(Vector3::new(1.0, 1.0, 0.0)),
+                ..base
+            },
+            Setting::TorqueLimit,
+        ),
+        (
+            AsmcSettings {
+                singularity_margin: FRAC_PI_2,
+                ..base
+            },
+            Setting::SingularityMargin,
+        ),
+        (
+            AsmcSettings {
+                singularity_margin: -0.1,
+                ..base
+            },
+            Setting::SingularityMargin,
+        ),
+    ];
+    for (settings, setting) in cases {
+        assert_eq!(
+            settings.validate(),
+            Err(AsmcError::InvalidSetting(setting)),
+            "{settings:?}"
+        );
+        assert_eq!(
+            AttitudeController::new(settings, inertia()).err(),
+            Some(AsmcError::InvalidSetting(setting))
+        );
+    }
+    // The limits themselves are accepted: a dead zone as wide as the boundary layer, a
+    // zero singularity margin, initial estimates at the bound.
+    let edge = AsmcSettings {
+        singularity_margin: 0.0,
+        adaptation: Adaptation {
+            initial: bound,
+            safeguard: Safeguard::DeadZoneLeakage {
+                width: base.boundary_layer,
+                sigma: Vector3::repeat(0.2),
+            },
+            ..Adaptation::flight()
+        },
+        ..base
+    };
+    assert_eq!(edge.validate(), Ok(()));
+}
