@@ -35,11 +35,7 @@ fn torque_observer_conditions() {
         (good.bandwidth, 0.0),
         (good.bandwidth, -1.0),
     ] {
-        let observer = TorqueObserver {
-            bandwidth,
-            limit,
-            ..good
-        };
+        let observer = TorqueObserver { bandwidth, limit };
         assert_eq!(
             observer.validate(period),
             Err(CascadeError::InvalidTorqueObserver),
@@ -50,7 +46,10 @@ fn torque_observer_conditions() {
         rejected_at_construction(s, CascadeError::InvalidTorqueObserver);
     }
     for bandwidth in [0.0, nyquist] {
-        let observer = TorqueObserver { bandwidth, ..good };
+        let observer = TorqueObserver {
+            bandwidth,
+            limit: good.limit,
+        };
         assert_eq!(observer.validate(period), Ok(()), "{observer:?}");
     }
 }
