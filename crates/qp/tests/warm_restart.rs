@@ -126,3 +126,51 @@ fn a_right_warm_set_keeps_its_cost() {
         }
     }
 }
+
+/// A warm set one drop and one add away from the held factors is edited in place, and the
+/// certificate counts both updates: `min ½‖x‖² + fᵀx` on the box `[−1, 1]⁵` (with one
+/// general row that never binds), whose active set is `{i : |f_i| > 1}` at its lower side.
+#[test]
+fn an_edited_warm_set_counts_its_drops_and_adds() {
+    use kestrel_qp::{Activity, Bounds};
+    use nalgebra::SMatrix;
+    let h = SMatrix::<f64, 5, 5>::identity();
+    let a = SMatrix::<f64, 1, 5>::from_row_slice(&[1.0, 1.0, 1.0, 1.0, 1.0]);
+    let bounds = Bounds::new(
+        SVector::repeat(-1.0),
+        SVector::repeat(1.0),
+        SVector::repeat(-100.0),
+        SVector::repeat(100.0),
+    );
+    let mut solver =
+        Box::new(ActiveSetSolver::new(&h, &a, settings(Selection::LargestViolation)).unwrap());
+    let first = SVector::<f64, 5>::from([2.0, 2.0, 2.0, 0.0, 0.0]);
+    let held = solver
+        .solve(&first, &bounds, None)
+        .unwrap()
+        .certificate
+        .working_set;
+    let lower = |on: [bool; 5]| {
+        on.map(|a| {
+            if a {
+                Activity::Lower
+            } else {
+                Activity::Inactive
+            }
+        })
+    };
+    assert_eq!(held.bounds, lower([true, true, true, false, false]));
+
+    // The next problem's set: drop bound 2, add bound 3 (edit cost 2 < 3 constraints).
+    let second = SVector::<f64, 5>::from([2.0, 2.0, 0.0, 2.0, 0.0]);
+    let mut warm = WorkingSet::<5, 1>::default();
+    warm.bounds = lower([true, true, false, true, false]);
+    let sol = *solver.solve(&second, &bounds, Some(&warm)).unwrap();
+    assert!(sol.is_optimal());
+    assert_eq!(sol.x, SVector::<f64, 5>::from([-1.0, -1.0, 0.0, -1.0, 0.0]));
+    assert_eq!(sol.certificate.working_set, warm);
+    assert_eq!(
+        sol.certificate.iterations, 2,
+        "one drop and one add, no further iteration"
+    );
+}
