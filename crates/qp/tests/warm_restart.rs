@@ -163,8 +163,10 @@ fn an_edited_warm_set_counts_its_drops_and_adds() {
 
     // The next problem's set: drop bound 2, add bound 3 (edit cost 2 < 3 constraints).
     let second = SVector::<f64, 5>::from([2.0, 2.0, 0.0, 2.0, 0.0]);
-    let mut warm = WorkingSet::<5, 1>::default();
-    warm.bounds = lower([true, true, false, true, false]);
+    let warm = WorkingSet::<5, 1> {
+        bounds: lower([true, true, false, true, false]),
+        ..WorkingSet::default()
+    };
     let sol = *solver.solve(&second, &bounds, Some(&warm)).unwrap();
     assert!(sol.is_optimal());
     assert_eq!(sol.x, SVector::<f64, 5>::from([-1.0, -1.0, 0.0, -1.0, 0.0]));
