@@ -175,4 +175,15 @@ fn an_edited_warm_set_counts_its_drops_and_adds() {
         sol.certificate.iterations, 2,
         "one drop and one add, no further iteration"
     );
+
+    // Then a set one add away (no drop): one update.
+    let third = SVector::<f64, 5>::from([2.0, 2.0, 0.0, 2.0, 2.0]);
+    let grown = WorkingSet::<5, 1> {
+        bounds: lower([true, true, false, true, true]),
+        ..WorkingSet::default()
+    };
+    let sol = *solver.solve(&third, &bounds, Some(&grown)).unwrap();
+    assert!(sol.is_optimal());
+    assert_eq!(sol.certificate.working_set, grown);
+    assert_eq!(sol.certificate.iterations, 1, "one add, no drop");
 }
