@@ -126,3 +126,21 @@ fn rotor_limit_conditions() {
         assert_eq!(rotors.validate(hover), Ok(()), "{rotors:?}");
     }
 }
+
+/// A thrust range that does not hold hover contradicts the MPC's box (which holds zero
+/// acceleration): rejected as inconsistent, from either end.
+#[test]
+fn a_thrust_range_without_hover_is_inconsistent() {
+    let s = flight();
+    let hover = s.vehicle.mass * s.vehicle.gravity;
+    for (min_thrust, max_thrust) in [(1.05 * hover, 2.0 * hover), (0.1 * hover, 0.95 * hover)] {
+        let mut bad = flight();
+        bad.flatness.min_thrust = min_thrust;
+        bad.flatness.max_thrust = max_thrust;
+        rejected_at_construction(bad, CascadeError::InconsistentLimits);
+    }
+    // Hover exactly at an end of the range is consistent.
+    let mut edge = flight();
+    edge.flatness.max_thrust = hover;
+    with_large_stack(move || assert!(PaperFlightController::new(&edge).is_ok()));
+}
