@@ -125,3 +125,132 @@ fn the_estimator_gain_is_the_steady_state_kalman_gain() {
         }
     }
 }
+
+/// Each flatness condition broken alone is rejected with its error.
+#[test]
+fn each_flatness_condition_broken_alone() {
+    use kestrel_mpc::FlatnessError as E;
+    let good = FlatnessSettings::<f64>::from_vehicle(&Vehicle::qdrone2());
+    good.validate().unwrap();
+    let m = |f: &dyn Fn(&mut FlatnessSettings<f64>)| {
+        let mut s = good;
+        f(&mut s);
+        s
+    };
+    let cases: [(FlatnessSettings<f64>, E); 17] = [
+        (m(&|s| s.mass = f64::NAN), E::InvalidMass),
+        (m(&|s| s.mass = 0.0), E::InvalidMass),
+        (m(&|s| s.gravity = f64::INFINITY), E::InvalidGravity),
+        (m(&|s| s.gravity = -9.81), E::InvalidGravity),
+        (m(&|s| s.max_tilt = 0.0), E::InvalidTiltLimit),
+        (
+            m(&|s| s.max_tilt = core::f64::consts::FRAC_PI_2),
+            E::InvalidTiltLimit,
+        ),
+        (
+            m(&|s| s.min_vertical_acceleration = 0.0),
+            E::InvalidVerticalFloor,
+        ),
+        (m(&|s| s.min_thrust = f64::NAN), E::InvalidThrustLimits),
+        (m(&|s| s.max_thrust = f64::INFINITY), E::InvalidThrustLimits),
+        (m(&|s| s.min_thrust = -0.1), E::InvalidThrustLimits),
+        (m(&|s| s.min_thrust = s.max_thrust), E::InvalidThrustLimits),
+        (
+            m(&|s| {
+                s.min_thrust = 0.0;
+                s.max_thrust = s.mass * s.min_vertical_acceleration;
+            }),
+            E::InvalidThrustLimits,
+        ),
+        (m(&|s| s.sample_time = 0.0), E::InvalidSampleTime),
+        (m(&|s| s.sample_time = f64::NAN), E::InvalidSampleTime),
+        (
+            m(&|s| s.rate_filter_time_constant = -0.01),
+            E::InvalidFilterTimeConstant,
+        ),
+        (
+            m(&|s| s.rate_filter_time_constant = f64::INFINITY),
+            E::InvalidFilterTimeConstant,
+        ),
+        (
+            m(&|s| s.rate_filter_time_constant = f64::NAN),
+            E::InvalidFilterTimeConstant,
+        ),
+    ];
+    for (settings, error) in cases {
+        assert_eq!(settings.validate(), Err(error), "{settings:?}");
+    }
+    // A zero filter time constant (no filter) and the tilt just below π/2 are accepted.
+    assert_eq!(m(&|s| s.rate_filter_time_constant = 0.0).validate(), Ok(()));
+    assert_eq!(m(&|s| s.max_tilt = 1.5).validate(), Ok(()));
+}
+
+/// Each MPC settings condition broken alone is rejected with its error.
+#[test]
+fn each_mpc_condition_broken_alone() {
+    use kestrel_mpc::{MpcSettings, MpcSettingsError as E, Weight};
+    let good = MpcSettings::<f64>::default();
+    good.validate().unwrap();
+    let m = |f: &dyn Fn(&mut MpcSettings<f64>)| {
+        let mut s = good;
+        f(&mut s);
+        s
+    };
+    let cases = [
+        (m(&|s| s.sample_time = 0.0), E::InvalidSampleTime),
+        (m(&|s| s.sample_time = f64::INFINITY), E::InvalidSampleTime),
+        (
+            m(&|s| s.position_weight[1] = -1.0),
+            E::InvalidWeight(Weight::Position),
+        ),
+        (
+            m(&|s| s.velocity_weight[2] = f64::NAN),
+            E::InvalidWeight(Weight::Velocity),
+        ),
+        (
+            m(&|s| s.acceleration_weight[0] = f64::INFINITY),
+            E::InvalidWeight(Weight::Acceleration),
+        ),
+        (
+            m(&|s| s.acceleration_increment_weight[0] = -1e-9),
+            E::InvalidWeight(Weight::AccelerationIncrement),
+        ),
+        (
+            m(&|s| s.acceleration_min[1] = f64::NAN),
+            E::InvalidAccelerationLimits,
+        ),
+        (
+            m(&|s| s.acceleration_max[2] = f64::INFINITY),
+            E::InvalidAccelerationLimits,
+        ),
+        (
+            m(&|s| {
+                s.acceleration_min[0] = 1.0;
+                s.acceleration_max[0] = 0.5;
+            }),
+            E::InvalidAccelerationLimits,
+        ),
+        (m(&|s| s.jerk_max[1] = 0.0), E::InvalidRateLimit),
+        (m(&|s| s.jerk_max[2] = f64::NAN), E::InvalidRateLimit),
+        (
+            m(&|s| s.iteration_budget = Some(0)),
+            E::InvalidIterationBudget,
+        ),
+    ];
+    for (settings, error) in cases {
+        assert_eq!(settings.validate(), Err(error), "{settings:?}");
+    }
+    // Zero weights and a one-iteration budget are valid settings (positive definiteness
+    // is checked at construction); so is a box of one point.
+    assert_eq!(m(&|s| s.velocity_weight = [0.0; 3]).validate(), Ok(()));
+    assert_eq!(m(&|s| s.iteration_budget = Some(1)).validate(), Ok(()));
+    let point = m(&|s| {
+        s.acceleration_min = [0.0; 3];
+        s.acceleration_max = [0.0; 3];
+    });
+    assert_eq!(point.validate(), Ok(()));
+    assert_eq!(
+        good.increment_limit(),
+        Vector3::from(good.jerk_max) * good.sample_time
+    );
+}
