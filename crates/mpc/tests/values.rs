@@ -254,3 +254,104 @@ fn each_mpc_condition_broken_alone() {
         Vector3::from(good.jerk_max) * good.sample_time
     );
 }
+
+/// The estimator's edges: it starts from its first finite measurement, predicts through
+/// a non-finite one, treats a non-finite applied acceleration as none, holds `d̂` within
+/// its limit, and rejects each bad setting by name.
+#[test]
+fn estimator_edges() {
+    use kestrel_mpc::{EstimatorError, EstimatorField};
+    let settings = EstimatorSettings::<f64> {
+        enabled: true,
+        disturbance_limit: 0.5,
+        ..EstimatorSettings::default()
+    };
+    let dt = 0.02;
+    let mut e = DisturbanceEstimator::new(&settings, dt).unwrap();
+    let nan = Vector3::repeat(f64::NAN);
+    let zero = Vector3::zeros();
+    // Not started by a non-finite measurement.
+    assert!(!e.update(&nan, &zero, &zero));
+    assert_eq!(e.filtered().position, zero);
+    let start = Vector3::new(1.0, 2.0, 3.0);
+    assert!(e.update(&start, &Vector3::new(0.5, 0.0, 0.0), &zero));
+    assert_eq!(e.filtered().position, start);
+    assert_eq!(e.disturbance(), zero);
+    // A measurement lost: prediction only (x advances by v dt).
+    assert!(!e.update(&nan, &nan, &zero));
+    assert!((e.filtered().position.x - (1.0 + 0.5 * dt)).abs() < 1e-15);
+    // A non-finite applied acceleration predicts as zero: the same as zero applied.
+    let mut a = e.clone();
+    let mut b = e.clone();
+    a.update(&start, &zero, &nan);
+    b.update(&start, &zero, &zero);
+    assert_eq!(a.filtered(), b.filtered());
+    assert_eq!(a.disturbance(), b.disturbance());
+    // A large steady force: d̂ saturates at the limit and stays finite.
+    let mut p = start;
+    let mut v = zero;
+    for _ in 0..2000 {
+        v.z -= 5.0 * dt;
+        p += v * dt;
+        e.update(&p, &v, &zero);
+    }
+    assert_eq!(e.disturbance().z, -0.5);
+    // The latency prediction uses applied + d̂.
+    let ahead = e.predicted(&Vector3::new(1.0, 0.0, 0.0), 0.01);
+    let now = e.filtered();
+    let expect_vx = now.velocity.x + (1.0 + e.disturbance().x) * 0.01;
+    assert!((ahead.velocity.x - expect_vx).abs() < 1e-12);
+    e.reset();
+    assert_eq!((e.disturbance(), e.filtered().position), (zero, zero));
+
+    for (field, broken) in [
+        (
+            EstimatorField::PositionStd,
+            EstimatorSettings {
+                position_std: 0.0,
+                ..settings
+            },
+        ),
+        (
+            EstimatorField::VelocityStd,
+            EstimatorSettings {
+                velocity_std: f64::NAN,
+                ..settings
+            },
+        ),
+        (
+            EstimatorField::AccelerationStd,
+            EstimatorSettings {
+                acceleration_std: -1.0,
+                ..settings
+            },
+        ),
+        (
+            EstimatorField::DisturbanceRateStd,
+            EstimatorSettings {
+                disturbance_rate_std: f64::INFINITY,
+                ..settings
+            },
+        ),
+        (
+            EstimatorField::DisturbanceLimit,
+            EstimatorSettings {
+                disturbance_limit: 0.0,
+                ..settings
+            },
+        ),
+    ] {
+        assert_eq!(
+            DisturbanceEstimator::new(&broken, dt).err(),
+            Some(EstimatorError::InvalidSetting(field))
+        );
+    }
+    assert_eq!(
+        DisturbanceEstimator::new(&settings, 0.0).err(),
+        Some(EstimatorError::InvalidSampleTime)
+    );
+    assert_eq!(
+        DisturbanceEstimator::new(&settings, f64::NAN).err(),
+        Some(EstimatorError::InvalidSampleTime)
+    );
+}
