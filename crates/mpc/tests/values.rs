@@ -281,8 +281,8 @@ fn estimator_edges() {
     assert!(!e.update(&nan, &nan, &zero));
     assert!((e.filtered().position.x - (1.0 + 0.5 * dt)).abs() < 1e-15);
     // A non-finite applied acceleration predicts as zero: the same as zero applied.
-    let mut a = e.clone();
-    let mut b = e.clone();
+    let mut a = e;
+    let mut b = e;
     a.update(&start, &zero, &nan);
     b.update(&start, &zero, &zero);
     assert_eq!(a.filtered(), b.filtered());
