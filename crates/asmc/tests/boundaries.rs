@@ -254,3 +254,66 @@ fn each_adaptation_setting_broken_alone_is_named() {
     };
     assert_eq!(edge.validate(), Ok(()));
 }
+
+/// Inside the dead zone the plain dead zone holds the estimates and the dead zone with
+/// leakage only forgets; outside both adapt. An update that would overflow is not
+/// committed.
+#[test]
+fn dead_zone_holds_or_forgets_inside_and_adapts_outside() {
+    let initial = AdaptiveEstimates::uniform(1.0, 1.0, 1.0);
+    // As wide as it may be: the boundary layer.
+    let width = AsmcSettings::<f64>::asmc().boundary_layer;
+    let zone = width.min();
+    let run = |safeguard: Safeguard<f64>, error: f64| {
+        let settings = AsmcSettings {
+            adaptation: Adaptation {
+                initial,
+                safeguard,
+                ..Adaptation::paper()
+            },
+            ..AsmcSettings::asmc()
+        };
+        let mut c = AttitudeController::new(settings, inertia()).unwrap();
+        let mut surface = 0.0_f64;
+        for _ in 0..100 {
+            let out = c.step(Vector3::repeat(error), Vector3::zeros(), &level(), 1e-3);
+            surface = surface.max(out.diagnostics.sliding_surface.amax());
+        }
+        (c.estimates(), surface)
+    };
+    let small = 1e-3;
+    let dead_zone = Safeguard::DeadZone { width };
+    let forgetting = Safeguard::DeadZoneLeakage {
+        width,
+        sigma: Vector3::repeat(0.05),
+    };
+    let (held, surface) = run(dead_zone, small);
+    assert!(surface < zone, "inside the zone: |s| = {surface}");
+    assert_eq!(held, initial);
+    let (forgot, _) = run(forgetting, small);
+    assert!(
+        forgot.a0.max() < 1.0 && forgot.a0.min() > 0.85,
+        "{forgot:?}"
+    );
+    assert!(forgot.a1.max() < 1.0 && forgot.a2.max() < 1.0);
+    let large = 0.5;
+    for safeguard in [dead_zone, forgetting] {
+        let (grown, surface) = run(safeguard, large);
+        assert!(surface > width.max(), "outside the zone: |s| = {surface}");
+        assert!(grown.a0.min() > 1.0, "{safeguard:?}: {grown:?}");
+    }
+
+    // ρ₀ so large that â₀ + dt ρ₀ |s| overflows: the estimate is kept.
+    let settings = AsmcSettings {
+        adaptation: Adaptation {
+            rho0: Vector3::repeat(1e308),
+            ..Adaptation::paper()
+        },
+        ..AsmcSettings::asmc()
+    };
+    let mut c = AttitudeController::new(settings, inertia()).unwrap();
+    let out = c.step(Vector3::repeat(0.5), Vector3::repeat(2.0), &level(), 1.0);
+    assert!(out.torque.iter().all(|x| x.is_finite()));
+    assert!(c.estimates().a0.iter().all(|x| x.is_finite()));
+    assert_eq!(c.estimates().a0, Adaptation::<f64>::paper().initial.a0);
+}
