@@ -143,3 +143,45 @@ fn the_latency_prediction_passes_a_singular_attitude_through() {
         assert!(out.faults.attitude.is_some(), "{:?}", out.faults);
     });
 }
+
+#[test]
+fn a_non_finite_rate_or_age_is_a_fault_and_the_observer_stays_finite() {
+    with_large_stack(|| {
+        let mut c = flight(ControllerKind::Asmc);
+        let timing = InnerTiming {
+            dt: c.inner_period(),
+            measurement_age: 0.0,
+            setpoint_age: 0.0,
+        };
+        let (outer, inner) = c.split_mut();
+        for age in [f64::NAN, -1e-3, 1.0] {
+            let out = outer.tick_timed(&displaced(), &goal(), age);
+            assert_eq!(
+                out.faults.input,
+                Some(InputFault::StaleMeasurement),
+                "age {age}"
+            );
+        }
+        let setpoint = outer
+            .tick_timed(&displaced(), &goal(), 0.0)
+            .decision
+            .reference;
+        for _ in 0..50 {
+            inner.tick_timed(&displaced(), &setpoint, &timing);
+        }
+        let mut bad = displaced();
+        bad.body_rate.x = f64::NAN;
+        let out = inner.tick_timed(&bad, &setpoint, &timing);
+        assert!(
+            out.faults.attitude.is_some() || out.faults.input.is_some(),
+            "{:?}",
+            out.faults
+        );
+        assert!(out.command.to_vector().iter().all(|x| x.is_finite()));
+        for k in 0..50 {
+            let out = inner.tick_timed(&displaced(), &setpoint, &timing);
+            assert!(out.faults.is_empty(), "tick {k}: {:?}", out.faults);
+            assert!(out.command.to_vector().iter().all(|x| x.is_finite()));
+        }
+    });
+}
