@@ -291,11 +291,11 @@ fn dead_zone_holds_or_forgets_inside_and_adapts_outside() {
     assert!(surface < zone, "inside the zone: |s| = {surface}");
     assert_eq!(held, initial);
     let (forgot, _) = run(forgetting, small);
-    assert!(
-        forgot.a0.max() < 1.0 && forgot.a0.min() > 0.85,
-        "{forgot:?}"
-    );
-    assert!(forgot.a1.max() < 1.0 && forgot.a2.max() < 1.0);
+    // 0.1 s of σ = 0.05 /s: a factor e^(−0.005), nothing else.
+    let decay = (-0.05_f64 * 0.1).exp();
+    assert!((forgot.a0.amax() - decay).abs() < 1e-4, "{forgot:?}");
+    assert!((forgot.a1.amax() - decay).abs() < 1e-4, "{forgot:?}");
+    assert!((forgot.a2.amax() - decay).abs() < 1e-4, "{forgot:?}");
     let large = 0.5;
     for safeguard in [dead_zone, forgetting] {
         let (grown, surface) = run(safeguard, large);
@@ -316,4 +316,29 @@ fn dead_zone_holds_or_forgets_inside_and_adapts_outside() {
     assert!(out.torque.iter().all(|x| x.is_finite()));
     assert!(c.estimates().a0.iter().all(|x| x.is_finite()));
     assert_eq!(c.estimates().a0, Adaptation::<f64>::paper().initial.a0);
+}
+
+/// With `freeze_when_limited`, an axis whose torque the limit cuts does not adapt (the
+/// error it sees is not the law's to remove); without it, it does.
+#[test]
+fn a_limited_torque_freezes_the_adaptation_when_asked() {
+    let run = |freeze: bool| {
+        let settings = AsmcSettings {
+            torque_limit: Some(Vector3::repeat(1e-6)),
+            adaptation: Adaptation {
+                freeze_when_limited: freeze,
+                ..Adaptation::paper()
+            },
+            ..AsmcSettings::asmc()
+        };
+        let mut c = AttitudeController::new(settings, inertia()).unwrap();
+        for _ in 0..100 {
+            let out = c.step(Vector3::repeat(0.3), Vector3::repeat(1.0), &level(), 1e-3);
+            assert!(out.torque.amax() <= 1e-6);
+        }
+        c.estimates()
+    };
+    assert_eq!(run(true), Adaptation::<f64>::paper().initial);
+    let grown = run(false);
+    assert!(grown.a0.min() > 0.0, "{grown:?}");
 }

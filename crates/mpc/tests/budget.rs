@@ -98,3 +98,57 @@ fn a_zero_budget_is_rejected_with_the_field_named() {
     assert_eq!(error, MpcSettingsError::InvalidIterationBudget);
     assert_eq!(error.field(), Some("iteration_budget"));
 }
+
+/// The first tick of a `size` m step on every axis from hover, with `budget`: the MPC,
+/// its output.
+fn first_tick(
+    budget: Option<usize>,
+    size: f64,
+) -> (Box<PaperMpc<f64>>, kestrel_mpc::MpcOutput<f64>) {
+    let settings = MpcSettings {
+        iteration_budget: budget,
+        ..MpcSettings::default()
+    };
+    let mut mpc = Box::new(PaperMpc::<f64>::new(settings).unwrap());
+    let goal = Vector3::new(size, -size, 0.5 * size);
+    let preview = ReferencePreview::<f64, N>::from_fn(|_| (goal, Vector3::zeros()));
+    let state = TranslationalState::new(Vector3::zeros(), Vector3::zeros());
+    let out = mpc.step(&state, &Vector3::zeros(), &preview).unwrap();
+    (mpc, out)
+}
+
+/// A budget of exactly the iterations the tick needs is not exhausted: the answer is the
+/// unbounded one. One iteration fewer is.
+#[test]
+fn a_budget_of_exactly_the_needed_iterations_is_enough() {
+    with_large_stack(|| {
+        let (_, unbounded) = first_tick(None, 2.0);
+        let needed = unbounded.diagnostics.iterations;
+        assert!(needed > 3, "{needed}");
+        let (_, exact) = first_tick(Some(needed), 2.0);
+        assert!(!exact.diagnostics.budget_exhausted);
+        assert_eq!(exact.diagnostics.iterations, needed);
+        assert_eq!(exact.acceleration, unbounded.acceleration);
+        let (_, short) = first_tick(Some(needed - 1), 2.0);
+        assert!(short.diagnostics.budget_exhausted);
+        assert!(short.diagnostics.iterations <= needed - 1);
+    });
+}
+
+/// With one iteration for three axes, the axes left with none keep their previous plan
+/// moved on by one sample (the last input held): on the first tick, the zero plan; their
+/// command is zero, inside the box and the rate row.
+#[test]
+fn an_axis_left_without_budget_moves_its_previous_plan_on() {
+    with_large_stack(|| {
+        let (mpc, first) = first_tick(Some(1), 2.0);
+        assert!(first.diagnostics.budget_exhausted);
+        assert!(first.diagnostics.iterations <= 1);
+        let plans = *mpc.planned_inputs();
+        // The x axis got the iteration; y and z had none and kept the (zero) plan.
+        assert!(plans[0].amax() > 0.0);
+        assert_eq!(plans[1], nalgebra::SVector::<f64, N>::zeros());
+        assert_eq!(plans[2], nalgebra::SVector::<f64, N>::zeros());
+        assert_eq!((first.acceleration.y, first.acceleration.z), (0.0, 0.0));
+    });
+}
