@@ -131,7 +131,7 @@ fn a_budget_of_exactly_the_needed_iterations_is_enough() {
         assert_eq!(exact.acceleration, unbounded.acceleration);
         let (_, short) = first_tick(Some(needed - 1), 2.0);
         assert!(short.diagnostics.budget_exhausted);
-        assert!(short.diagnostics.iterations <= needed - 1);
+        assert!(short.diagnostics.iterations < needed);
     });
 }
 
