@@ -68,6 +68,11 @@ fn thrust_exactly_at_its_limit_is_not_saturated() {
     let (low, saturation) = saturated_thrust_acceleration(&s, &Vector3::new(0.0, 0.0, -7.0));
     assert_eq!(low, Vector3::new(0.0, 0.0, 1.0));
     assert!(!saturation.min_thrust && !saturation.max_thrust);
+    // That is also exactly the vertical floor (1 m/s²): not raised, not reported.
+    assert!(!saturation.vertical_floor);
+    let (floored, saturation) = saturated_thrust_acceleration(&s, &Vector3::new(0.0, 0.0, -7.5));
+    assert_eq!(floored, Vector3::new(0.0, 0.0, 1.0));
+    assert!(saturation.vertical_floor);
 }
 
 /// The steady-state gain by the a-priori form of the Riccati recursion,
@@ -354,4 +359,61 @@ fn estimator_edges() {
         DisturbanceEstimator::new(&settings, f64::NAN).err(),
         Some(EstimatorError::InvalidSampleTime)
     );
+}
+
+/// The hover reference is thrust `m g` at the given yaw, level, at rest.
+#[test]
+fn the_hover_reference_is_m_g_level() {
+    use kestrel_mpc::Flatness;
+    let vehicle = Vehicle::<f64>::qdrone2();
+    let flatness = Flatness::new(FlatnessSettings::from_vehicle(&vehicle)).unwrap();
+    let hover = flatness.hover(0.3);
+    assert_eq!(hover.total_thrust, vehicle.mass * vehicle.gravity);
+    assert_eq!(hover.hover_relative_thrust, 0.0);
+    assert_eq!((hover.roll, hover.pitch, hover.yaw), (0.0, 0.0, 0.3));
+    assert_eq!(
+        (hover.roll_rate, hover.pitch_rate, hover.yaw_rate),
+        (0.0, 0.0, 0.0)
+    );
+    assert_eq!(hover.achieved_acceleration, Vector3::zeros());
+}
+
+/// One estimator update is the Kalman correction with its own gain:
+/// `[p v d] ← predicted + K [p_m − p⁻, v_m − v⁻]` per axis, the prediction that of the
+/// double integrator driven by `applied + d̂`.
+#[test]
+fn an_estimator_update_is_the_kalman_correction() {
+    let settings = EstimatorSettings::<f64> {
+        enabled: true,
+        ..EstimatorSettings::default()
+    };
+    let dt = 0.02;
+    let mut e = DisturbanceEstimator::new(&settings, dt).unwrap();
+    let (p0, v0) = (Vector3::new(1.0, -2.0, 0.5), Vector3::new(0.3, 0.1, -0.2));
+    assert!(e.update(&p0, &v0, &Vector3::zeros()));
+    let k = *e.gain();
+    let applied = Vector3::new(0.4, -0.6, 1.0);
+    let (pm, vm) = (
+        Vector3::new(1.01, -1.99, 0.49),
+        Vector3::new(0.35, 0.05, -0.1),
+    );
+    assert!(e.update(&pm, &vm, &applied));
+    for axis in 0..3 {
+        let a = applied[axis];
+        let p_pred = p0[axis] + v0[axis] * dt + 0.5 * a * dt * dt;
+        let v_pred = v0[axis] + a * dt;
+        let (ep, ev) = (pm[axis] - p_pred, vm[axis] - v_pred);
+        let p = p_pred + k[(0, 0)] * ep + k[(0, 1)] * ev;
+        let v = v_pred + k[(1, 0)] * ep + k[(1, 1)] * ev;
+        let d = k[(2, 0)] * ep + k[(2, 1)] * ev;
+        assert!(
+            (e.filtered().position[axis] - p).abs() < 1e-14,
+            "axis {axis}"
+        );
+        assert!(
+            (e.filtered().velocity[axis] - v).abs() < 1e-14,
+            "axis {axis}"
+        );
+        assert!((e.disturbance()[axis] - d).abs() < 1e-14, "axis {axis}");
+    }
 }
