@@ -342,3 +342,70 @@ fn a_limited_torque_freezes_the_adaptation_when_asked() {
     let grown = run(false);
     assert!(grown.a0.min() > 0.0, "{grown:?}");
 }
+
+/// The remaining edges: the desired pitch exactly at the margin, a torque that overflows
+/// from a finite but absurd body rate, and the first estimate of a bound or an initial
+/// value invalid.
+#[test]
+fn more_edges_of_the_contract() {
+    let pitch = 1.0_f64;
+    let settings = AsmcSettings {
+        singularity_margin: (pitch - FRAC_PI_2).abs(),
+        ..AsmcSettings::asmc()
+    };
+    let mut c = AttitudeController::new(settings, inertia()).unwrap();
+    let at_margin = AttitudeReference::new(Vector3::new(0.0, -pitch, 0.0), Vector3::zeros());
+    let out = c.step(Vector3::zeros(), Vector3::zeros(), &at_margin, 1e-3);
+    assert_eq!(
+        out.fault, None,
+        "a desired pitch exactly at the margin is not near"
+    );
+    assert!(!out.diagnostics.near_singularity);
+
+    // ω = 1e200 rad/s: ω × Jω overflows; the fallback is zero torque, nothing adapts.
+    let mut c = AttitudeController::new(AsmcSettings::asmc(), inertia()).unwrap();
+    let before = c.estimates();
+    let out = c.step(Vector3::zeros(), Vector3::repeat(1e200), &level(), 1e-3);
+    assert_eq!(out.fault, Some(AsmcError::NonFiniteTorque));
+    assert_eq!(out.torque, Vector3::zeros());
+    assert_eq!(c.estimates(), before);
+
+    let base = AsmcSettings::<f64>::asmc();
+    let bad_bound = AsmcSettings {
+        adaptation: Adaptation {
+            upper_bound: Some(AdaptiveEstimates::uniform(0.0, 200.0, 20.0)),
+            ..Adaptation::paper()
+        },
+        ..base
+    };
+    assert_eq!(
+        bad_bound.validate(),
+        Err(AsmcError::InvalidSetting(kestrel_asmc::Setting::UpperBound))
+    );
+    let bad_initial = AsmcSettings {
+        adaptation: Adaptation {
+            initial: AdaptiveEstimates {
+                a0: Vector3::new(0.0, -1.0, 0.0),
+                ..AdaptiveEstimates::zeros()
+            },
+            ..Adaptation::paper()
+        },
+        ..base
+    };
+    assert_eq!(
+        bad_initial.validate(),
+        Err(AsmcError::InvalidSetting(
+            kestrel_asmc::Setting::InitialEstimates
+        ))
+    );
+    let nan_margin = AsmcSettings {
+        singularity_margin: f64::NAN,
+        ..base
+    };
+    assert_eq!(
+        nan_margin.validate(),
+        Err(AsmcError::InvalidSetting(
+            kestrel_asmc::Setting::SingularityMargin
+        ))
+    );
+}
