@@ -144,3 +144,57 @@ fn a_thrust_range_without_hover_is_inconsistent() {
     edge.flatness.max_thrust = hover;
     with_large_stack(move || assert!(PaperFlightController::new(&edge).is_ok()));
 }
+
+/// Each plausibility bound that is not finite and positive is rejected by name, at
+/// construction and when changed in flight (which then leaves the bounds as they were).
+#[test]
+fn input_bound_conditions() {
+    use kestrel::{InputBound, InputBounds};
+    let good = InputBounds::<f64>::default();
+    assert_eq!(good.validate(), Ok(()));
+    for (bound, bad) in [f64::NAN, 0.0, -1.0, f64::INFINITY]
+        .into_iter()
+        .flat_map(|x| {
+            [
+                (
+                    InputBound::Position,
+                    InputBounds {
+                        position: x,
+                        ..good
+                    },
+                ),
+                (
+                    InputBound::Velocity,
+                    InputBounds {
+                        velocity: x,
+                        ..good
+                    },
+                ),
+                (InputBound::Angle, InputBounds { angle: x, ..good }),
+                (InputBound::Yaw, InputBounds { yaw: x, ..good }),
+                (InputBound::Rate, InputBounds { rate: x, ..good }),
+            ]
+        })
+    {
+        assert_eq!(
+            bad.validate(),
+            Err(CascadeError::InvalidInputBounds(bound)),
+            "{bad:?}"
+        );
+    }
+    with_large_stack(move || {
+        let mut c = Box::new(PaperFlightController::new(&flight()).unwrap());
+        let bad = InputBounds {
+            rate: f64::NAN,
+            ..good
+        };
+        assert_eq!(
+            c.set_input_bounds(bad),
+            Err(CascadeError::InvalidInputBounds(InputBound::Rate))
+        );
+        assert_eq!(*c.input_bounds(), good);
+        let tighter = InputBounds { rate: 10.0, ..good };
+        c.set_input_bounds(tighter).unwrap();
+        assert_eq!(*c.input_bounds(), tighter);
+    });
+}
