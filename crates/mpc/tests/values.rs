@@ -32,14 +32,20 @@ fn thrust_effectiveness_is_g_over_the_lift_clamped() {
 
 #[test]
 fn flatness_defaults_scale_with_the_vehicle() {
-    let vehicle = Vehicle::<f64>::qdrone2();
+    // Not the defaults' vehicle, so that every field must come from this one.
+    let vehicle = Vehicle::<f64> {
+        mass: 2.5,
+        gravity: 9.0,
+        ..Vehicle::qdrone2()
+    };
     let (m, g) = (vehicle.mass, vehicle.gravity);
     let s = FlatnessSettings::from_vehicle(&vehicle);
+    let defaults = FlatnessSettings::<f64>::default();
+    assert!(defaults.mass != m && defaults.gravity != g);
     assert_eq!((s.mass, s.gravity), (m, g));
     assert_eq!(s.min_thrust, 0.1 * m * g);
     assert_eq!(s.max_thrust, 2.0 * m * g);
     assert_eq!(s.min_vertical_acceleration, 0.2 * g);
-    let defaults = FlatnessSettings::<f64>::default();
     assert_eq!(s.max_tilt, defaults.max_tilt);
     assert_eq!(s.sample_time, defaults.sample_time);
     s.validate().unwrap();
