@@ -409,3 +409,155 @@ fn more_edges_of_the_contract() {
         ))
     );
 }
+
+/// A NaN in any per-axis setting is rejected with that setting, whichever axis holds it.
+#[test]
+fn a_nan_in_any_setting_names_it() {
+    use kestrel_asmc::Setting;
+    let nan_at = |axis: usize| {
+        let mut v = Vector3::repeat(0.1);
+        v[axis] = f64::NAN;
+        v
+    };
+    for axis in 0..3 {
+        let base = AsmcSettings::<f64>::asmc();
+        let a = Adaptation::<f64>::paper();
+        let cases = [
+            (
+                AsmcSettings {
+                    lambda: nan_at(axis),
+                    ..base
+                },
+                Setting::Lambda,
+            ),
+            (
+                AsmcSettings {
+                    k1: nan_at(axis),
+                    ..base
+                },
+                Setting::K1,
+            ),
+            (
+                AsmcSettings {
+                    k2: nan_at(axis),
+                    ..base
+                },
+                Setting::K2,
+            ),
+            (
+                AsmcSettings {
+                    boundary_layer: nan_at(axis),
+                    ..base
+                },
+                Setting::BoundaryLayer,
+            ),
+            (
+                AsmcSettings {
+                    adaptation: Adaptation {
+                        rho0: nan_at(axis),
+                        ..a
+                    },
+                    ..base
+                },
+                Setting::Rho0,
+            ),
+            (
+                AsmcSettings {
+                    adaptation: Adaptation {
+                        rho1: nan_at(axis),
+                        ..a
+                    },
+                    ..base
+                },
+                Setting::Rho1,
+            ),
+            (
+                AsmcSettings {
+                    adaptation: Adaptation {
+                        rho2: nan_at(axis),
+                        ..a
+                    },
+                    ..base
+                },
+                Setting::Rho2,
+            ),
+            (
+                AsmcSettings {
+                    adaptation: Adaptation {
+                        safeguard: Safeguard::Leakage {
+                            sigma: nan_at(axis),
+                        },
+                        ..a
+                    },
+                    ..base
+                },
+                Setting::Leakage,
+            ),
+            (
+                AsmcSettings {
+                    adaptation: Adaptation {
+                        safeguard: Safeguard::DeadZone {
+                            width: nan_at(axis) * 0.0,
+                        },
+                        ..a
+                    },
+                    ..base
+                },
+                Setting::DeadZone,
+            ),
+            (
+                AsmcSettings {
+                    adaptation: Adaptation {
+                        safeguard: Safeguard::DeadZoneLeakage {
+                            width: Vector3::repeat(0.01),
+                            sigma: nan_at(axis),
+                        },
+                        ..a
+                    },
+                    ..base
+                },
+                Setting::Leakage,
+            ),
+            (
+                AsmcSettings {
+                    adaptation: Adaptation {
+                        upper_bound: Some(AdaptiveEstimates {
+                            a1: nan_at(axis),
+                            ..AdaptiveEstimates::uniform(1.0, 1.0, 1.0)
+                        }),
+                        ..a
+                    },
+                    ..base
+                },
+                Setting::UpperBound,
+            ),
+            (
+                AsmcSettings {
+                    adaptation: Adaptation {
+                        initial: AdaptiveEstimates {
+                            a2: nan_at(axis),
+                            ..AdaptiveEstimates::zeros()
+                        },
+                        ..a
+                    },
+                    ..base
+                },
+                Setting::InitialEstimates,
+            ),
+            (
+                AsmcSettings {
+                    torque_limit: Some(nan_at(axis)),
+                    ..base
+                },
+                Setting::TorqueLimit,
+            ),
+        ];
+        for (settings, setting) in cases {
+            assert_eq!(
+                settings.validate(),
+                Err(AsmcError::InvalidSetting(setting)),
+                "axis {axis}: {settings:?}"
+            );
+        }
+    }
+}
