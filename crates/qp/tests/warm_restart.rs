@@ -187,3 +187,49 @@ fn an_edited_warm_set_counts_its_drops_and_adds() {
     assert_eq!(sol.certificate.working_set, grown);
     assert_eq!(sol.certificate.iterations, 1, "one add, no drop");
 }
+
+/// The same with an active general row kept across the edit: only the bounds that change
+/// are dropped and added; the row (index 0 of two) stays in the factors.
+#[test]
+fn an_edit_keeps_the_active_rows_it_shares() {
+    use kestrel_qp::{Activity, Bounds};
+    use nalgebra::SMatrix;
+    let h = SMatrix::<f64, 5, 5>::identity();
+    // Row 0: x3 + x4 ≥ 0.5 (active: the cost pulls both below 0); row 1 never binds.
+    let a = SMatrix::<f64, 2, 5>::from_row_slice(&[
+        0.0, 0.0, 0.0, 1.0, 1.0, //
+        1.0, 1.0, 1.0, 1.0, 1.0,
+    ]);
+    let bounds = Bounds::new(
+        SVector::repeat(-1.0),
+        SVector::repeat(1.0),
+        SVector::from([0.5, -100.0]),
+        SVector::from([100.0, 100.0]),
+    );
+    let mut solver =
+        Box::new(ActiveSetSolver::new(&h, &a, settings(Selection::LargestViolation)).unwrap());
+    let first = SVector::<f64, 5>::from([2.0, 2.0, 0.0, 0.2, 0.2]);
+    let held = solver
+        .solve(&first, &bounds, None)
+        .unwrap()
+        .certificate
+        .working_set;
+    let i = Activity::Inactive;
+    let l = Activity::Lower;
+    assert_eq!(held.bounds, [l, l, i, i, i]);
+    assert_eq!(held.rows, [l, i]);
+    // Drop bound 1, add bound 2; row 0 stays.
+    let second = SVector::<f64, 5>::from([2.0, 0.0, 2.0, 0.2, 0.2]);
+    let warm = WorkingSet::<5, 2> {
+        bounds: [l, i, l, i, i],
+        rows: [l, i],
+    };
+    let sol = *solver.solve(&second, &bounds, Some(&warm)).unwrap();
+    assert!(sol.is_optimal());
+    assert_eq!(sol.certificate.working_set, warm);
+    assert!((sol.x - SVector::from([-1.0, 0.0, -1.0, 0.25, 0.25])).amax() < 1e-12);
+    assert_eq!(
+        sol.certificate.iterations, 2,
+        "one drop and one add; the row kept"
+    );
+}
