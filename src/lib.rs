@@ -74,6 +74,8 @@
 //!
 //! MSRV: Rust 1.95.
 #![cfg_attr(not(feature = "std"), no_std)]
+// Test modules are left out of `cargo xtask coverage --branch` (nightly only).
+#![cfg_attr(coverage_nightly, feature(coverage_attribute))]
 #![deny(missing_docs)]
 
 use kestrel_asmc::{AsmcDiagnostics, AttitudeController};
@@ -477,6 +479,7 @@ impl<const HORIZON: usize> FlightController<f64, HORIZON> {
 }
 
 #[cfg(test)]
+#[cfg_attr(coverage_nightly, coverage(off))]
 mod tests {
     use super::*;
 

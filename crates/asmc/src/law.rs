@@ -155,6 +155,7 @@ pub(crate) fn integrate_estimates<T: RealField + Copy>(
 }
 
 #[cfg(test)]
+#[cfg_attr(coverage_nightly, coverage(off))]
 mod tests {
     use super::*;
 

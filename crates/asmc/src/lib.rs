@@ -63,6 +63,8 @@
 //! Scalar: any `T: nalgebra::RealField + Copy`; `f32` on the MCU, `f64` on the host (both
 //! tested). MSRV: Rust 1.95.
 #![cfg_attr(not(feature = "std"), no_std)]
+// Test modules are left out of `cargo xtask coverage --branch` (nightly only).
+#![cfg_attr(coverage_nightly, feature(coverage_attribute))]
 #![deny(missing_docs)]
 
 mod controller;
@@ -71,6 +73,7 @@ mod law;
 mod settings;
 
 #[cfg(test)]
+#[cfg_attr(coverage_nightly, coverage(off))]
 mod tests;
 
 pub use controller::{AsmcDiagnostics, AttitudeController, AttitudeOutput, AttitudeReference};

@@ -353,6 +353,7 @@ impl<T: RealField + Copy> Default for AsmcSettings<T> {
 }
 
 #[cfg(test)]
+#[cfg_attr(coverage_nightly, coverage(off))]
 mod tests {
     use super::*;
 

@@ -273,6 +273,7 @@ pub fn worse(a: Status, b: Status) -> Status {
 }
 
 #[cfg(test)]
+#[cfg_attr(coverage_nightly, coverage(off))]
 mod tests {
     use super::*;
     use crate::condense::Axis;

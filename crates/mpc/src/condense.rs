@@ -590,6 +590,7 @@ pub(crate) fn increment_entry<T: RealField + Copy>(i: usize, j: usize) -> T {
 }
 
 #[cfg(test)]
+#[cfg_attr(coverage_nightly, coverage(off))]
 mod tests {
     use super::*;
     use proptest::prelude::*;

@@ -592,6 +592,7 @@ pub(crate) fn shift_block(new_block: &mut [Activity], old_block: &[Activity], ke
 }
 
 #[cfg(test)]
+#[cfg_attr(coverage_nightly, coverage(off))]
 mod tests {
     use super::*;
 

@@ -164,6 +164,7 @@ pub fn shifted_working_set<const N: usize, const NV: usize>(
 }
 
 #[cfg(test)]
+#[cfg_attr(coverage_nightly, coverage(off))]
 mod tests {
     use super::*;
     use crate::controller::{PAPER_HORIZON, PaperMpc, WarmStart, default_qp_settings};

@@ -404,6 +404,7 @@ fn steady_state_gain<T: RealField + Copy>(s: &EstimatorSettings<T>, dt: T) -> Op
 }
 
 #[cfg(test)]
+#[cfg_attr(coverage_nightly, coverage(off))]
 mod tests {
     use super::*;
 

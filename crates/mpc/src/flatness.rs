@@ -447,6 +447,7 @@ impl<T: RealField + Copy> Flatness<T> {
 }
 
 #[cfg(test)]
+#[cfg_attr(coverage_nightly, coverage(off))]
 mod tests {
     use super::*;
     use nalgebra::Matrix3;

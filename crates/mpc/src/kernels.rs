@@ -24,6 +24,7 @@ pub(crate) fn tr_mul<T: RealField + Copy, const N: usize>(
 }
 
 #[cfg(test)]
+#[cfg_attr(coverage_nightly, coverage(off))]
 mod tests {
     use super::*;
     use nalgebra::{SMatrix, SVector};

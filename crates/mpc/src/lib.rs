@@ -90,6 +90,8 @@
 //!
 //! MSRV: Rust 1.95 (workspace `rust-version`).
 #![cfg_attr(not(feature = "std"), no_std)]
+// Test modules are left out of `cargo xtask coverage --branch` (nightly only).
+#![cfg_attr(coverage_nightly, feature(coverage_attribute))]
 #![deny(missing_docs)]
 
 pub mod axis;

@@ -256,6 +256,7 @@ pub(crate) fn backward_solve_lower_t<T: RealField + Copy, const N: usize>(
 }
 
 #[cfg(test)]
+#[cfg_attr(coverage_nightly, coverage(off))]
 mod tests {
     use super::givens;
 

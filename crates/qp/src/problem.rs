@@ -407,6 +407,7 @@ pub(crate) fn downgrade_uncertified<T: RealField + Copy, const N: usize, const M
 }
 
 #[cfg(test)]
+#[cfg_attr(coverage_nightly, coverage(off))]
 mod tests {
     use super::*;
     use crate::Status;

@@ -765,4 +765,5 @@ impl<T: RealField + Copy, const N: usize, const M: usize> QpSolver<T, N, M>
 }
 
 #[cfg(test)]
+#[cfg_attr(coverage_nightly, coverage(off))]
 mod tests;
