@@ -66,6 +66,9 @@ pub(super) const WAIVERS: &[Waiver] = &[];
 
 /// A controller function whose indirect calls are accepted, with the reason.
 pub(super) struct IndirectWaiver {
+    /// The image whose call it is: a waiver is required to be used only when that image
+    /// is among the images checked (the C image is checked on its own).
+    image: &'static str,
     /// The start of the innermost controller function's demangled name.
     function: &'static str,
     why: &'static str,
@@ -74,6 +77,7 @@ pub(super) struct IndirectWaiver {
 /// Indirect calls in controller code outside the formatting impls, accepted. Each is
 /// printed by every run of the check.
 pub(super) const INDIRECT_WAIVERS: &[IndirectWaiver] = &[IndirectWaiver {
+    image: "budget",
     function: "kestrel_mpc::reference::ReferencePreview<T,_>::from_fn",
     why: "calls the sampling function its caller passes; inlined into the budget image's \
           set-up, which passes a function pointer (its stress table). The cascade's own \
@@ -464,7 +468,7 @@ pub(super) fn check(images: &[(String, PathBuf)]) -> Result<()> {
                 formatting += 1;
             } else if let Some(k) = INDIRECT_WAIVERS
                 .iter()
-                .position(|w| i.function.starts_with(w.function))
+                .position(|w| w.image == name && i.function.starts_with(w.function))
             {
                 indirect_used[k] = true;
             } else {
@@ -493,8 +497,11 @@ pub(super) fn check(images: &[(String, PathBuf)]) -> Result<()> {
     }
     println!("  indirect-call waivers:");
     for (w, used) in INDIRECT_WAIVERS.iter().zip(&indirect_used) {
+        if !images.iter().any(|(name, _)| name == w.image) {
+            continue;
+        }
         let state = if *used { "needed" } else { "UNUSED" };
-        println!("    {state:<7} {}: {}", w.function, w.why);
+        println!("    {state:<7} [{}] {}: {}", w.image, w.function, w.why);
         if !used {
             let _ = writeln!(
                 failures,
