@@ -770,4 +770,19 @@ mod tests {
         assert_close(full.upper[variable_index::<N>(Axis::Y, 7)], 2.0);
         assert_close(full.row_lower[variable_index::<N>(Axis::Y, 3)], -0.2);
     }
+
+    #[test]
+    fn an_axis_block_entry_outside_the_block_is_zero() {
+        let condensing = Condensing::<f64, N>::new(&MpcSettings::default()).unwrap();
+        for axis in Axis::ALL {
+            assert!(condensing.axis_hessian_entry(axis, N - 1, N - 1) > 0.0);
+            for (r, c) in [(N, 0), (0, N), (N, N)] {
+                assert_eq!(
+                    condensing.axis_hessian_entry(axis, r, c),
+                    0.0,
+                    "{axis:?} ({r}, {c})"
+                );
+            }
+        }
+    }
 }

@@ -1,13 +1,14 @@
 //! Exact values of the outer loop's small formulas, each against an independent
 //! computation: the thrust effectiveness `k̂ = g / (g − d̂_z)`, the flatness defaults of a
 //! vehicle, the thrust-range step of eq. (11) at its limit, and the estimator's
-//! steady-state Kalman gain against the a-priori Riccati recursion.
+//! steady-state Kalman gain against the a-priori Riccati recursion; the condensed
+//! matrices' entries outside their range, and which saturation steps count as applied.
 #![allow(clippy::unwrap_used, clippy::panic)]
 
 use kestrel_core::Vehicle;
 use kestrel_mpc::{
-    DisturbanceEstimator, EstimatorSettings, FlatnessSettings, saturated_thrust_acceleration,
-    thrust_effectiveness,
+    Condensing, DisturbanceEstimator, EstimatorSettings, FlatnessSettings, MpcSettings, Saturation,
+    saturated_thrust_acceleration, thrust_effectiveness,
 };
 use nalgebra::{Matrix2, Matrix2x3, Matrix3, Matrix3x2, Vector3};
 
@@ -421,5 +422,58 @@ fn an_estimator_update_is_the_kalman_correction() {
             "axis {axis}"
         );
         assert!((e.disturbance()[axis] - d).abs() < 1e-14, "axis {axis}");
+    }
+}
+
+#[test]
+fn condensed_entries_outside_the_matrices_are_zero() {
+    const NV: usize = 60;
+    let condensing = Condensing::<f64, 20>::new(&MpcSettings::default()).unwrap();
+    let (h, a) = (condensing.hessian::<NV>(), condensing.rate_matrix::<NV>());
+    // Inside: the matrices themselves (a diagonal entry of each, and a −1 of A).
+    assert_eq!(condensing.hessian_entry::<NV>(0, 0), h[(0, 0)]);
+    assert!(h[(0, 0)] > 0.0);
+    assert_eq!(condensing.rate_matrix_entry::<NV>(21, 20), -1.0);
+    assert_eq!(a[(21, 20)], -1.0);
+    // Outside, past either index: zero, not a panic.
+    for (i, j) in [
+        (NV, 0),
+        (0, NV),
+        (NV, NV),
+        (NV + 7, 3),
+        (usize::MAX, usize::MAX),
+    ] {
+        assert_eq!(condensing.hessian_entry::<NV>(i, j), 0.0, "H ({i}, {j})");
+        assert_eq!(
+            condensing.rate_matrix_entry::<NV>(i, j),
+            0.0,
+            "A ({i}, {j})"
+        );
+    }
+}
+
+#[test]
+fn any_saturation_step_counts_as_applied() {
+    assert!(!Saturation::default().any());
+    let steps = [
+        Saturation {
+            vertical_floor: true,
+            ..Saturation::default()
+        },
+        Saturation {
+            tilt: true,
+            ..Saturation::default()
+        },
+        Saturation {
+            max_thrust: true,
+            ..Saturation::default()
+        },
+        Saturation {
+            min_thrust: true,
+            ..Saturation::default()
+        },
+    ];
+    for step in steps {
+        assert!(step.any(), "{step:?}");
     }
 }

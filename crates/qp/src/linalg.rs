@@ -47,17 +47,15 @@ pub fn dot<T: RealField + Copy>(a: &[T], b: &[T]) -> T {
     let n = a.len().min(b.len());
     let (a, b) = (a.get(..n).unwrap_or(&[]), b.get(..n).unwrap_or(&[]));
     let (mut s0, mut s1, mut s2, mut s3) = (zero, zero, zero, zero);
-    let mut ca = a.chunks_exact(4);
-    let mut cb = b.chunks_exact(4);
-    for (x, y) in (&mut ca).zip(&mut cb) {
-        if let ([x0, x1, x2, x3], [y0, y1, y2, y3]) = (x, y) {
-            s0 += *x0 * *y0;
-            s1 += *x1 * *y1;
-            s2 += *x2 * *y2;
-            s3 += *x3 * *y3;
-        }
+    let (ca, ra) = a.as_chunks::<4>();
+    let (cb, rb) = b.as_chunks::<4>();
+    for ([x0, x1, x2, x3], [y0, y1, y2, y3]) in ca.iter().zip(cb) {
+        s0 += *x0 * *y0;
+        s1 += *x1 * *y1;
+        s2 += *x2 * *y2;
+        s3 += *x3 * *y3;
     }
-    for (x, y) in ca.remainder().iter().zip(cb.remainder()) {
+    for (x, y) in ra.iter().zip(rb) {
         s0 += *x * *y;
     }
     (s0 + s1) + (s2 + s3)
@@ -197,7 +195,8 @@ pub(crate) fn cholesky_in_place<T: RealField + Copy, const N: usize>(
             let v = k[(j, p)];
             d -= v * v;
         }
-        if !(d.is_finite() && d > floor && d > T::zero()) {
+        // `floor ≥ 0` (or +inf), so a pivot above it is positive.
+        if !(d.is_finite() && d > floor) {
             return false;
         }
         let ljj = d.sqrt();
@@ -218,39 +217,39 @@ pub(crate) fn cholesky_in_place<T: RealField + Copy, const N: usize>(
     true
 }
 
-/// Solves `L y = b` in place (`L` lower triangular, column-oriented).
+/// Solves `L y = b` in place (`L` lower triangular, column-oriented). A `b` shorter than
+/// `N` is solved against the leading block of `L` (the entries past it do not exist).
 pub(crate) fn forward_solve_lower<T: RealField + Copy, const N: usize>(
     l: &SMatrix<T, N, N>,
     b: &mut [T],
 ) {
     for j in 0..N {
         let column = col(l, j);
-        let (Some(&ljj), Some(bj)) = (column.get(j), b.get(j).copied()) else {
+        let (Some((&ljj, ltail)), Some((bj, tail))) = (
+            column.get(j..).and_then(<[T]>::split_first),
+            b.get_mut(j..).and_then(<[T]>::split_first_mut),
+        ) else {
             return;
         };
-        let yj = bj / ljj;
-        if let Some(slot) = b.get_mut(j) {
-            *slot = yj;
-        }
-        if let (Some(tail), Some(ltail)) = (b.get_mut(j + 1..), column.get(j + 1..)) {
-            axpy(tail, -yj, ltail);
-        }
+        let yj = *bj / ljj;
+        *bj = yj;
+        axpy(tail, -yj, ltail);
     }
 }
 
-/// Solves `Lᵀ x = y` in place (`L` lower triangular).
+/// Solves `Lᵀ x = y` in place (`L` lower triangular). A `b` shorter than `N` is solved
+/// against the leading block of `L`.
 pub(crate) fn backward_solve_lower_t<T: RealField + Copy, const N: usize>(
     l: &SMatrix<T, N, N>,
     b: &mut [T],
 ) {
     for j in (0..N).rev() {
         let column = col(l, j);
-        let s = match (column.get(j + 1..), b.get(j + 1..)) {
-            (Some(lt), Some(bt)) => dot(lt, bt),
-            _ => T::zero(),
-        };
-        if let (Some(&ljj), Some(slot)) = (column.get(j), b.get_mut(j)) {
-            *slot = (*slot - s) / ljj;
+        if let (Some((&ljj, lt)), Some((slot, bt))) = (
+            column.get(j..).and_then(<[T]>::split_first),
+            b.get_mut(j..).and_then(<[T]>::split_first_mut),
+        ) {
+            *slot = (*slot - dot(lt, bt)) / ljj;
         }
     }
 }
@@ -258,7 +257,8 @@ pub(crate) fn backward_solve_lower_t<T: RealField + Copy, const N: usize>(
 #[cfg(test)]
 #[cfg_attr(coverage_nightly, coverage(off))]
 mod tests {
-    use super::givens;
+    use super::{backward_solve_lower_t, cholesky_in_place, forward_solve_lower, givens};
+    use nalgebra::{SMatrix, SVector};
 
     /// `(c, s, r)` rotates `(a, b)` onto `(r, 0)`: `c² + s² = 1`, `c a + s b = r`,
     /// `−s a + c b = 0`, checked in units of `|r|` (the scale may be near overflow).
@@ -308,5 +308,35 @@ mod tests {
         // The exact cases keep zeros.
         assert_eq!(givens(2.0_f64, 0.0), (1.0, 0.0, 2.0));
         assert_eq!(givens(0.0_f64, -2.0), (0.0, 1.0, -2.0));
+    }
+
+    #[test]
+    fn a_short_right_hand_side_is_solved_against_the_leading_block() {
+        let g = SMatrix::<f64, 4, 4>::from_fn(|r, c| 1.0 / (1.0 + r as f64 + 2.0 * c as f64));
+        let mut l = g * g.transpose() + SMatrix::<f64, 4, 4>::identity();
+        assert!(cholesky_in_place(&mut l));
+        let lead: SMatrix<f64, 2, 2> = l.fixed_view::<2, 2>(0, 0).into_owned();
+        let rhs = SVector::<f64, 2>::new(0.7, -1.3);
+        // The full solves on the 2 × 2 block, with nalgebra's triangular solvers.
+        let y = lead.solve_lower_triangular(&rhs).unwrap();
+        let x = lead.transpose().solve_upper_triangular(&rhs).unwrap();
+        let mut forward = [0.7, -1.3];
+        forward_solve_lower(&l, &mut forward);
+        let mut backward = [0.7, -1.3];
+        backward_solve_lower_t(&l, &mut backward);
+        for (got, want) in forward
+            .iter()
+            .zip(y.iter())
+            .chain(backward.iter().zip(x.iter()))
+        {
+            assert!((got - want).abs() < 1e-15, "{got} vs {want}");
+        }
+        // And at full length they agree with nalgebra too.
+        let b = SVector::<f64, 4>::new(0.7, -1.3, 2.1, 0.4);
+        let mut full = b;
+        forward_solve_lower(&l, full.as_mut_slice());
+        backward_solve_lower_t(&l, full.as_mut_slice());
+        let expected = (l * l.transpose()).lu().solve(&b).unwrap();
+        assert!((full - expected).amax() < 1e-13, "{full} vs {expected}");
     }
 }

@@ -143,3 +143,89 @@ fn kept_curvatures_match_the_factors_with_dense_rows() {
     assert!(!problem.rows_banded);
     curvatures_follow_the_factors(&h, &a, 0x1234_5678_9abc_def1);
 }
+
+/// A solver of `min ½‖x‖² + 3·1ᵀx` on `[−1, 1]⁴` (rows free) after its solve: every lower
+/// bound active, so the working set is full (`q = N`).
+fn full_set() -> (ActiveSetSolver<f64, 4, 2>, Problem<f64, 4, 2>) {
+    let h = SMatrix::<f64, 4, 4>::identity();
+    let a = SMatrix::<f64, 2, 4>::from_row_slice(&[1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, -1.0]);
+    let bounds = Bounds::new(
+        SVector::repeat(-1.0),
+        SVector::repeat(1.0),
+        SVector::repeat(-100.0),
+        SVector::repeat(100.0),
+    );
+    let mut solver = ActiveSetSolver::new(&h, &a, ActiveSetSettings::default()).unwrap();
+    let sol = *solver.solve(&SVector::repeat(3.0), &bounds, None).unwrap();
+    assert!(sol.is_optimal());
+    assert_eq!(solver.core.q, 4);
+    let problem = Problem::new(&h, &a).unwrap();
+    (solver, problem)
+}
+
+/// The factors and the set, which a refused update must leave as they were.
+type Factors<const N: usize, const M: usize> = (
+    SMatrix<f64, N, N>,
+    [(usize, usize); N],
+    SMatrix<f64, N, N>,
+    usize,
+    WorkingSet<N, M>,
+);
+
+fn factors<const N: usize, const M: usize>(core: &ActiveSetCore<f64, N, M>) -> Factors<N, M> {
+    (core.j, core.jspan, core.r, core.q, core.set)
+}
+
+#[test]
+fn a_full_working_set_refuses_an_addition_and_a_skip() {
+    let (mut solver, problem) = full_set();
+    let core = &mut solver.core;
+    let before = factors(core);
+    // Row 0 is not in the set; there is no room for it.
+    core.compute_d(&problem, 4, false);
+    assert!(!core.add(&problem, 4, false, 0.0));
+    assert!(!core.skip(4, false));
+    assert_eq!(core.skipped, 0);
+    assert_eq!(factors(core), before);
+}
+
+#[test]
+fn out_of_range_ids_and_slots_change_nothing() {
+    let (mut solver, problem) = full_set();
+    let core = &mut solver.core;
+    let before = factors(core);
+    // A constraint id past the rows, a column past `N`, a rotation by the identity, a slot
+    // past the active ones: each a no-op, not a panic.
+    core.set_activity(4 + 2, Activity::Upper);
+    core.rotate_j(0, 4, 0.6, 0.8);
+    core.rotate_j(4, 1, 0.6, 0.8);
+    core.rotate_j(0, 1, 1.0, 0.0);
+    core.drop_slot(&problem, 4);
+    assert_eq!(factors(core), before);
+    // Every slot set aside already: nothing is left to skip into.
+    core.q = 0;
+    core.skipped = 4;
+    assert!(!core.skip(0, true));
+    assert_eq!(core.skipped, 4);
+}
+
+#[test]
+fn fill_writes_no_dual_for_an_id_past_the_rows() {
+    let (mut solver, _) = full_set();
+    let mut sol = Solution::<f64, 4, 2>::zeroed();
+    solver.core.fill(&mut sol);
+    assert!(
+        sol.bound_duals.iter().all(|&u| u < 0.0),
+        "{}",
+        sol.bound_duals
+    );
+    let kept = sol.bound_duals;
+    // Slot 0 now names a constraint that does not exist: its dual goes nowhere.
+    let k0 = solver.core.active[0];
+    solver.core.active[0] = 4 + 2 + 7;
+    solver.core.fill(&mut sol);
+    for (i, (&now, &was)) in sol.bound_duals.iter().zip(kept.iter()).enumerate() {
+        assert_eq!(now, if i == k0 { 0.0 } else { was }, "bound {i}");
+    }
+    assert_eq!(sol.row_duals, SVector::<f64, 2>::zeros());
+}
