@@ -393,3 +393,54 @@ fn nearly_parallel_rows_that_contradict_each_other_are_infeasible() {
         );
     }
 }
+
+#[test]
+fn admm_certifies_an_infeasibility_at_every_scale_of_the_data() {
+    // x₀ ≥ (0.5 + gap) s, x₁ ≥ 0.5 s and x₀ + x₁ ≤ s: infeasible by gap · s. The
+    // certificate's tolerance scales with ‖δy‖∞, which scales with the data, so the same
+    // verdict comes at s = 1e-3, 1 and 1e3 (at s = 1e-3 only while gap · s stays above
+    // ADMM's absolute tolerance: below it the problem is feasible to that tolerance).
+    let h = SMatrix::<f64, 2, 2>::identity();
+    let a = SMatrix::<f64, 1, 2>::from_row_slice(&[1.0, 1.0]);
+    for gap in [1e-1, 1e-2, 1e-3, 1e-5] {
+        for s in [1e-3, 1.0, 1e3] {
+            if s * gap < 1e-5 {
+                continue;
+            }
+            let bounds = Bounds::new(
+                SVector::from([(0.5 + gap) * s, 0.5 * s]),
+                SVector::repeat(10.0 * s),
+                SVector::from([-10.0 * s]),
+                SVector::from([s]),
+            );
+            let mut admm = AdmmSolver::new(&h, &a, AdmmSettings::default()).unwrap();
+            let sol = admm.solve(&SVector::zeros(), &bounds, None).unwrap();
+            assert_eq!(
+                sol.certificate.status,
+                Status::PrimalInfeasible,
+                "gap {gap}, scale {s}"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_zero_row_leaves_the_violation_scale_of_small_data_alone() {
+    // Every bound below one in magnitude: the violation test is relative to the largest,
+    // s = 1e-3, with rows measured as |b| / ‖A_j‖. A zero row has no norm to divide by; it
+    // is measured as if ‖A_j‖ = 1, so its bound 1e-3 keeps s = 1e-3. Then x₀ off its upper
+    // bound 1e-3 by half the primal tolerance τ is a violation (> τ (s + 1e-3)), and the
+    // answer lies on the bound. (A zero row read as of infinite size would make s = 1,
+    // and the same excess would pass as within τ (1 + 1e-3).)
+    let h = SMatrix::<f64, 2, 2>::identity();
+    let a = SMatrix::<f64, 2, 2>::from_row_slice(&[0.0, 0.0, 0.0, 1.0]);
+    let tol = ActiveSetSettings::<f64>::default().primal_tolerance;
+    let bounds = boxed::<2, 2>(1e-3, 1e-3);
+    let c0 = 1e-3 + 0.5 * tol;
+    let f = SVector::<f64, 2>::from([-c0, 0.0]);
+    let mut solver = ActiveSetSolver::new(&h, &a, ActiveSetSettings::default()).unwrap();
+    let sol = solver.solve(&f, &bounds, None).unwrap();
+    assert!(sol.is_optimal());
+    assert_eq!(sol.certificate.working_set.bounds[0], Activity::Upper);
+    assert_eq!(sol.x[0], 1e-3);
+}

@@ -244,3 +244,75 @@ fn the_dual_gain_rule_holds_at_a_full_working_set() {
         assert!(failures.is_empty(), "{failures:#?}");
     });
 }
+
+/// Solves `min ½‖x‖² − cᵀx` (unconstrained optimum `x = c`) under every rule.
+fn accepted_sides<const M: usize>(
+    a: &SMatrix<f64, M, 2>,
+    bounds: &Bounds<f64, 2, M>,
+    c: SVector<f64, 2>,
+) -> Vec<Solution<f64, 2, M>> {
+    let h = SMatrix::<f64, 2, 2>::identity();
+    RULES
+        .iter()
+        .map(|&selection| {
+            let settings = ActiveSetSettings {
+                selection,
+                ..ActiveSetSettings::default()
+            };
+            let mut solver = ActiveSetSolver::new(&h, a, settings).unwrap();
+            *solver.solve(&(-c), bounds, None).unwrap()
+        })
+        .collect()
+}
+
+#[test]
+fn a_violation_counts_against_the_tolerance_scaled_by_the_bound() {
+    // A side at 1e6 with s = 1 (bounds of order one and more): a violation counts above
+    // τ (1 + 1e6) for a bound and above τ (‖A_j‖ + |b|) for a row (τ the primal tolerance,
+    // rows measured unscaled). Half the threshold is accepted: the answer is the
+    // unconstrained optimum, nothing active. Twice (a bound) or 1.5 times (a row) the
+    // threshold is not: the side becomes active and the answer lies on it exactly.
+    let tol = ActiveSetSettings::<f64>::default().primal_tolerance;
+    let bound = 1e6;
+    let bound_threshold = tol * (1.0 + bound);
+    // Row 2 x₀ ≤ 2e6, ‖A_j‖ = 2.
+    let a = SMatrix::<f64, 1, 2>::from_row_slice(&[2.0, 0.0]);
+    let row_threshold = tol * (2.0 + 2.0 * bound);
+    let free = Bounds::new(
+        SVector::repeat(-1e7),
+        SVector::repeat(1e7),
+        SVector::from([-1e8]),
+        SVector::from([1e8]),
+    );
+    let mut on_bound = free;
+    on_bound.upper[0] = bound;
+    let mut on_row = free;
+    on_row.row_upper[0] = 2.0 * bound;
+    for (bounds, excess, counts, label) in [
+        (on_bound, 0.5 * bound_threshold, false, "bound, 0.5 τ"),
+        (on_bound, 2.0 * bound_threshold, true, "bound, 2 τ"),
+        (on_row, 0.5 * row_threshold, false, "row, 0.5 τ"),
+        (on_row, 1.5 * row_threshold, true, "row, 1.5 τ"),
+    ] {
+        // x₀ = c₀ is off the side by `excess` (2 excess for the row's 2 x₀).
+        let row = label.starts_with("row");
+        let c0 = bound + if row { excess / 2.0 } else { excess };
+        let c = SVector::from([c0, 0.3]);
+        for (rule, sol) in RULES.iter().zip(accepted_sides(&a, &bounds, c)) {
+            assert!(sol.is_optimal(), "{label}, {rule:?}");
+            let active = sol.certificate.working_set.len();
+            if counts {
+                assert_eq!(active, 1, "{label}, {rule:?}");
+                assert!(
+                    (sol.x[0] - bound).abs() <= 1e-9,
+                    "{label}, {rule:?}: {}",
+                    sol.x
+                );
+            } else {
+                assert_eq!(active, 0, "{label}, {rule:?}");
+                assert_eq!(sol.x[0], c0, "{label}, {rule:?}");
+            }
+            assert!((sol.x[1] - 0.3).abs() < 1e-15, "{label}, {rule:?}");
+        }
+    }
+}
