@@ -507,4 +507,33 @@ mod tests {
         assert!(!p0.rows_banded);
         assert_eq!(p0.rows_meeting(0, 2), 0..10);
     }
+
+    #[test]
+    fn a_dual_on_a_free_side_counts_with_one_plus_the_value() {
+        // x = (5, −3) with f = −H x − z: stationary exactly. The duals sit on free sides
+        // (bounds at ±BOUND_INFINITY): z₀ = 2 on the upper side of x₀ = 5, z₁ = −0.5 on
+        // the lower side of x₁ = −3. Their slacks are not distances (1e30) but
+        // `1 + |x|`: complementarity max(2 · 6, 0.5 · 4) = 12.
+        let h = SMatrix::<f64, 2, 2>::new(2.0, 0.5, 0.5, 1.0);
+        let a = SMatrix::<f64, 1, 2>::from_row_slice(&[1.0, 1.0]);
+        let problem = Problem::new(&h, &a).unwrap();
+        let big = crate::types::BOUND_INFINITY;
+        let bounds = Bounds::new(
+            SVector::repeat(-big),
+            SVector::repeat(big),
+            SVector::repeat(-10.0),
+            SVector::repeat(10.0),
+        );
+        let mut sol = Solution::<f64, 2, 1>::zeroed();
+        sol.x = SVector::from([5.0, -3.0]);
+        sol.bound_duals = SVector::from([2.0, -0.5]);
+        let f = -(h * sol.x) - sol.bound_duals;
+        let (mut sn, mut sm) = (SVector::zeros(), SVector::zeros());
+        let scales = problem.certify(&f, &bounds, &mut sol, &mut sn, &mut sm);
+        let r = sol.certificate.residuals;
+        assert_eq!(r.stationarity, 0.0);
+        assert_eq!(r.primal, 0.0);
+        assert_eq!(r.complementarity, 12.0);
+        assert_eq!(scales.primal, 5.0);
+    }
 }
