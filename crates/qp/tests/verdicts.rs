@@ -316,3 +316,61 @@ fn a_violation_counts_against_the_tolerance_scaled_by_the_bound() {
         }
     }
 }
+
+#[test]
+fn a_contradiction_within_rounding_is_not_called_infeasible() {
+    // x fixed at (s, s) by its box and a row x₀ + x₁ ≥ 2s + e: infeasible by e. A
+    // contradiction of the size of the violation tolerance (e = 2τs) is rounding as far
+    // as the guard can tell: the active set does not call it infeasible (with every
+    // bound active there is no slot to set the row aside in, so it reports a numerical
+    // error, and the composed solver's ADMM answers at the box). From 2.5 times that on,
+    // it is infeasible. τ is the primal tolerance; s = 1 and 1e6.
+    let tol = ActiveSetSettings::<f64>::default().primal_tolerance;
+    let h = SMatrix::<f64, 2, 2>::identity();
+    let a = SMatrix::<f64, 1, 2>::from_row_slice(&[1.0, 1.0]);
+    let f = SVector::<f64, 2>::from([-1.0, -2.0]);
+    for s in [1.0, 1e6] {
+        let at = |k: f64| {
+            Bounds::new(
+                SVector::repeat(s),
+                SVector::repeat(s),
+                SVector::from([2.0 * s + k * 2.0 * tol * s]),
+                SVector::from([10.0 * s]),
+            )
+        };
+        for rule in RULES {
+            let settings = ActiveSetSettings {
+                selection: rule,
+                ..ActiveSetSettings::default()
+            };
+            let mut solver = ActiveSetSolver::new(&h, &a, settings).unwrap();
+            let within = *solver.solve(&f, &at(0.5), None).unwrap();
+            assert!(within.is_optimal(), "s {s}, {rule:?}");
+            let rounding = *solver.solve(&f, &at(2.0), None).unwrap();
+            assert_eq!(
+                rounding.certificate.status,
+                Status::NumericalError,
+                "s {s}, {rule:?}"
+            );
+            for k in [2.5, 4.0, 100.0] {
+                let sol = solver.solve(&f, &at(k), None).unwrap();
+                assert_eq!(
+                    sol.certificate.status,
+                    Status::PrimalInfeasible,
+                    "s {s}, k {k}, {rule:?}"
+                );
+            }
+            let fallback = FallbackSettings {
+                active_set: settings,
+                ..FallbackSettings::default()
+            };
+            let mut composed = FallbackSolver::new(&h, &a, fallback).unwrap();
+            let sol = composed.solve(&f, &at(2.0), None).unwrap();
+            assert!(
+                (sol.x - SVector::repeat(s)).amax() <= 1e-9 * s,
+                "s {s}: {}",
+                sol.x
+            );
+        }
+    }
+}
