@@ -182,7 +182,7 @@ pub(crate) fn fuzz(args: &[String]) -> Result<()> {
     } else {
         Err(format!(
             "fuzz target(s) crashed: {}; replay with `cargo +nightly fuzz run TARGET FILE` in \
-             fuzz/ and keep the input as a test in tests/fuzz_regressions.rs",
+             fuzz/ and keep the input as a test in tests/cascade/fuzz_regressions.rs",
             crashed.join(", ")
         ))
     }
@@ -281,7 +281,7 @@ fn fuzz_stable(targets: &[String], seconds: u64) -> Result<()> {
     } else {
         Err(format!(
             "fuzz target(s) crashed:\n  {}\n(keep the input as a test in \
-             tests/fuzz_regressions.rs once fixed)",
+             tests/cascade/fuzz_regressions.rs once fixed)",
             crashed.join("\n  ")
         ))
     }

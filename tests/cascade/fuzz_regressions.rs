@@ -1,7 +1,6 @@
 //! Inputs found by the fuzz targets in `fuzz/` (see `cargo xtask fuzz`), replayed as
 //! ordinary tests on the stable toolchain. Each test names the target that found the input
 //! and states the property it broke; the data is the decoded input, in full precision.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use kestrel::kestrel_qp::{
     ActiveSetSettings, ActiveSetSolver, Activity, Bounds, QpSolver, Status, WorkingSet,

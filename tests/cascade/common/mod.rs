@@ -1,8 +1,6 @@
-//! Helpers shared by the cascade's fault tests (`tests/faults.rs`, `tests/faults_bounds.rs`,
-//! `tests/faults_settings.rs`, `tests/flight_faults.rs`); [`faults`]: those of the bad-input
+//! Helpers shared by the cascade's tests (the fault tests `faults`, `faults_bounds`,
+//! `faults_settings` and `flight_faults` above all); [`faults`]: those of the bad-input
 //! tests alone.
-// Each test crate uses part of the helpers.
-#![allow(dead_code)]
 
 pub(crate) mod faults;
 

@@ -3,11 +3,8 @@
 //! and the default per-axis QP path against the dense 60-variable reference, both in closed
 //! loop with the QDrone2 plant of eq. (1)–(5), a 1.5 m step and a Table II-sized roll pulse
 //! (eq. 33).
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
-
-use common::with_large_stack;
+use crate::common::with_large_stack;
 use kestrel::kestrel_mpc::dense::dense_solver;
 use kestrel::kestrel_mpc::{TranslationalState, default_qp_settings};
 use kestrel::kestrel_qp::{Bounds, QpSolver};

@@ -2,11 +2,8 @@
 //! `RotorAllocation`) broken alone: the settings are rejected with the setting's error, at
 //! construction of the whole controller as well as by the check itself, and the limits
 //! themselves are accepted.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
-
-use common::with_large_stack;
+use crate::common::with_large_stack;
 use kestrel::{
     CascadeError, CascadeSettings, ControllerKind, Delays, PaperFlightController, RotorAllocation,
     TorqueObserver,

@@ -3,11 +3,8 @@
 //! and on its split loops. Each change either takes effect on the next tick or is rejected
 //! with its error and leaves the controller as it was; a reset gives the outputs of a
 //! freshly built controller.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
-
-use common::with_large_stack;
+use crate::common::with_large_stack;
 use kestrel::kestrel_mpc::{MpcError, MpcSettingsError, WarmStart};
 use kestrel::{
     CascadeError, CascadeSettings, ControllerKind, InnerTiming, PAPER_HORIZON,

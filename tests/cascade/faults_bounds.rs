@@ -4,9 +4,7 @@
 //! perturbed field of an otherwise valid input: at, just inside and just outside each
 //! `InputBounds` limit, far beyond it, non-finite; on each of three presets (paper MPC–ASMC
 //! and MPC–SMC, MPC–ASMC with the flight safeguards). The other bad-input cases are in
-//! `tests/faults.rs`.
-
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+//! `tests/cascade/faults.rs`.
 
 use kestrel::kestrel_asmc::AsmcError;
 use kestrel::kestrel_mpc::{FlatnessError, MpcError};
@@ -15,10 +13,8 @@ use kestrel::{CascadeSettings, ControllerKind, PaperFlightController, ReferenceP
 use nalgebra::Vector3;
 use proptest::prelude::*;
 
-mod common;
-
-use common::faults::*;
-use common::*;
+use crate::common::faults::*;
+use crate::common::*;
 
 /// What a perturbation does to the field.
 #[derive(Clone, Copy, Debug)]

@@ -1,9 +1,8 @@
 //! Bad settings: QP iteration caps that bound a tick's solve, and cascade settings that
 //! contradict each other, rejected when the cascade is built.
 //!
-//! The cascade's bad-input cases are in `tests/faults.rs` and `tests/faults_bounds.rs`.
-
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+//! The cascade's bad-input cases are in `tests/cascade/faults.rs` and
+//! `tests/cascade/faults_bounds.rs`.
 
 use kestrel::kestrel_asmc::{AsmcError, Setting};
 use kestrel::kestrel_mpc::{FlatnessError, MpcSettingsError, Weight};
@@ -11,10 +10,8 @@ use kestrel::kestrel_qp::Status;
 use kestrel::{CascadeError, CascadeSettings, ControllerKind, PaperFlightController, State};
 use nalgebra::Vector3;
 
-mod common;
-
-use common::faults::*;
-use common::*;
+use crate::common::faults::*;
+use crate::common::*;
 
 #[test]
 fn qp_iteration_caps_of_the_cascade_settings_bound_the_solve() {

@@ -2,11 +2,8 @@
 //! (`CascadeSettings::flight`: the estimator, the latency prediction, the torque observer
 //! and the rotor allocation in the path): each fault is reported, the command stays
 //! defined and bounded, and the estimator does not learn from a rejected measurement.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
-
-use common::with_large_stack;
+use crate::common::with_large_stack;
 use kestrel::kestrel_mpc::MpcError;
 use kestrel::{
     CascadeSettings, ControllerKind, InnerTiming, InputFault, PAPER_HORIZON, PaperFlightController,

@@ -1,5 +1,5 @@
-//! Helpers of the cascade's bad-input tests (`tests/faults.rs`, `tests/faults_bounds.rs`,
-//! `tests/faults_settings.rs`): the fields of the input that a case corrupts, the limit and
+//! Helpers of the cascade's bad-input tests (the modules `faults`, `faults_bounds` and
+//! `faults_settings`): the fields of the input that a case corrupts, the limit and
 //! the fault of each, and the presets it runs on.
 
 use kestrel::kestrel_asmc::Adaptation;

@@ -1,11 +1,8 @@
 //! Faults in closed loop against the QDrone2 plant (`kestrel_plant::Quadrotor`): large and
 //! jumping references, a frozen reference, a NaN burst in flight, attitudes near the Euler
 //! singularity. The cascade must stay finite, report the fault and recover.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use kestrel::kestrel_asmc::AsmcError;
 use kestrel::{ControllerKind, PaperFlightController, ReferencePreview, State, TickOutput};
 use kestrel_plant::Quadrotor;

@@ -8,13 +8,12 @@
 //! properties at the end only check for a finite command.
 //! One perturbed field of an otherwise valid input (`one_field_case`: at, just inside and
 //! just outside each `InputBounds` limit, far beyond it, non-finite) is in
-//! `tests/faults_bounds.rs`; QP iteration caps and contradictory settings are in
-//! `tests/faults_settings.rs`. Recovery that needs dynamics (frozen and jumping references,
-//! attitudes near the Euler singularity) is checked in closed loop against
-//! `kestrel_plant::Quadrotor` in `tests/flight_faults.rs`; the MPC's and the QP solvers' own
-//! cases are in their crates (`crates/mpc/tests/faults.rs`, `crates/qp/tests/faults.rs`).
-
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+//! `tests/cascade/faults_bounds.rs`; QP iteration caps and contradictory settings are in
+//! `tests/cascade/faults_settings.rs`. Recovery that needs dynamics (frozen and jumping
+//! references, attitudes near the Euler singularity) is checked in closed loop against
+//! `kestrel_plant::Quadrotor` in `tests/cascade/flight_faults.rs`; the MPC's and the QP
+//! solvers' own cases are in their crates (`crates/mpc/tests/faults.rs`,
+//! `crates/qp/tests/faults.rs`).
 
 use kestrel::kestrel_asmc::AsmcError;
 use kestrel::kestrel_mpc::{FlatnessError, MpcError};
@@ -24,10 +23,8 @@ use kestrel::{
 use nalgebra::{RealField, Vector3};
 use proptest::prelude::*;
 
-mod common;
-
-use common::faults::*;
-use common::*;
+use crate::common::faults::*;
+use crate::common::*;
 
 /// Feeds `value` in `field` for one outer period (20 inner ticks), starting on an outer
 /// tick after one nominal outer period, and checks finiteness and the reported fault on

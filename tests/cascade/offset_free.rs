@@ -1,10 +1,7 @@
 //! The offset-free outer loop against the QDrone2 plant: a constant horizontal force and a
 //! wrong controller mass leave no steady position error with the estimator, and do without.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use kestrel::kestrel_mpc::EstimatorSettings;
 use kestrel::{
     CascadeSettings, ControllerKind, PaperFlightController, RotorAllocation, State, Vehicle,

@@ -2,11 +2,8 @@
 //! QDrone2 plant: a constant roll–pitch torque leaves an attitude and position error with
 //! the attitude law alone, and almost none with the observer; the observer's estimate
 //! converges to the torque; and f32 follows f64.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use kestrel::{
     CascadeSettings, ControllerKind, PaperFlightController, Reference, State, TorqueObserver,
 };

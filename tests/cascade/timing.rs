@@ -2,11 +2,8 @@
 //! inputs at the nominal period they are the plain ticks bit for bit; a measured `dt` is the
 //! adaptation's step; a stale measurement, a stale setpoint or a `dt` out of its bounds is
 //! the stated fault with the stated safe command, and the next good tick recovers.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
-
-use common::with_large_stack;
+use crate::common::with_large_stack;
 use kestrel::kestrel_asmc::AsmcError;
 use kestrel::{
     CascadeSettings, ControllerKind, InnerTiming, InputFault, PaperFlightController, Reference,

@@ -1,11 +1,8 @@
 //! The cascade's flight parts (estimator, rotor allocation, delay prediction) in f32 and
 //! f64: they build, stay within their limits, reject bad settings with a typed error, and
 //! are absent from the paper configuration.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use kestrel::kestrel_mpc::EstimatorSettings;
 use kestrel::{
     CascadeError, CascadeSettings, ControllerKind, Delays, PaperFlightController, Reference,

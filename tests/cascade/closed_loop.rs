@@ -12,8 +12,6 @@
 //!   metric, and its adaptation matters (it beats its own fixed-gain SMC);
 //! - the f32 cascade (as flown) gives the f64 metrics within a relative 1e-4;
 //! - eq. (34)–(36) recomputed here from the written CSV agree with `results.json`.
-// Helpers outside #[test] functions unwrap too (clippy's test allowance covers only those).
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -203,7 +201,7 @@ fn tuned_preset_adaptation_matters() {
 #[test]
 fn f32_cascade_matches_f64_metrics() {
     // Measured: relative differences of 1.8e-8 to 6.8e-7 on the paper preset
-    // (`cargo test --test closed_loop f32_cascade -- --nocapture`).
+    // (`cargo test --test cascade closed_loop::f32_cascade -- --nocapture`).
     const TOLERANCE: f64 = 1e-6;
     let (d, s) = (paper(), paper_f32());
     assert_eq!(s.asmc.scalar, Scalar::F32);
