@@ -110,6 +110,12 @@ pub(super) fn coverage(args: &[String]) -> Result<()> {
             if branch { " --toolchain nightly" } else { "" },
         ));
     }
+    // The report reads every test binary under the coverage target directory: binaries
+    // and profiles of earlier runs (a renamed test target, code changed since) would count
+    // their stale regions as missed. Start from a clean directory.
+    let mut c = tool();
+    c.args(["llvm-cov", "clean", "--workspace"]);
+    run(c)?;
     let mut c = tool();
     c.args(["llvm-cov", "--no-report"]);
     if branch {
