@@ -267,52 +267,55 @@ fn accepted_sides<const M: usize>(
 
 #[test]
 fn a_violation_counts_against_the_tolerance_scaled_by_the_bound() {
-    // A side at 1e6 with s = 1 (bounds of order one and more): a violation counts above
-    // τ (1 + 1e6) for a bound and above τ (‖A_j‖ + |b|) for a row (τ the primal tolerance,
-    // rows measured unscaled). Half the threshold is accepted: the answer is the
-    // unconstrained optimum, nothing active. Twice (a bound) or 1.5 times (a row) the
-    // threshold is not: the side becomes active and the answer lies on it exactly.
+    // A side at b = 1e6 or 1 with s = 1 (bounds of order one and more): a violation counts
+    // above τ (1 + |b|) for a bound and above τ (‖A_j‖ + |b|) for a row (τ the primal
+    // tolerance, rows measured unscaled). Three quarters of the threshold are accepted: the
+    // answer is the unconstrained optimum, nothing active. Twice (a bound) or 1.5 times (a
+    // row) the threshold is not: the side becomes active and the answer lies on it.
     let tol = ActiveSetSettings::<f64>::default().primal_tolerance;
-    let bound = 1e6;
-    let bound_threshold = tol * (1.0 + bound);
-    // Row 2 x₀ ≤ 2e6, ‖A_j‖ = 2.
-    let a = SMatrix::<f64, 1, 2>::from_row_slice(&[2.0, 0.0]);
-    let row_threshold = tol * (2.0 + 2.0 * bound);
-    let free = Bounds::new(
-        SVector::repeat(-1e7),
-        SVector::repeat(1e7),
-        SVector::from([-1e8]),
-        SVector::from([1e8]),
-    );
-    let mut on_bound = free;
-    on_bound.upper[0] = bound;
-    let mut on_row = free;
-    on_row.row_upper[0] = 2.0 * bound;
-    for (bounds, excess, counts, label) in [
-        (on_bound, 0.5 * bound_threshold, false, "bound, 0.5 τ"),
-        (on_bound, 2.0 * bound_threshold, true, "bound, 2 τ"),
-        (on_row, 0.5 * row_threshold, false, "row, 0.5 τ"),
-        (on_row, 1.5 * row_threshold, true, "row, 1.5 τ"),
-    ] {
-        // x₀ = c₀ is off the side by `excess` (2 excess for the row's 2 x₀).
-        let row = label.starts_with("row");
-        let c0 = bound + if row { excess / 2.0 } else { excess };
-        let c = SVector::from([c0, 0.3]);
-        for (rule, sol) in RULES.iter().zip(accepted_sides(&a, &bounds, c)) {
-            assert!(sol.is_optimal(), "{label}, {rule:?}");
-            let active = sol.certificate.working_set.len();
-            if counts {
-                assert_eq!(active, 1, "{label}, {rule:?}");
-                assert!(
-                    (sol.x[0] - bound).abs() <= 1e-9,
-                    "{label}, {rule:?}: {}",
-                    sol.x
-                );
-            } else {
-                assert_eq!(active, 0, "{label}, {rule:?}");
-                assert_eq!(sol.x[0], c0, "{label}, {rule:?}");
+    // Row 3 x₀ ≤ 3b, ‖A_j‖ = 3. At b = 1 the two terms of each threshold are comparable
+    // (s against |b|, s ‖A_j‖ against |b|), so a threshold that dropped or multiplied one
+    // of them would show.
+    let a = SMatrix::<f64, 1, 2>::from_row_slice(&[3.0, 0.0]);
+    for bound in [1e6, 1.0] {
+        let bound_threshold = tol * (1.0 + bound);
+        let row_threshold = tol * (3.0 + 3.0 * bound);
+        let free = Bounds::new(
+            SVector::repeat(-1e7),
+            SVector::repeat(1e7),
+            SVector::from([-1e8]),
+            SVector::from([1e8]),
+        );
+        let mut on_bound = free;
+        on_bound.upper[0] = bound;
+        let mut on_row = free;
+        on_row.row_upper[0] = 3.0 * bound;
+        for (bounds, excess, counts, label) in [
+            (on_bound, 0.75 * bound_threshold, false, "bound, 0.75 τ"),
+            (on_bound, 2.0 * bound_threshold, true, "bound, 2 τ"),
+            (on_row, 0.75 * row_threshold, false, "row, 0.75 τ"),
+            (on_row, 1.5 * row_threshold, true, "row, 1.5 τ"),
+        ] {
+            // x₀ = c₀ is off the side by `excess` (3 excess for the row's 3 x₀).
+            let row = label.starts_with("row");
+            let c0 = bound + if row { excess / 3.0 } else { excess };
+            let c = SVector::from([c0, 0.3]);
+            for (rule, sol) in RULES.iter().zip(accepted_sides(&a, &bounds, c)) {
+                assert!(sol.is_optimal(), "{label}, {rule:?}");
+                let active = sol.certificate.working_set.len();
+                if counts {
+                    assert_eq!(active, 1, "{label}, {rule:?}");
+                    assert!(
+                        (sol.x[0] - bound).abs() <= 1e-9,
+                        "{label}, {rule:?}: {}",
+                        sol.x
+                    );
+                } else {
+                    assert_eq!(active, 0, "{label}, {rule:?}");
+                    assert_eq!(sol.x[0], c0, "{label}, {rule:?}");
+                }
+                assert!((sol.x[1] - 0.3).abs() < 1e-15, "{label}, {rule:?}");
             }
-            assert!((sol.x[1] - 0.3).abs() < 1e-15, "{label}, {rule:?}");
         }
     }
 }
@@ -346,12 +349,17 @@ fn a_contradiction_within_rounding_is_not_called_infeasible() {
             let mut solver = ActiveSetSolver::new(&h, &a, settings).unwrap();
             let within = *solver.solve(&f, &at(0.5), None).unwrap();
             assert!(within.is_optimal(), "s {s}, {rule:?}");
-            let rounding = *solver.solve(&f, &at(2.0), None).unwrap();
-            assert_eq!(
-                rounding.certificate.status,
-                Status::NumericalError,
-                "s {s}, {rule:?}"
-            );
+            // At s = 1 the normal's own size (s ‖n‖ = √2) counts against a bound of 2, so
+            // the guard's scale is relatively larger and 2.4 times is still rounding.
+            let edge = if s == 1.0 { 2.4 } else { 2.0 };
+            for k in [2.0, edge] {
+                let rounding = *solver.solve(&f, &at(k), None).unwrap();
+                assert_eq!(
+                    rounding.certificate.status,
+                    Status::NumericalError,
+                    "s {s}, k {k}, {rule:?}"
+                );
+            }
             for k in [2.5, 4.0, 100.0] {
                 let sol = solver.solve(&f, &at(k), None).unwrap();
                 assert_eq!(
