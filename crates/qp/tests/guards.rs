@@ -153,7 +153,7 @@ fn the_open_ends_of_the_settings_are_refused() {
             "rho = {rho}"
         );
     }
-    for alpha in [2.0, 3.0] {
+    for alpha in [0.0, -1.0, f64::NAN, 2.0, 3.0] {
         let settings = AdmmSettings {
             alpha,
             ..AdmmSettings::default()
