@@ -5,6 +5,7 @@
 //! (`-Z coverage-options=branch`): `--branch` runs the measurement with `cargo +nightly`
 //! (and nightly's `llvm-tools`). Without it, the pinned stable toolchain measures lines.
 
+use std::collections::BTreeMap;
 use std::process::Command;
 
 use super::{Result, cargo, run};
@@ -63,6 +64,16 @@ fn percent(total: u64, missed: u64) -> f64 {
     }
 }
 
+/// Whether `file` (absolute, under `root`) is controller code of the crate whose sources
+/// are in `folder`: its `src/` minus the test modules in `src/tests/`.
+fn in_crate(file: &str, root: &str, folder: &str) -> bool {
+    let relative = file.strip_prefix(root).unwrap_or(file);
+    let relative = relative.trim_start_matches('/');
+    relative.starts_with(folder)
+        && !relative[folder.len()..].starts_with("tests/")
+        && (folder != "src/" || !relative.starts_with("crates/"))
+}
+
 /// Sums the report's rows per crate.
 fn per_crate(report: &str, root: &str) -> Vec<(&'static str, Counts)> {
     CRATES
@@ -70,16 +81,47 @@ fn per_crate(report: &str, root: &str) -> Vec<(&'static str, Counts)> {
         .map(|&(name, folder)| {
             let mut sum = Counts::default();
             for (file, counts) in report.lines().filter_map(counts_of) {
-                let relative = file.strip_prefix(root).unwrap_or(file);
-                let relative = relative.trim_start_matches('/');
-                let in_crate = relative.starts_with(folder)
-                    && !relative[folder.len()..].starts_with("tests/")
-                    && (folder != "src/" || !relative.starts_with("crates/"));
-                if in_crate {
+                if in_crate(file, root, folder) {
                     sum.add(counts);
                 }
             }
             (name, sum)
+        })
+        .collect()
+}
+
+/// Branch sides per crate read per source location from `cargo llvm-cov report --json
+/// --branch`: `(sides, missed)`, a side counted as taken when any instantiation of the
+/// (generic) code takes it. The summary report scores each function by its single best
+/// instantiation instead, so a side that only the f32 build, or only another size, takes
+/// counts as missed there.
+fn sides_per_crate(json: &serde_json::Value, root: &str) -> Vec<(&'static str, u64, u64)> {
+    let files = json["data"][0]["files"]
+        .as_array()
+        .map_or(&[][..], Vec::as_slice);
+    CRATES
+        .iter()
+        .map(|&(name, folder)| {
+            let (mut sides, mut missed) = (0u64, 0u64);
+            for file in files {
+                let path = file["filename"].as_str().unwrap_or("");
+                if !in_crate(path, root, folder) {
+                    continue;
+                }
+                // [line, column, end line, end column, true count, false count, ...]
+                let mut taken: BTreeMap<[u64; 4], (u64, u64)> = BTreeMap::new();
+                for branch in file["branches"].as_array().map_or(&[][..], Vec::as_slice) {
+                    let n = |i: usize| branch[i].as_u64().unwrap_or(0);
+                    let counts = taken.entry([n(0), n(1), n(2), n(3)]).or_default();
+                    counts.0 += n(4);
+                    counts.1 += n(5);
+                }
+                for (t, f) in taken.into_values() {
+                    sides += 2;
+                    missed += u64::from(t == 0) + u64::from(f == 0);
+                }
+            }
+            (name, sides, missed)
         })
         .collect()
 }
@@ -168,6 +210,39 @@ pub(super) fn coverage(args: &[String]) -> Result<()> {
     }
     if !branch {
         println!("(branches: `cargo xtask coverage --branch`, on the nightly toolchain)");
+        return Ok(());
+    }
+    // The same branches read per source location, over every instantiation.
+    let mut c = tool();
+    c.args(["llvm-cov", "report", "--json", "--branch"]);
+    for (name, _) in CRATES {
+        c.args(["-p", name]);
+    }
+    eprintln!("$ {c:?}");
+    let out = c
+        .output()
+        .map_err(|e| format!("cannot start cargo llvm-cov report --json: {e}"))?;
+    if !out.status.success() {
+        return Err(format!(
+            "cargo llvm-cov report --json failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+        ));
+    }
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout)
+        .map_err(|e| format!("cargo llvm-cov report --json: not JSON: {e}"))?;
+    println!(
+        "\nbranch sides per source location (taken by any instantiation of generic code;\n\
+         the table above scores each function by its best single instantiation)"
+    );
+    println!(
+        "{:<14} {:>7} {:>7} {:>8}",
+        "crate", "sides", "missed", "covered"
+    );
+    for (name, sides, missed) in sides_per_crate(&json, &root) {
+        println!(
+            "{name:<14} {sides:>7} {missed:>7} {:>7.2}%",
+            percent(sides, missed)
+        );
     }
     Ok(())
 }
@@ -219,5 +294,32 @@ TOTAL                              40                 4    90.00%           8   
         assert_eq!(rows[1], ("kestrel-mpc", counts(120, 5, 48, 7)));
         assert_eq!(rows[3], ("kestrel", counts(10, 1, 0, 0)));
         assert!((percent(48, 7) - 85.416_666).abs() < 1e-3);
+    }
+
+    #[test]
+    fn a_side_taken_by_any_instantiation_counts_as_taken() {
+        // Two instantiations of one branch in qp (one takes only the true side, the other
+        // only the false side), a branch of mpc whose false side nothing takes, and a test
+        // module left out.
+        let json: serde_json::Value = serde_json::from_str(
+            r#"{"data": [{"files": [
+                {"filename": "/r/crates/qp/src/admm.rs", "branches": [
+                    [10, 5, 10, 9, 3, 0, 0, 0, 4],
+                    [10, 5, 10, 9, 0, 2, 0, 0, 4]
+                ]},
+                {"filename": "/r/crates/mpc/src/axis.rs", "branches": [
+                    [7, 1, 7, 4, 1, 0, 0, 0, 4],
+                    [8, 1, 8, 4, 1, 1, 0, 0, 4]
+                ]},
+                {"filename": "/r/crates/mpc/src/tests/a.rs", "branches": [
+                    [1, 1, 1, 2, 0, 0, 0, 0, 4]
+                ]}
+            ]}]}"#,
+        )
+        .unwrap();
+        let rows = sides_per_crate(&json, "/r");
+        assert_eq!(rows[0], ("kestrel-qp", 2, 0));
+        assert_eq!(rows[1], ("kestrel-mpc", 4, 1));
+        assert_eq!(rows[2], ("kestrel-asmc", 0, 0));
     }
 }
