@@ -148,7 +148,7 @@ fn kept_curvatures_match_the_factors_with_dense_rows() {
 /// bound active, so the working set is full (`q = N`).
 fn full_set() -> (ActiveSetSolver<f64, 4, 2>, Problem<f64, 4, 2>) {
     let h = SMatrix::<f64, 4, 4>::identity();
-    let a = SMatrix::<f64, 2, 4>::from_row_slice(&[1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, -1.0]);
+    let a = SMatrix::<f64, 2, 4>::from_row_slice(&[1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 2.0, -1.0]);
     let bounds = Bounds::new(
         SVector::repeat(-1.0),
         SVector::repeat(1.0),
@@ -228,4 +228,35 @@ fn fill_writes_no_dual_for_an_id_past_the_rows() {
         assert_eq!(now, if i == k0 { 0.0 } else { was }, "bound {i}");
     }
     assert_eq!(sol.row_duals, SVector::<f64, 2>::zeros());
+}
+
+#[test]
+fn a_set_aside_constraint_is_known_by_its_id_and_side() {
+    let (mut solver, _) = full_set();
+    let core = &mut solver.core;
+    // Room for one: three of four slots active.
+    core.q = 3;
+    assert!(core.skip(5, true));
+    assert!(core.is_skipped(5, true));
+    // The same id on the other side, or another id on the same side, is not set aside.
+    assert!(!core.is_skipped(5, false));
+    assert!(!core.is_skipped(4, true));
+    assert!(!core.is_skipped(0, true));
+    // Nothing is set aside any more once the count is cleared.
+    core.skipped = 0;
+    assert!(!core.is_skipped(5, true));
+}
+
+#[test]
+fn the_normal_of_a_row_has_the_row_norm_and_of_a_bound_one() {
+    let (_, problem) = full_set();
+    // Rows (1, 1, 0, 0) and (0, 0, 2, −1), of norms √2 and √5.
+    for k in 0..4 {
+        assert_eq!(ActiveSetCore::normal_norm(&problem, k), 1.0, "bound {k}");
+    }
+    for (j, expected) in [2.0_f64.sqrt(), 5.0_f64.sqrt()].into_iter().enumerate() {
+        let norm = ActiveSetCore::normal_norm(&problem, 4 + j);
+        assert_eq!(norm, expected, "row {j}");
+        assert_eq!(norm, problem.row_norm[j]);
+    }
 }

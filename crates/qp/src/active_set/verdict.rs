@@ -124,7 +124,7 @@ impl<T: RealField + Copy, const N: usize, const M: usize> ActiveSetCore<T, N, M>
     }
 
     /// `‖n‖` of constraint `k`: one for a bound, `‖A_j‖` for a row.
-    fn normal_norm(problem: &Problem<T, N, M>, k: usize) -> T {
+    pub(super) fn normal_norm(problem: &Problem<T, N, M>, k: usize) -> T {
         if k < N {
             T::one()
         } else {
