@@ -120,18 +120,7 @@ fn a_gram_matrix_that_overflows_is_refused_at_construction() {
 
 #[test]
 fn the_open_ends_of_the_settings_are_refused() {
-    for tolerance in [1.0, 2.0] {
-        let settings = ActiveSetSettings {
-            dependence_tolerance: tolerance,
-            ..ActiveSetSettings::default()
-        };
-        assert_eq!(
-            settings.validate(),
-            Err(QpError::InvalidSettings(QpSetting::DependenceTolerance)),
-            "dependence_tolerance = {tolerance}"
-        );
-    }
-    for tolerance in [0.0, -1.0, f64::NAN] {
+    for tolerance in [1.0, 2.0, 0.0, -1.0, f64::NAN] {
         let settings = ActiveSetSettings {
             dependence_tolerance: tolerance,
             ..ActiveSetSettings::default()
