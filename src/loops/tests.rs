@@ -101,4 +101,42 @@ fn an_observer_step_is_the_luenberger_update() {
     );
     assert!((correction + d.component_mul(&inertia)).amax() < 1e-16);
     assert!(d.iter().all(|v| v.abs() > 1e-3), "{d}");
+    // The third: the estimate now also carries the disturbance of the step before.
+    let w2 = Vector3::new(0.49, -0.41, 0.27);
+    let correction = p.observe(&w2, dt);
+    let error = w2 - next;
+    let estimate = next + (model(&w2) + d + error * 2.0 * l) * dt;
+    let d = d + error * l * l * dt;
+    assert!(
+        (p.rate_estimate - estimate).amax() < 1e-14,
+        "{} vs {estimate}",
+        p.rate_estimate
+    );
+    assert!(
+        (p.disturbance - d).amax() < 1e-14,
+        "{} vs {d}",
+        p.disturbance
+    );
+    assert!((correction + d.component_mul(&inertia)).amax() < 1e-16);
+    // A rate or a step that is not finite leaves the observer as it was and corrects
+    // nothing.
+    let (rate, disturbance) = (p.rate_estimate, p.disturbance);
+    let nan = Vector3::new(f64::NAN, -0.4, 0.2);
+    assert_eq!(p.observe(&nan, dt), Vector3::zeros());
+    assert_eq!(p.observe(&w2, f64::INFINITY), Vector3::zeros());
+    assert_eq!((p.rate_estimate, p.disturbance), (rate, disturbance));
+}
+
+#[test]
+fn the_observers_disturbance_is_held_within_its_limit() {
+    let (dt, l) = (0.001, 400.0);
+    let mut p = predictor(0.0, l);
+    p.observer_limit = 0.5;
+    p.advance(&Vector3::new(0.02, -0.03, 0.015));
+    p.observe(&Vector3::zeros(), dt);
+    // Rates far from the estimate: the raw update would be ±(400² · 10⁻³ · 5) = ±800.
+    for _ in 0..3 {
+        p.observe(&Vector3::new(5.0, -5.0, 5.0), dt);
+    }
+    assert_eq!(p.disturbance, Vector3::new(0.5, -0.5, 0.5));
 }

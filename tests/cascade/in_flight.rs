@@ -152,7 +152,16 @@ fn every_warm_start_policy_gives_the_same_commands() {
         ] {
             let mut c = Box::new(PaperFlightController::new(&settings).unwrap());
             c.set_warm_start(policy);
+            assert_eq!(c.split_mut().0.mpc().warm_start(), policy);
             let got = run(&mut c, &displaced(), 200);
+            // The policy reached the MPC: a cold start never passes a working set, the
+            // others do once constraints were active.
+            let warm = got
+                .iter()
+                .filter_map(|o| o.outer.mpc)
+                .filter(|d| d.warm_started)
+                .count();
+            assert_eq!(warm == 0, policy == WarmStart::Cold, "{policy:?}: {warm}");
             for (g, e) in got.iter().zip(&expected) {
                 let d = (g.command.to_vector() - e.command.to_vector()).amax();
                 assert!(d < 1e-9, "{policy:?}: commands differ by {d}");

@@ -2,7 +2,7 @@
 //! wrong controller mass leave no steady position error with the estimator, and do without.
 
 use crate::common::*;
-use kestrel::kestrel_mpc::EstimatorSettings;
+use kestrel::kestrel_mpc::{EstimatorSettings, thrust_effectiveness};
 use kestrel::{
     CascadeSettings, ControllerKind, PaperFlightController, RotorAllocation, State, Vehicle,
 };
@@ -175,5 +175,49 @@ fn thrust_scaling_gives_a_light_vehicle_the_nominal_horizontal_response() {
             "scaled {scaled} m, additive {additive} m"
         );
         assert!(scaled < 1e-3, "scaled {scaled} m from the nominal step");
+    });
+}
+
+#[test]
+fn the_applied_acceleration_is_the_achieved_one_scaled_by_the_effectiveness() {
+    with_large_stack(|| {
+        let plant = Quadrotor::qdrone2();
+        // The controller believes 1/0.7 times the mass, so d̂_z reads a mass error.
+        let settings = settings(&plant, 1.0 / 0.7, true, true);
+        let mut controller = PaperFlightController::new(&settings).unwrap();
+        let dt = controller.inner_period();
+        let hover_offset =
+            (settings.vehicle.mass - plant.vehicle().mass) * settings.vehicle.gravity;
+        let mut state = State::hover_at(hover_point());
+        let target = hover_point() + Vector3::new(1.0, -0.5, 0.3);
+        let mut checked = 0;
+        for k in 0..(4.0 / dt).round() as usize {
+            let out = controller.step(&state, &Ref64::hold(target, 0.0));
+            assert_finite(&out, &format!("tick {k}"));
+            let mut applied = out.command;
+            applied.thrust += hover_offset;
+            plant
+                .step_with(&mut state, &applied, &Disturbance::default(), dt)
+                .unwrap();
+            let (outer, _) = controller.split_mut();
+            let d = outer.estimator().unwrap().disturbance();
+            let k_hat = thrust_effectiveness(settings.vehicle.gravity, d.z);
+            let achieved = outer.setpoint().achieved_acceleration;
+            if (k_hat - 1.0).abs() < 0.1 || achieved.xy().amax() < 0.05 {
+                continue;
+            }
+            // k̂ times the thrust vector horizontally; the vertical part unscaled.
+            let got = outer.applied_acceleration();
+            let expected = Vector3::new(achieved.x * k_hat, achieved.y * k_hat, achieved.z);
+            assert!(
+                (got - expected).amax() <= 1e-12,
+                "tick {k}: {got} vs {expected} (k̂ {k_hat})"
+            );
+            checked += 1;
+        }
+        assert!(
+            checked > 100,
+            "{checked} ticks with k̂ away from 1 and a tilt"
+        );
     });
 }
