@@ -382,3 +382,53 @@ fn a_contradiction_within_rounding_is_not_called_infeasible() {
         }
     }
 }
+
+#[test]
+fn equal_violations_go_to_the_first_constraint() {
+    // x* = (2, 2) violates x₀ ≤ 1 and x₁ ≤ 1 by the same amount. With this coupling,
+    // meeting x₀ = 1 moves x₁ to 0.5, inside its bound: the optimum has only x₀ active.
+    // Taking x₀ first (the lower index) reaches it in one iteration; taking x₁ first would
+    // add x₁, then x₀, then drop x₁. The same for two rows (A = I, the box loose), and
+    // under the dual-gain rule, where x₀'s gain is the larger one.
+    let h = SMatrix::<f64, 2, 2>::new(4.0, -1.5, -1.5, 1.0);
+    let f = -(h * SVector::<f64, 2>::new(2.0, 2.0));
+    let a = SMatrix::<f64, 2, 2>::identity();
+    let expected = SVector::<f64, 2>::new(1.0, 0.5);
+    let as_bounds = Bounds::new(
+        SVector::repeat(-10.0),
+        SVector::repeat(1.0),
+        SVector::repeat(-100.0),
+        SVector::repeat(100.0),
+    );
+    let as_rows = Bounds::new(
+        SVector::repeat(-10.0),
+        SVector::repeat(10.0),
+        SVector::repeat(-100.0),
+        SVector::repeat(1.0),
+    );
+    for selection in RULES {
+        let settings = ActiveSetSettings {
+            selection,
+            ..ActiveSetSettings::default()
+        };
+        let mut solver = ActiveSetSolver::new(&h, &a, settings).unwrap();
+        for (bounds, first_row) in [(&as_bounds, false), (&as_rows, true)] {
+            let sol = *solver.solve(&f, bounds, None).unwrap();
+            let c = &sol.certificate;
+            assert_eq!(c.status, Status::Optimal, "{selection:?}");
+            assert!(
+                (sol.x - expected).amax() < 1e-12,
+                "{selection:?}: {}",
+                sol.x
+            );
+            assert_eq!(c.iterations, 1, "{selection:?}, rows {first_row}");
+            let set = if first_row {
+                &c.working_set.rows
+            } else {
+                &c.working_set.bounds
+            };
+            assert_eq!(set[0], kestrel_qp::Activity::Upper, "{selection:?}");
+            assert_eq!(c.working_set.len(), 1, "{selection:?}");
+        }
+    }
+}
