@@ -48,6 +48,8 @@ fn torque_observer_conditions() {
             limit: good.limit,
         };
         assert_eq!(observer.validate(period), Ok(()), "{observer:?}");
+        // A zero bandwidth turns the observer off.
+        assert_eq!(observer.is_enabled(), bandwidth > 0.0, "{observer:?}");
     }
 }
 

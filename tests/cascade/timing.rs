@@ -100,10 +100,17 @@ fn stale_inputs_and_bad_steps_give_their_fault_and_safe_command() {
         let reference = Reference::hold(Vector3::new(2.0, 0.0, 1.0), 0.3);
         let (outer, inner) = controller.split_mut();
         outer.tick(&state, &reference);
-        let setpoint = *outer.setpoint();
+        // Rates and a thrust off hover on every field the level setpoint replaces.
+        let setpoint = kestrel::Setpoint {
+            hover_relative_thrust: 0.4,
+            roll_rate: 0.3,
+            pitch_rate: -0.2,
+            yaw_rate: 0.1,
+            ..*outer.setpoint()
+        };
         assert!(
-            setpoint.roll.abs() + setpoint.pitch.abs() > 1e-3,
-            "a tilted setpoint"
+            setpoint.roll.abs() > 1e-3 && setpoint.pitch.abs() > 1e-3,
+            "a tilted setpoint: {setpoint:?}"
         );
         let fresh = InnerTiming {
             dt,
