@@ -138,7 +138,7 @@
 //!   the firmware measures the stack of a whole tick, `docs/firmware.md`). The solvers
 //!   themselves are large and belong in static or long-lived storage. Sizes for
 //!   `N = M = 60` on a 64-bit host (the test `documented_sizes_for_60_variables_and_60_rows`
-//!   in `tests/api.rs` asserts them):
+//!   in `tests/qp/api.rs` asserts them):
 //!
 //! | type (`N = M = 60`)       | `f32`     | `f64`      |
 //! |---------------------------|-----------|------------|
@@ -147,18 +147,19 @@
 //! | [`FallbackSolver`]        | 97 688 B  | 190 408 B  |
 //! | [`WorkingSet`]            | 120 B     | 120 B      |
 //!
-//! - Measured iteration counts (`cargo test -p kestrel-qp --test api warm_start --
+//! - Measured iteration counts (`cargo test -p kestrel-qp --test qp api::warm_start --
 //!   --nocapture`): on a fixed 60-variable, 60-row rate-limited problem with 59 active
 //!   constraints, a cold solve takes 113 iterations, a warm start from the previous working
 //!   set with the factors still held takes 0, and the same warm start into a fresh solver
 //!   takes 59 (one per loaded constraint). Over 20 ticks of a drifting linear cost on a
 //!   block-structured (three-axis) 60-variable problem, warm starts take 94 iterations in
-//!   total against 1 805 cold (`cargo test -p kestrel-qp --test api sequence --
-//!   --nocapture`). A warm start from the working set of the same problem with `f`
-//!   negated, over 40 ticks of the dense 60-variable MPC problem, takes 2 939 iterations
-//!   with the set's factors held, as many as cold (5 246 before the cold restart), and
-//!   1 026 on the 20-variable axis problem (cold 1 026, before 1 771)
-//!   (`cargo test -p kestrel-mpc --release --test warm_restart -- --nocapture`).
+//!   total against 1 805 cold (`cargo test -p kestrel-qp --test qp
+//!   api::warm_started_sequence -- --nocapture`). A warm start from the working set of
+//!   the same problem with `f` negated, over 40 ticks of the dense 60-variable MPC
+//!   problem, takes 2 939 iterations with the set's factors held, as many as cold (5 246
+//!   before the cold restart), and 1 026 on the 20-variable axis problem (cold 1 026,
+//!   before 1 771) (`cargo test -p kestrel-mpc --release --test mpc warm_restart --
+//!   --nocapture`).
 //!
 //! # Example
 //!

@@ -1,9 +1,6 @@
-#![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 //! Property tests of the three solvers against clarabel on random strictly convex QPs.
 
-mod common;
-
-use common::{Class, RandomQp, objective, random_qp};
+use crate::common::{Class, RandomQp, objective, random_qp};
 use kestrel_oracle::{Answer, Verdict, dual_gap, kkt, seeded};
 use kestrel_qp::{
     ActiveSetSettings, ActiveSetSolver, AdmmSettings, AdmmSolver, Bounds, FallbackSettings,
@@ -518,7 +515,7 @@ fn a_feasible_problem_that_clarabel_calls_infeasible_at_a_large_scale() {
 
 fn check_parallel(seed: u64, exponent: f64) -> Result<(), TestCaseError> {
     let angle = 10f64.powf(-exponent);
-    let mut rng = common::Rng::new(seed);
+    let mut rng = crate::common::Rng::new(seed);
     let x0 = SVector::<f64, 4>::from_fn(|_, _| rng.range(-1.0, 1.0));
     let g = SMatrix::<f64, 4, 4>::from_fn(|_, _| rng.range(-1.0, 1.0));
     let h = g.transpose() * g + SMatrix::<f64, 4, 4>::identity();

@@ -1,14 +1,10 @@
-#![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 //! Rejected inputs (one test each, in `api/rejected.rs`), warm starts, the fallback path,
 //! bounded outcomes, the documented sizes, and the in-place rebuild (`api/reinit.rs`).
 
-mod common;
-#[path = "api/reinit.rs"]
 mod reinit;
-#[path = "api/rejected.rs"]
 mod rejected;
 
-use common::{Class, random_qp};
+use crate::common::{Class, random_qp};
 use kestrel_qp::{
     ActiveSetSettings, ActiveSetSolver, Activity, AdmmSettings, AdmmSolver, Bounds,
     FallbackSettings, FallbackSolver, QpError, QpSetting, QpSolver, SolverKind, Status, WorkingSet,

@@ -1,4 +1,3 @@
-#![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 //! The bound convention (`±BOUND_INFINITY` and beyond is a free side, an unreachable side
 //! is infeasible), overflow-safe violation tests, and huge linear costs.
 

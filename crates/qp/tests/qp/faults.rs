@@ -8,9 +8,7 @@ use kestrel_qp::{
 };
 use nalgebra::{SMatrix, SVector};
 
-mod common;
-
-use common::with_large_stack;
+use crate::common::with_large_stack;
 
 fn box_and_rows<const N: usize>(
     lower: f64,

@@ -1,4 +1,3 @@
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 //! The solvers' guards, each reached by a problem built for it: overflow in the unconstrained
 //! optimum, in a step and in ADMM's iterate (a reported `NumericalError`, never a
 //! non-finite answer from the fallback), an `A` whose Gram matrix overflows, the settings'

@@ -1,11 +1,8 @@
-#![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 //! Verdicts on data where rounding used to decide them: costs huge against the bounds, a
 //! full working set under the dual-gain rule, nearly parallel rows, and bounds far below
 //! one in `f32`. Every case is seeded.
 
-mod common;
-
-use common::{Class, RandomQp, random_qp, with_large_stack};
+use crate::common::{Class, RandomQp, random_qp, with_large_stack};
 use kestrel_qp::{
     ActiveSetSettings, ActiveSetSolver, Bounds, FallbackSettings, FallbackSolver, QpSolver,
     Selection, Solution, Status,

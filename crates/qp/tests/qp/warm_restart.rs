@@ -1,14 +1,11 @@
-#![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 //! Warm starts from a wrong working set restart cold; warm starts from the right one keep
 //! their cost. Box- and rate-constrained problems of the MPC's sizes: 60 variables with the
 //! three-axis block structure, and one 20-variable axis.
 //!
 //! The iteration counts are printed: `cargo test -p kestrel-qp --release --test
-//! warm_restart -- --nocapture`.
+//! qp warm_restart -- --nocapture`.
 
-mod common;
-
-use common::{Class, RandomQp, random_qp};
+use crate::common::{Class, RandomQp, random_qp};
 use kestrel_qp::{ActiveSetSettings, ActiveSetSolver, QpSolver, Selection, WorkingSet};
 use nalgebra::SVector;
 

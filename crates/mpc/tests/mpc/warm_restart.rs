@@ -1,4 +1,3 @@
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 //! The active set's restart from a wrong warm working set, on the MPC's own problems: the
 //! dense 60-variable condensed QP ([`Mpc::condensed_qp`](kestrel_mpc::Mpc::condensed_qp))
 //! and the 20-variable problem of one axis. A warm set taken from the same tick with the
@@ -6,11 +5,9 @@
 //! tick's set along a closed-loop flight cost no more than before the restart existed.
 //!
 //! The iteration counts are printed: `cargo test -p kestrel-mpc --release --test
-//! warm_restart -- --nocapture`.
+//! mpc warm_restart -- --nocapture`.
 
-mod common;
-
-use common::with_large_stack;
+use crate::common::with_large_stack;
 use kestrel_mpc::condense::Axis;
 use kestrel_mpc::{MpcSettings, PaperMpc, ReferencePreview, TranslationalState};
 use kestrel_qp::{ActiveSetSettings, ActiveSetSolver, Bounds, QpSolver, Selection, WorkingSet};

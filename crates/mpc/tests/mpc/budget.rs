@@ -1,12 +1,9 @@
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 //! The outer tick's work budget (`MpcSettings::iteration_budget`): a tick never spends
 //! more QP iterations than the budget, the command it applies satisfies the acceleration
 //! box and the first rate row, the spent budget is reported, and the receding horizon then
 //! reaches the unbounded solution over a few ticks.
 
-mod common;
-
-use common::with_large_stack;
+use crate::common::with_large_stack;
 use kestrel_mpc::{MpcSettings, MpcSettingsError, PaperMpc, ReferencePreview, TranslationalState};
 use nalgebra::Vector3;
 

@@ -3,7 +3,6 @@
 //! vehicle, the thrust-range step of eq. (11) at its limit, and the estimator's
 //! steady-state Kalman gain against the a-priori Riccati recursion; the condensed
 //! matrices' entries outside their range, and which saturation steps count as applied.
-#![allow(clippy::unwrap_used, clippy::panic)]
 
 use kestrel_core::Vehicle;
 use kestrel_mpc::{

@@ -1,10 +1,7 @@
 //! The MPC on inputs it cannot use as posed: a last command far outside the box, a
 //! non-finite last command, a box shrunk away from the last command.
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-mod common;
-
-use common::with_large_stack;
+use crate::common::with_large_stack;
 use kestrel_mpc::{
     MpcError, MpcSettings, MpcSettingsError, PaperMpc, ReferencePreview, Status, TranslationalState,
 };

@@ -1,13 +1,10 @@
 //! Receding-horizon MPC against independent references: the unconstrained closed form,
 //! clarabel on the same condensed QP, and eq. (10) evaluated by simulation.
-// Test helpers outside #[test] functions may unwrap too.
-#![allow(clippy::unwrap_used, clippy::expect_used)]
 
-mod common;
-#[path = "mpc/lifecycle.rs"]
+#[path = "lifecycle.rs"]
 mod lifecycle;
 
-use common::{eq10_cost, input_at, simulate, unconstrained_optimum, with_large_stack};
+use crate::common::{eq10_cost, input_at, simulate, unconstrained_optimum, with_large_stack};
 use kestrel_mpc::{
     CondensedQp, FallbackSettings, Mpc, MpcError, MpcSettings, MpcSettingsError, PaperMpc,
     ReferencePreview, SolverKind, Status, TranslationalState, WarmStart, Weight,
@@ -30,7 +27,7 @@ const N: usize = 20;
 const NV: usize = 60;
 
 /// 24 cases per property (each builds a 60-variable MPC and, for the clarabel check, runs
-/// an interior-point solve), seeded; failures persisted in `mpc.proptest-regressions`.
+/// an interior-point solve), seeded; failures persisted in `receding.proptest-regressions`.
 fn config() -> ProptestConfig {
     seeded::config(24)
 }
@@ -367,7 +364,7 @@ fn warm_start_policies_agree_and_the_default_saves_iterations() {
         ];
         let settings = MpcSettings::<f64>::default();
         let delta = settings.increment_limit();
-        let (a, b) = common::discrete_model(settings.sample_time);
+        let (a, b) = crate::common::discrete_model(settings.sample_time);
         eprintln!(
             "| scenario | ticks | previous set (default): total / worst | shifted set | cold |"
         );
@@ -378,7 +375,7 @@ fn warm_start_policies_agree_and_the_default_saves_iterations() {
                 mpc.set_warm_start(policy);
                 mpc
             });
-            let mut x = common::stack(&TranslationalState::new(vec3(p0), vec3(v0)));
+            let mut x = crate::common::stack(&TranslationalState::new(vec3(p0), vec3(v0)));
             let mut last = Vector3::zeros();
             let mut total = [0usize; 3];
             let mut worst = [0usize; 3];
@@ -542,10 +539,10 @@ fn step_responses_on_the_model() {
                     ..Default::default()
                 };
                 let mut mpc = PaperMpc::<f64>::new(settings).unwrap();
-                let (a, b) = common::discrete_model(settings.sample_time);
+                let (a, b) = crate::common::discrete_model(settings.sample_time);
                 let start =
                     TranslationalState::new(Vector3::new(-step, 0.0, 0.0), Vector3::zeros());
-                let mut x = common::stack(&start);
+                let mut x = crate::common::stack(&start);
                 let preview = ReferencePreview::hold(Vector3::zeros());
                 let mut last = Vector3::zeros();
                 let (mut overshoot, mut settling) = (0.0_f64, 0.0);
