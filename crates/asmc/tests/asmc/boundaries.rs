@@ -1,6 +1,5 @@
 //! Values at the edges of the attitude controller's contract: the singularity margin
 //! exactly reached, the diagnostics of a fault tick, and the documented flight safeguards.
-#![allow(clippy::unwrap_used, clippy::panic)]
 
 use core::f64::consts::FRAC_PI_2;
 

@@ -1,6 +1,5 @@
 //! The attitude controller in closed loop with the QDrone2 plant (RK4 at 1 kHz), f32 and f64.
 // Test helpers outside `#[test]` functions: failing loudly is their job.
-#![allow(clippy::unwrap_used, clippy::panic)]
 
 use kestrel_asmc::{
     Adaptation, AsmcSettings, AttitudeController, AttitudeOutput, AttitudeReference,
