@@ -342,6 +342,44 @@ fn a_limited_torque_freezes_the_adaptation_when_asked() {
     assert!(grown.a0.min() > 0.0, "{grown:?}");
 }
 
+/// `hold_adaptation` holds the named axes for one step, the others adapt, and the step
+/// after adapts them all again; without `freeze_when_limited` it holds nothing.
+#[test]
+fn a_held_axis_does_not_adapt_for_one_step() {
+    let step = |c: &mut AttitudeController<f64>| {
+        c.step(Vector3::repeat(0.3), Vector3::repeat(1.0), &level(), 1e-3);
+        c.estimates()
+    };
+    for freeze in [true, false] {
+        let settings = AsmcSettings {
+            adaptation: Adaptation {
+                freeze_when_limited: freeze,
+                ..Adaptation::paper()
+            },
+            ..AsmcSettings::asmc()
+        };
+        let mut c = AttitudeController::new(settings, inertia()).unwrap();
+        let before = step(&mut c);
+        c.hold_adaptation([true, false, true]);
+        let held = step(&mut c);
+        let pairs = [
+            ("a0", before.a0, held.a0),
+            ("a1", before.a1, held.a1),
+            ("a2", before.a2, held.a2),
+        ];
+        for (name, b, h) in pairs {
+            assert_eq!(b[0] == h[0], freeze, "{name} roll, freeze {freeze}");
+            assert_ne!(b[1], h[1], "{name} pitch adapts");
+            assert_eq!(b[2] == h[2], freeze, "{name} yaw, freeze {freeze}");
+        }
+        let next = step(&mut c);
+        assert!(
+            (0..3).all(|i| next.a0[i] != held.a0[i]),
+            "the hold lasts one step: {next:?}"
+        );
+    }
+}
+
 /// The remaining edges: the desired pitch exactly at the margin, a torque that overflows
 /// from a finite but absurd body rate, and the first estimate of a bound or an initial
 /// value invalid.
