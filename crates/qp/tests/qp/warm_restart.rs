@@ -185,6 +185,40 @@ fn an_edited_warm_set_counts_its_drops_and_adds() {
     assert_eq!(sol.certificate.iterations, 1, "one add, no drop");
 }
 
+/// The held set with one wrong constraint (a negative multiplier, one of three): the drop
+/// is one iteration, the add that follows another.
+#[test]
+fn a_drop_from_the_held_set_counts_as_an_iteration() {
+    use kestrel_qp::{Activity, Bounds};
+    use nalgebra::SMatrix;
+    let h = SMatrix::<f64, 5, 5>::identity();
+    let a = SMatrix::<f64, 1, 5>::from_row_slice(&[1.0, 1.0, 1.0, 1.0, 1.0]);
+    let bounds = Bounds::new(
+        SVector::repeat(-1.0),
+        SVector::repeat(1.0),
+        SVector::repeat(-100.0),
+        SVector::repeat(100.0),
+    );
+    let mut solver =
+        Box::new(ActiveSetSolver::new(&h, &a, settings(Selection::LargestViolation)).unwrap());
+    let first = SVector::<f64, 5>::from([2.0, 2.0, 2.0, 0.0, 0.0]);
+    let held = solver
+        .solve(&first, &bounds, None)
+        .unwrap()
+        .certificate
+        .working_set;
+    // Bound 2 now pulls the other way: its lower side has a negative multiplier, and the
+    // optimum sits at its upper side.
+    let second = SVector::<f64, 5>::from([2.0, 2.0, -2.0, 0.0, 0.0]);
+    let sol = *solver.solve(&second, &bounds, Some(&held)).unwrap();
+    assert!(sol.is_optimal());
+    assert_eq!(sol.x, SVector::<f64, 5>::from([-1.0, -1.0, 1.0, 0.0, 0.0]));
+    let mut expected = held;
+    expected.bounds[2] = Activity::Upper;
+    assert_eq!(sol.certificate.working_set, expected);
+    assert_eq!(sol.certificate.iterations, 2, "one drop and one add");
+}
+
 /// The same with an active general row kept across the edit: only the bounds that change
 /// are dropped and added; the row (index 0 of two) stays in the factors.
 #[test]

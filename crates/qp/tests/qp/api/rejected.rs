@@ -35,6 +35,31 @@ fn rejects_asymmetric_hessian() {
     }
 }
 
+/// The symmetry test is relative to the largest entry of `H`: the same relative asymmetry
+/// (1e-10) passes at every scale, and the same absolute one (1e-6) fails once the entries
+/// are small.
+#[test]
+fn the_symmetry_test_is_relative_to_the_size_of_h() {
+    let (_, a, _, _) = small_problem();
+    for scale in [1e-4, 1.0, 1e4] {
+        let mut h = H3::identity() * scale;
+        h[(0, 1)] += 1e-10 * scale;
+        for r in all_constructors(&h, &a) {
+            assert_eq!(r, Ok(()), "scale {scale}");
+        }
+    }
+    let mut h = H3::identity() * 1e-4;
+    h[(0, 1)] += 1e-6;
+    for r in all_constructors(&h, &a) {
+        assert_eq!(r, Err(QpError::HessianNotSymmetric));
+    }
+    let mut h = H3::identity() * 1e4;
+    h[(0, 1)] += 1e-6;
+    for r in all_constructors(&h, &a) {
+        assert_eq!(r, Ok(()));
+    }
+}
+
 #[test]
 fn rejects_indefinite_hessian() {
     let (_, a, _, _) = small_problem();
