@@ -432,3 +432,31 @@ fn a_zero_row_leaves_the_violation_scale_of_small_data_alone() {
     assert_eq!(sol.certificate.working_set.bounds[0], Activity::Upper);
     assert_eq!(sol.x[0], 1e-3);
 }
+
+#[test]
+fn a_nearly_parallel_row_out_of_reach_is_the_infeasibility_itself() {
+    // As above with δ ≤ 1e-10: meeting the second row needs a move of about 1/δ, longer
+    // than (1 + ‖x‖∞)/√ε ≈ 7e7, so the guard takes it as the infeasibility without adding
+    // it: the verdict comes with only the first row active.
+    let h = SMatrix::<f64, 2, 2>::identity();
+    for delta in [1e-10, 1e-11, 1e-12, 1e-13] {
+        let a = SMatrix::<f64, 2, 2>::from_row_slice(&[1.0, 1.0, 1.0, 1.0 + delta]);
+        let bounds = Bounds::new(
+            SVector::repeat(-10.0),
+            SVector::repeat(10.0),
+            SVector::from([-100.0, 1.0]),
+            SVector::from([0.0, 100.0]),
+        );
+        let mut active = ActiveSetSolver::new(&h, &a, ActiveSetSettings::default()).unwrap();
+        let c = active
+            .solve(&SVector::zeros(), &bounds, None)
+            .unwrap()
+            .certificate;
+        assert_eq!(c.status, Status::PrimalInfeasible, "δ = {delta}");
+        assert_eq!(
+            c.working_set.rows,
+            [Activity::Inactive, Activity::Lower],
+            "δ = {delta}"
+        );
+    }
+}
