@@ -186,9 +186,10 @@ fn an_edited_warm_set_counts_its_drops_and_adds() {
 }
 
 /// The held set with one wrong constraint (a negative multiplier, one of three): the drop
-/// is one iteration, the add that follows another.
+/// is one iteration, the add that follows another. A set far from the held one is loaded
+/// afresh instead of edited.
 #[test]
-fn a_drop_from_the_held_set_counts_as_an_iteration() {
+fn a_drop_counts_as_an_iteration_and_a_far_set_is_loaded_afresh() {
     use kestrel_qp::{Activity, Bounds};
     use nalgebra::SMatrix;
     let h = SMatrix::<f64, 5, 5>::identity();
@@ -217,6 +218,25 @@ fn a_drop_from_the_held_set_counts_as_an_iteration() {
     expected.bounds[2] = Activity::Upper;
     assert_eq!(sol.certificate.working_set, expected);
     assert_eq!(sol.certificate.iterations, 2, "one drop and one add");
+
+    // A warm set far from the held one (three drops and two adds against two loads) is
+    // loaded afresh: one update per constraint.
+    let third = SVector::<f64, 5>::from([0.0, 0.0, 0.0, 2.0, 2.0]);
+    let far = WorkingSet::<5, 1> {
+        bounds: [
+            Activity::Inactive,
+            Activity::Inactive,
+            Activity::Inactive,
+            Activity::Lower,
+            Activity::Lower,
+        ],
+        ..WorkingSet::default()
+    };
+    let sol = *solver.solve(&third, &bounds, Some(&far)).unwrap();
+    assert!(sol.is_optimal());
+    assert_eq!(sol.x, SVector::<f64, 5>::from([0.0, 0.0, 0.0, -1.0, -1.0]));
+    assert_eq!(sol.certificate.working_set, far);
+    assert_eq!(sol.certificate.iterations, 2, "two loads, not five edits");
 }
 
 /// The same with an active general row kept across the edit: only the bounds that change
