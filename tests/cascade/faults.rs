@@ -12,8 +12,8 @@
 //! `tests/cascade/faults_settings.rs`. Recovery that needs dynamics (frozen and jumping
 //! references, attitudes near the Euler singularity) is checked in closed loop against
 //! `kestrel_plant::Quadrotor` in `tests/cascade/flight_faults.rs`; the MPC's and the QP
-//! solvers' own cases are in their crates (`crates/mpc/tests/faults.rs`,
-//! `crates/qp/tests/faults.rs`).
+//! solvers' own cases are in their crates (`crates/mpc/tests/mpc/faults.rs`,
+//! `crates/qp/tests/qp/faults.rs`).
 
 use kestrel::kestrel_asmc::AsmcError;
 use kestrel::kestrel_mpc::{FlatnessError, MpcError};
