@@ -138,10 +138,20 @@ fn a_thrust_range_without_hover_is_inconsistent() {
         bad.flatness.max_thrust = max_thrust;
         rejected_at_construction(bad, CascadeError::InconsistentLimits);
     }
-    // Hover exactly at an end of the range is consistent.
-    let mut edge = flight();
-    edge.flatness.max_thrust = hover;
-    with_large_stack(move || assert!(PaperFlightController::new(&edge).is_ok()));
+    // Hover exactly at either end of the range is consistent.
+    let mut top = flight();
+    top.flatness.max_thrust = hover;
+    let mut bottom = flight();
+    bottom.flatness.min_thrust = hover;
+    with_large_stack(move || {
+        for edge in [top, bottom] {
+            assert!(
+                PaperFlightController::new(&edge).is_ok(),
+                "{:?}",
+                edge.flatness
+            );
+        }
+    });
 }
 
 /// Each plausibility bound that is not finite and positive is rejected by name, at
