@@ -344,19 +344,26 @@ fn rows_that_are_not_banded_under_a_diagonal_hessian_match_clarabel() {
     assert!(constrained >= 10, "{constrained}");
 }
 
+/// `(1, 1)·x ≤ 0` and `(1, 1 + δ)·x ≥ 1` in the box `±10`: infeasible for every δ below
+/// 1/10, the second normal within δ of the first.
+fn contradicting_rows(delta: f64) -> (SMatrix<f64, 2, 2>, Bounds<f64, 2, 2>) {
+    let a = SMatrix::<f64, 2, 2>::from_row_slice(&[1.0, 1.0, 1.0, 1.0 + delta]);
+    let bounds = Bounds::new(
+        SVector::repeat(-10.0),
+        SVector::repeat(10.0),
+        SVector::from([-100.0, 1.0]),
+        SVector::from([0.0, 100.0]),
+    );
+    (a, bounds)
+}
+
 #[test]
 fn nearly_parallel_rows_that_contradict_each_other_are_infeasible() {
     // (1, 1)·x ≤ 0 and (1, 1 + δ)·x ≥ 1 need x₁ ≥ 1/δ, beyond the box ±10: infeasible,
     // though the second normal lies within δ of the first.
     let h = SMatrix::<f64, 2, 2>::identity();
     for delta in [1e-4, 1e-6, 1e-7, 1e-8] {
-        let a = SMatrix::<f64, 2, 2>::from_row_slice(&[1.0, 1.0, 1.0, 1.0 + delta]);
-        let bounds = Bounds::new(
-            SVector::repeat(-10.0),
-            SVector::repeat(10.0),
-            SVector::from([-100.0, 1.0]),
-            SVector::from([0.0, 100.0]),
-        );
+        let (a, bounds) = contradicting_rows(delta);
         let oracle = kestrel_oracle::solve(&h, &a, &SVector::zeros(), &bounds).unwrap();
         assert!(!oracle.is_solved(), "δ = {delta}: clarabel solved it");
         let mut active = ActiveSetSolver::new(&h, &a, ActiveSetSettings::default()).unwrap();
@@ -440,13 +447,7 @@ fn a_nearly_parallel_row_out_of_reach_is_the_infeasibility_itself() {
     // it: the verdict comes with only the first row active.
     let h = SMatrix::<f64, 2, 2>::identity();
     for delta in [1e-10, 1e-11, 1e-12, 1e-13] {
-        let a = SMatrix::<f64, 2, 2>::from_row_slice(&[1.0, 1.0, 1.0, 1.0 + delta]);
-        let bounds = Bounds::new(
-            SVector::repeat(-10.0),
-            SVector::repeat(10.0),
-            SVector::from([-100.0, 1.0]),
-            SVector::from([0.0, 100.0]),
-        );
+        let (a, bounds) = contradicting_rows(delta);
         let mut active = ActiveSetSolver::new(&h, &a, ActiveSetSettings::default()).unwrap();
         let c = active
             .solve(&SVector::zeros(), &bounds, None)

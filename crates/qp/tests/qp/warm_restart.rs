@@ -124,16 +124,18 @@ fn a_right_warm_set_keeps_its_cost() {
     }
 }
 
-/// A warm set one drop and one add away from the held factors is edited in place, and the
-/// certificate counts both updates: `min ½‖x‖² + fᵀx` on the box `[−1, 1]⁵` (with one
-/// general row that never binds), whose active set is `{i : |f_i| > 1}` at its lower side.
-#[test]
-fn an_edited_warm_set_counts_its_drops_and_adds() {
-    use kestrel_qp::{Activity, Bounds};
-    use nalgebra::SMatrix;
-    let h = SMatrix::<f64, 5, 5>::identity();
-    let a = SMatrix::<f64, 1, 5>::from_row_slice(&[1.0, 1.0, 1.0, 1.0, 1.0]);
-    let bounds = Bounds::new(
+/// `min ½‖x‖² + fᵀx` on the box `[−1, 1]⁵` with one general row that never binds, solved
+/// cold for `f = (2, 2, 2, 0, 0)`: the solver, the bounds and the set it holds (bounds 0–2
+/// at their lower side).
+#[allow(clippy::type_complexity)]
+fn box_with_three_held() -> (
+    Box<ActiveSetSolver<f64, 5, 1>>,
+    kestrel_qp::Bounds<f64, 5, 1>,
+    WorkingSet<5, 1>,
+) {
+    let h = nalgebra::SMatrix::<f64, 5, 5>::identity();
+    let a = nalgebra::SMatrix::<f64, 1, 5>::from_row_slice(&[1.0, 1.0, 1.0, 1.0, 1.0]);
+    let bounds = kestrel_qp::Bounds::new(
         SVector::repeat(-1.0),
         SVector::repeat(1.0),
         SVector::repeat(-100.0),
@@ -147,6 +149,16 @@ fn an_edited_warm_set_counts_its_drops_and_adds() {
         .unwrap()
         .certificate
         .working_set;
+    (solver, bounds, held)
+}
+
+/// A warm set one drop and one add away from the held factors is edited in place, and the
+/// certificate counts both updates: `min ½‖x‖² + fᵀx` on the box `[−1, 1]⁵` (with one
+/// general row that never binds), whose active set is `{i : |f_i| > 1}` at its lower side.
+#[test]
+fn an_edited_warm_set_counts_its_drops_and_adds() {
+    use kestrel_qp::Activity;
+    let (mut solver, bounds, held) = box_with_three_held();
     let lower = |on: [bool; 5]| {
         on.map(|a| {
             if a {
@@ -190,24 +202,8 @@ fn an_edited_warm_set_counts_its_drops_and_adds() {
 /// afresh instead of edited.
 #[test]
 fn a_drop_counts_as_an_iteration_and_a_far_set_is_loaded_afresh() {
-    use kestrel_qp::{Activity, Bounds};
-    use nalgebra::SMatrix;
-    let h = SMatrix::<f64, 5, 5>::identity();
-    let a = SMatrix::<f64, 1, 5>::from_row_slice(&[1.0, 1.0, 1.0, 1.0, 1.0]);
-    let bounds = Bounds::new(
-        SVector::repeat(-1.0),
-        SVector::repeat(1.0),
-        SVector::repeat(-100.0),
-        SVector::repeat(100.0),
-    );
-    let mut solver =
-        Box::new(ActiveSetSolver::new(&h, &a, settings(Selection::LargestViolation)).unwrap());
-    let first = SVector::<f64, 5>::from([2.0, 2.0, 2.0, 0.0, 0.0]);
-    let held = solver
-        .solve(&first, &bounds, None)
-        .unwrap()
-        .certificate
-        .working_set;
+    use kestrel_qp::Activity;
+    let (mut solver, bounds, held) = box_with_three_held();
     // Bound 2 now pulls the other way: its lower side has a negative multiplier, and the
     // optimum sits at its upper side.
     let second = SVector::<f64, 5>::from([2.0, 2.0, -2.0, 0.0, 0.0]);
