@@ -83,47 +83,39 @@ fn an_observer_step_is_the_luenberger_update() {
         p.rate_estimate
     );
     assert_eq!(first, Vector3::zeros());
-    // The second: the error between the measured rate and the estimate drives both.
-    let w1 = Vector3::new(0.52, -0.37, 0.2);
-    let correction = p.observe(&w1, dt);
-    let error = w1 - estimate;
-    let next = estimate + (model(&w1) + error * 2.0 * l) * dt;
-    let d = error * l * l * dt;
-    assert!(
-        (p.rate_estimate - next).amax() < 1e-14,
-        "{} vs {next}",
-        p.rate_estimate
-    );
-    assert!(
-        (p.disturbance - d).amax() < 1e-14,
-        "{} vs {d}",
-        p.disturbance
-    );
-    assert!((correction + d.component_mul(&inertia)).amax() < 1e-16);
-    assert!(d.iter().all(|v| v.abs() > 1e-3), "{d}");
-    // The third: the estimate now also carries the disturbance of the step before.
-    let w2 = Vector3::new(0.49, -0.41, 0.27);
-    let correction = p.observe(&w2, dt);
-    let error = w2 - next;
-    let estimate = next + (model(&w2) + d + error * 2.0 * l) * dt;
-    let d = d + error * l * l * dt;
-    assert!(
-        (p.rate_estimate - estimate).amax() < 1e-14,
-        "{} vs {estimate}",
-        p.rate_estimate
-    );
-    assert!(
-        (p.disturbance - d).amax() < 1e-14,
-        "{} vs {d}",
-        p.disturbance
-    );
-    assert!((correction + d.component_mul(&inertia)).amax() < 1e-16);
+    // The next two: the error between the measured rate and the estimate drives both, and
+    // from the third on the estimate also carries the disturbance of the step before.
+    let (mut estimate, mut d) = (estimate, Vector3::zeros());
+    for w in [
+        Vector3::new(0.52, -0.37, 0.2),
+        Vector3::new(0.49, -0.41, 0.27),
+    ] {
+        let correction = p.observe(&w, dt);
+        let error = w - estimate;
+        estimate += (model(&w) + d + error * 2.0 * l) * dt;
+        d += error * l * l * dt;
+        assert!(
+            (p.rate_estimate - estimate).amax() < 1e-14,
+            "{} vs {estimate}",
+            p.rate_estimate
+        );
+        assert!(
+            (p.disturbance - d).amax() < 1e-14,
+            "{} vs {d}",
+            p.disturbance
+        );
+        assert!((correction + d.component_mul(&inertia)).amax() < 1e-16);
+        assert!(d.iter().all(|v| v.abs() > 1e-3), "{d}");
+    }
     // A rate or a step that is not finite leaves the observer as it was and corrects
     // nothing.
     let (rate, disturbance) = (p.rate_estimate, p.disturbance);
     let nan = Vector3::new(f64::NAN, -0.4, 0.2);
     assert_eq!(p.observe(&nan, dt), Vector3::zeros());
-    assert_eq!(p.observe(&w2, f64::INFINITY), Vector3::zeros());
+    assert_eq!(
+        p.observe(&Vector3::new(0.49, -0.41, 0.27), f64::INFINITY),
+        Vector3::zeros()
+    );
     assert_eq!((p.rate_estimate, p.disturbance), (rate, disturbance));
 }
 
